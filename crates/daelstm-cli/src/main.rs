@@ -1,1 +1,47 @@
-fn main() {}
+//! `daelstm`: learn human motion models from motion capture and predict long motion from a seed.
+//!
+//! A thin layer over daelstm-core and daelstm-metrics: it parses arguments, calls the libraries and
+//! prints. Errors are printed with their causes and give a non-zero exit status.
+
+mod data;
+mod demo;
+mod score;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "daelstm", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Inspect and convert motion files and datasets.
+    #[command(subcommand)]
+    Data(data::DataCommand),
+    /// Score predictors on a benchmark (today: the zero-velocity baseline on Human3.6M).
+    Score(score::ScoreArgs),
+    /// Run the demo on the clip that ships with daelstm: load, inspect, convert, write BVH.
+    Demo(demo::DemoArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Data(cmd) => data::run(cmd),
+        Command::Score(args) => score::run(args),
+        Command::Demo(args) => demo::run(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err}");
+            for cause in err.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -100,19 +100,21 @@ impl Normalizer {
     /// Model features of full frames `[frames, frame_dim]` -> `[frames, feature_dim]`.
     pub fn normalize(&self, frames: ArrayView2<f64>) -> Result<Array2<f32>> {
         self.check_width(frames.ncols(), self.frame_dim(), "frames")?;
-        Ok(Array2::from_shape_fn((frames.nrows(), self.feature_dim()), |(t, k)| {
-            let d = self.kept[k];
-            let (offset, scale) = self.scale(d);
-            ((frames[[t, d]] - offset) / scale) as f32
-        }))
+        Ok(Array2::from_shape_fn(
+            (frames.nrows(), self.feature_dim()),
+            |(t, k)| {
+                let d = self.kept[k];
+                let (offset, scale) = self.scale(d);
+                ((frames[[t, d]] - offset) / scale) as f32
+            },
+        ))
     }
 
     /// Full frames of model features, constant dimensions restored to their training mean.
     pub fn denormalize(&self, features: ArrayView2<f32>) -> Result<Array2<f64>> {
         self.check_width(features.ncols(), self.feature_dim(), "features")?;
-        let mut out = Array2::from_shape_fn((features.nrows(), self.frame_dim()), |(_, d)| {
-            self.mean[d]
-        });
+        let mut out =
+            Array2::from_shape_fn((features.nrows(), self.frame_dim()), |(_, d)| self.mean[d]);
         for (k, &d) in self.kept.iter().enumerate() {
             let (offset, scale) = self.scale(d);
             for t in 0..features.nrows() {
@@ -169,9 +171,13 @@ mod tests {
 
     #[test]
     fn wrong_width_is_an_error() {
-        let n = Normalizer::fit(Scaling::MeanStd, &[array![[1.0, 2.0], [2.0, 3.0]].view()]).unwrap();
+        let n =
+            Normalizer::fit(Scaling::MeanStd, &[array![[1.0, 2.0], [2.0, 3.0]].view()]).unwrap();
         let err = n.normalize(array![[1.0, 2.0, 3.0]].view()).unwrap_err();
-        assert!(err.to_string().contains("3 dimensions, the statistics 2"), "{err}");
+        assert!(
+            err.to_string().contains("3 dimensions, the statistics 2"),
+            "{err}"
+        );
         assert!(Normalizer::fit(Scaling::MeanStd, &[]).is_err());
     }
 }

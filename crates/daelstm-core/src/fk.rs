@@ -116,7 +116,8 @@ mod tests {
                 }
                 Some(p) => {
                     let rp = rot[p];
-                    let x = [0, 1, 2].map(|c| (0..3).map(|k| o[k] * rp[k][c]).sum::<f64>() + xyz[p][c]);
+                    let x =
+                        [0, 1, 2].map(|c| (0..3).map(|k| o[k] * rp[k][c]).sum::<f64>() + xyz[p][c]);
                     rot.push(matmul(&r, &rp));
                     xyz.push(x);
                 }
@@ -129,14 +130,19 @@ mod tests {
     fn h36m_matches_martinez_row_vector_recursion() {
         let s = Skeleton::h36m();
         // A deterministic, non-trivial pose: every joint rotated by a different exp-map.
-        let frame: Vec<f64> = (0..99).map(|c| ((c * 37 % 23) as f64 - 11.0) * 0.09).collect();
+        let frame: Vec<f64> = (0..99)
+            .map(|c| ((c * 37 % 23) as f64 - 11.0) * 0.09)
+            .collect();
         let ours = pose(&s, Array1::from(frame.clone()).view());
         let theirs = martinez_fk(&s, &frame);
         for (j, ((p, _), q)) in ours.iter().zip(&theirs).enumerate() {
             // Martinez adds float32's epsilon to every angle before normalising the axis: a relative
             // 1e-7 per joint, so about 1e-4 mm over the 1 m chains; 1e-3 mm still catches any real
             // convention error (those move joints by centimetres).
-            assert!((*p - DVec3::from_array(*q)).length() < 1e-3, "joint {j}: {p} vs {q:?}");
+            assert!(
+                (*p - DVec3::from_array(*q)).length() < 1e-3,
+                "joint {j}: {p} vs {q:?}"
+            );
         }
     }
 
@@ -167,11 +173,9 @@ mod tests {
             joint("b", Some(1), DVec3::X, vec![]),
         ])
         .unwrap();
-        let frames = Array2::from_shape_vec(
-            (1, 9),
-            vec![1.0, 2.0, 3.0, 0.0, 0.0, 90.0, 90.0, 0.0, 0.0],
-        )
-        .unwrap();
+        let frames =
+            Array2::from_shape_vec((1, 9), vec![1.0, 2.0, 3.0, 0.0, 0.0, 90.0, 90.0, 0.0, 0.0])
+                .unwrap();
         let m = Motion::new(Arc::new(s), 30.0, frames).unwrap();
         let p = positions(&m);
         let at = |j: usize| DVec3::new(p[[0, j, 0]], p[[0, j, 1]], p[[0, j, 2]]);
@@ -179,6 +183,9 @@ mod tests {
         assert!((at(0) - DVec3::new(1.0, 2.0, 3.0)).length() < 1e-12);
         assert!((at(1) - DVec3::new(1.0, 2.0, 2.0)).length() < 1e-12);
         assert!((at(2) - DVec3::new(1.0, 3.0, 2.0)).length() < 1e-12);
-        assert_eq!(bone_lengths(&m.skeleton, p.slice(ndarray::s![0, .., ..])), [0.0, 1.0, 1.0]);
+        assert_eq!(
+            bone_lengths(&m.skeleton, p.slice(ndarray::s![0, .., ..])),
+            [0.0, 1.0, 1.0]
+        );
     }
 }

@@ -23,7 +23,10 @@ impl Motion {
     /// Wraps `frames`, checking its width against the skeleton and that every value is finite.
     pub fn new(skeleton: Arc<Skeleton>, fps: f64, frames: Array2<f64>) -> Result<Self> {
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::invalid("motion", format!("frame rate {fps} is not positive")));
+            return Err(Error::invalid(
+                "motion",
+                format!("frame rate {fps} is not positive"),
+            ));
         }
         if frames.ncols() != skeleton.num_channels() {
             return Err(Error::invalid(
@@ -91,7 +94,10 @@ impl Motion {
         if range.start > range.end || range.end > self.num_frames() {
             return Err(Error::invalid(
                 "slice",
-                format!("frames {range:?} outside a clip of {} frames", self.num_frames()),
+                format!(
+                    "frames {range:?} outside a clip of {} frames",
+                    self.num_frames()
+                ),
             ));
         }
         Ok(Motion {
@@ -104,7 +110,10 @@ impl Motion {
     /// Views of consecutive windows of `len` frames, starting every `stride` frames; a tail shorter
     /// than `len` is left out.
     pub fn windows(&self, len: usize, stride: usize) -> impl Iterator<Item = ArrayView2<'_, f64>> {
-        assert!(len > 0 && stride > 0, "window length and stride must be positive");
+        assert!(
+            len > 0 && stride > 0,
+            "window length and stride must be positive"
+        );
         let n = self.num_frames();
         (0..)
             .map(move |w| w * stride)

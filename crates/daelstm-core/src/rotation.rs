@@ -223,7 +223,10 @@ mod tests {
         assert!((q.w).abs() < 1e-12);
         let back = quat_to_expmap(q);
         // +pi and -pi about the same axis are one rotation.
-        assert!((back.length() - PI).abs() < 1e-9 && back.y.abs() > PI - 1e-9, "{back}");
+        assert!(
+            (back.length() - PI).abs() < 1e-9 && back.y.abs() > PI - 1e-9,
+            "{back}"
+        );
         let m = martinez_expmap2rotmat(r.to_array());
         assert!((m[0][0] + 1.0).abs() < 1e-6 && (m[1][1] - 1.0).abs() < 1e-12);
     }

@@ -249,7 +249,11 @@ impl Skeleton {
 fn expmap_skeleton(table: &[(&str, i32, [f64; 3])]) -> Skeleton {
     use Axis::*;
     let expmap = [Channel::ExpMap(X), Channel::ExpMap(Y), Channel::ExpMap(Z)];
-    let translation = [Channel::Position(X), Channel::Position(Y), Channel::Position(Z)];
+    let translation = [
+        Channel::Position(X),
+        Channel::Position(Y),
+        Channel::Position(Z),
+    ];
     let joints = table
         .iter()
         .map(|&(name, parent, offset)| Joint {

@@ -144,8 +144,11 @@ impl DatasetIndex {
                     .values()
                     .next()
                     .and_then(|p| p.file_stem())
-                    .map(|s| s.to_string_lossy().rsplit_once('_').map(|(a, _)| a.to_string()))
-                    .flatten()
+                    .and_then(|s| {
+                        s.to_string_lossy()
+                            .rsplit_once('_')
+                            .map(|(a, _)| a.to_string())
+                    })
                     .unwrap_or_else(|| action.clone());
                 for n in 1..=last {
                     match files.get(&n) {
@@ -182,7 +185,11 @@ impl DatasetIndex {
                     .and_then(|p| p.strip_prefix(&root).ok())
                     .map(|p| p.display().to_string())
                     .unwrap_or_default(),
-                action: path.file_stem().unwrap_or_default().to_string_lossy().into_owned(),
+                action: path
+                    .file_stem()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned(),
                 subaction: 1,
                 path,
             })
@@ -259,7 +266,8 @@ fn read_dir_sorted(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 fn has_extension(path: &Path, ext: &str) -> bool {
-    path.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext))
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case(ext))
 }
 
 fn collect_bvh(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
@@ -271,6 +279,50 @@ fn collect_bvh(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// A dataset named on the command line: `h36m:DIR`, `cmu:DIR` or `bvh:DIR`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DataSpec {
+    /// The format.
+    pub kind: DatasetKind,
+    /// The folder.
+    pub dir: PathBuf,
+}
+
+impl std::str::FromStr for DataSpec {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        let (kind, dir) = s.split_once(':').ok_or_else(|| {
+            Error::invalid(s, "expected FORMAT:DIR with FORMAT one of h36m, cmu, bvh")
+        })?;
+        let kind = match kind {
+            "h36m" => DatasetKind::H36m,
+            "cmu" => DatasetKind::CmuExpmap,
+            "bvh" => DatasetKind::Bvh,
+            other => {
+                return Err(Error::invalid(
+                    s,
+                    format!("unknown data format `{other}`: use h36m, cmu or bvh"),
+                ));
+            }
+        };
+        Ok(DataSpec {
+            kind,
+            dir: PathBuf::from(dir),
+        })
+    }
+}
+
+impl DataSpec {
+    /// Indexes the folder.
+    pub fn index(&self) -> Result<DatasetIndex> {
+        match self.kind {
+            DatasetKind::H36m => DatasetIndex::h36m(&self.dir),
+            DatasetKind::CmuExpmap => DatasetIndex::cmu(&self.dir),
+            DatasetKind::Bvh => DatasetIndex::bvh(&self.dir),
+        }
+    }
 }
 
 /// How many test windows an action gets.
@@ -307,7 +359,11 @@ pub struct TestWindow {
 /// Window starts of Martinez et al.'s `find_indices_srnn`: one fresh `RandomState(1234567890)` per
 /// action, alternately drawing `randint(16, T - 150)` on subaction 1 and 2 (`len1`, `len2` frames at
 /// 25 fps). Returns `(subaction, start)`; errors if a sequence is too short for a window.
-pub fn martinez_window_starts(len1: usize, len2: usize, count: WindowCount) -> Result<Vec<(u32, usize)>> {
+pub fn martinez_window_starts(
+    len1: usize,
+    len2: usize,
+    count: WindowCount,
+) -> Result<Vec<(u32, usize)>> {
     let span = SEED_FRAMES + TARGET_FRAMES;
     for (sub, len) in [(1, len1), (2, len2)] {
         if len <= span + 16 {
@@ -340,7 +396,10 @@ mod tests {
         let long = martinez_window_starts(1500, 1261, WindowCount::TwoFiftySix).unwrap();
         assert_eq!(long.len(), 256);
         assert_eq!(&long[..8], &w[..]);
-        assert!(long.iter().all(|&(s, t)| t >= 16 && t < if s == 1 { 1350 } else { 1111 }));
+        assert!(
+            long.iter()
+                .all(|&(s, t)| t >= 16 && t < if s == 1 { 1350 } else { 1111 })
+        );
         assert!(martinez_window_starts(160, 1000, WindowCount::Eight).is_err());
     }
 }

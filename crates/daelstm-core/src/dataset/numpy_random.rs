@@ -57,7 +57,10 @@ impl RandomState {
     pub fn randint(&mut self, low: i64, high: i64) -> i64 {
         assert!(high > low, "randint: high ({high}) must exceed low ({low})");
         let range = (high - 1 - low) as u64;
-        assert!(range <= u32::MAX as u64, "randint: ranges over 32 bits are not needed here");
+        assert!(
+            range <= u32::MAX as u64,
+            "randint: ranges over 32 bits are not needed here"
+        );
         if range == 0 {
             return low;
         }

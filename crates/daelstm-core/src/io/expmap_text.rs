@@ -121,7 +121,11 @@ mod tests {
     }
 
     fn line(values: &[f64]) -> String {
-        values.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(",")
+        values
+            .iter()
+            .map(|v| format!("{v}"))
+            .collect::<Vec<_>>()
+            .join(",")
     }
 
     #[test]
@@ -132,7 +136,12 @@ mod tests {
         assert_eq!(m.frames.dim(), (2, 99));
         assert_eq!(m.frames[[1, 98]], -a[98]);
         let back = parse(&to_expmap_text(&m)).unwrap();
-        assert!(back.frames.iter().zip(&m.frames).all(|(x, y)| (x - y).abs() < 1e-7));
+        assert!(
+            back.frames
+                .iter()
+                .zip(&m.frames)
+                .all(|(x, y)| (x - y).abs() < 1e-7)
+        );
     }
 
     #[test]
@@ -149,7 +158,10 @@ mod tests {
         assert_eq!(err, "S5/walking_1.txt:1:5: value is NaN");
         fields[4] = "0.1x".into();
         let err = parse(&format!("{good}\n{good}\n{}", fields.join(","))).unwrap_err();
-        assert_eq!(err.to_string(), "S5/walking_1.txt:3:5: `0.1x` is not a number");
+        assert_eq!(
+            err.to_string(),
+            "S5/walking_1.txt:3:5: `0.1x` is not a number"
+        );
         assert!(parse("").unwrap_err().to_string().contains("no frames"));
         let err = load_h36m("/no/such/S5/walking_1.txt").unwrap_err();
         assert!(matches!(err, Error::Io { .. }) && err.to_string().contains("/no/such"));

@@ -1,0 +1,200 @@
+//! `daelstm data info | convert`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Subcommand, ValueEnum};
+use daelstm_core::convert::{RotationFormat, convert_rotations};
+use daelstm_core::dataset::{DataSpec, DatasetKind};
+use daelstm_core::features::{Normalizer, Scaling};
+use daelstm_core::io::bvh::{load_bvh, save_bvh};
+use daelstm_core::io::expmap_text::{load_cmu_expmap, load_h36m, save_expmap_text};
+use daelstm_core::{Axis, Motion, RotationOrder};
+
+#[derive(Subcommand)]
+pub enum DataCommand {
+    /// Skeleton, joints, frame rate, frames and the dimensions a model keeps, of a file
+    /// (`.bvh`, or exp-map `.txt` with --format) or a dataset (`h36m:DIR`, `cmu:DIR`, `bvh:DIR`).
+    Info {
+        /// A file or FORMAT:DIR.
+        path: String,
+        /// Format of a `.txt` file.
+        #[arg(long, value_enum, default_value_t = TextFormat::H36m)]
+        format: TextFormat,
+    },
+    /// Convert exp-map text to BVH (to open a clip in Blender), or BVH to exp-map text.
+    Convert {
+        /// Input: `.bvh` or exp-map `.txt`.
+        input: PathBuf,
+        /// Output: `.bvh` or `.txt`.
+        output: PathBuf,
+        /// Format of a `.txt` input.
+        #[arg(long, value_enum, default_value_t = TextFormat::H36m)]
+        format: TextFormat,
+        /// Euler order of the BVH rotation channels written.
+        #[arg(long, default_value = "ZXY")]
+        order: String,
+    },
+}
+
+/// Which exp-map text layout a `.txt` file has.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum TextFormat {
+    /// Human3.6M, 99 values a frame, 50 fps.
+    H36m,
+    /// CMU of Li et al., 117 values a frame, 120 fps.
+    Cmu,
+}
+
+pub fn run(cmd: DataCommand) -> Result<()> {
+    match cmd {
+        DataCommand::Info { path, format } => info(&path, format),
+        DataCommand::Convert {
+            input,
+            output,
+            format,
+            order,
+        } => convert(&input, &output, format, &order),
+    }
+}
+
+/// Reads a motion file by its extension.
+pub fn load(path: &Path, format: TextFormat) -> Result<Motion> {
+    let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
+    Ok(match (ext.as_deref(), format) {
+        (Some("bvh"), _) => load_bvh(path)?,
+        (Some("txt"), TextFormat::H36m) => load_h36m(path)?,
+        (Some("txt"), TextFormat::Cmu) => load_cmu_expmap(path)?,
+        _ => bail!(
+            "{}: unknown file type: expected .bvh or .txt",
+            path.display()
+        ),
+    })
+}
+
+fn info(path: &str, format: TextFormat) -> Result<()> {
+    if let Ok(spec) = path.parse::<DataSpec>()
+        && !Path::new(path).exists()
+    {
+        return dataset_info(&spec);
+    }
+    let m = load(Path::new(path), format)?;
+    print_motion(path, &[&m]);
+    Ok(())
+}
+
+fn print_motion(name: &str, motions: &[&Motion]) {
+    let m = motions[0];
+    let s = &m.skeleton;
+    let frames: usize = motions.iter().map(|m| m.num_frames()).sum();
+    println!("{name}");
+    println!(
+        "  skeleton: {} joints, {} channels; root `{}`",
+        s.len(),
+        s.num_channels(),
+        s.joints()[0].name
+    );
+    println!(
+        "  joints: {}",
+        s.joints()
+            .iter()
+            .map(|j| j.name.as_str())
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    println!(
+        "  rate: {} fps; frames: {frames} ({:.1} s)",
+        m.fps,
+        frames as f64 / m.fps
+    );
+    let views: Vec<_> = motions.iter().map(|m| m.frames.view()).collect();
+    if let Ok(n) = Normalizer::fit(Scaling::MeanStd, &views) {
+        println!(
+            "  dimensions kept (std >= 1e-4): {} of {}",
+            n.feature_dim(),
+            n.frame_dim()
+        );
+    }
+}
+
+fn dataset_info(spec: &DataSpec) -> Result<()> {
+    let index = spec.index()?;
+    println!(
+        "{} dataset at {}: {} clips, subjects {}",
+        match spec.kind {
+            DatasetKind::H36m => "Human3.6M",
+            DatasetKind::CmuExpmap => "CMU exp-map",
+            DatasetKind::Bvh => "BVH",
+        },
+        index.root.display(),
+        index.clips.len(),
+        index.subjects().join(" ")
+    );
+    if !index.missing.is_empty() {
+        println!(
+            "  missing {} files: {}",
+            index.missing.len(),
+            index.missing.join(" ")
+        );
+    }
+    // One skeleton per dataset for exp-map data; BVH folders may mix skeletons, so summarise the
+    // clips that share the first one's.
+    let motions = index
+        .clips
+        .iter()
+        .map(|c| index.load(c))
+        .collect::<Result<Vec<_>, _>>()?;
+    let same: Vec<&Motion> = motions
+        .iter()
+        .filter(|m| m.skeleton == motions[0].skeleton && m.fps == motions[0].fps)
+        .collect();
+    if same.len() < motions.len() {
+        println!(
+            "  {} clips have another skeleton or rate than the first; the summary covers {}",
+            motions.len() - same.len(),
+            same.len()
+        );
+    }
+    print_motion("  all clips", &same);
+    Ok(())
+}
+
+fn parse_order(order: &str) -> Result<RotationOrder> {
+    let axes: Vec<Axis> = order
+        .chars()
+        .map(|c| match c.to_ascii_uppercase() {
+            'X' => Ok(Axis::X),
+            'Y' => Ok(Axis::Y),
+            'Z' => Ok(Axis::Z),
+            _ => bail!("--order {order}: use three of X, Y, Z such as ZXY"),
+        })
+        .collect::<Result<_>>()?;
+    RotationOrder::ALL
+        .into_iter()
+        .find(|o| o.0.as_slice() == axes)
+        .with_context(|| format!("--order {order}: use three distinct axes such as ZXY"))
+}
+
+fn convert(input: &Path, output: &Path, format: TextFormat, order: &str) -> Result<()> {
+    let m = load(input, format)?;
+    let out_ext = output
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase());
+    match out_ext.as_deref() {
+        Some("bvh") => {
+            let euler = convert_rotations(&m, RotationFormat::Euler(parse_order(order)?))?;
+            save_bvh(&euler, output)?;
+        }
+        Some("txt") => {
+            save_expmap_text(&convert_rotations(&m, RotationFormat::ExpMap)?, output)?;
+        }
+        _ => bail!("{}: write .bvh or .txt", output.display()),
+    }
+    println!(
+        "wrote {} ({} frames at {} fps)",
+        output.display(),
+        m.num_frames(),
+        m.fps
+    );
+    Ok(())
+}

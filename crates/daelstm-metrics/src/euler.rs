@@ -1,0 +1,104 @@
+//! The Euler-angle error of Martinez et al. (2017), the protocol behind the paper's Table 2.
+
+use daelstm_core::rotation::martinez_euler;
+use daelstm_core::{Channel, JointRotation, Skeleton};
+use ndarray::{Array2, ArrayView2};
+
+/// Standard deviation over a window's ground truth below which an Euler dimension is left out.
+pub const MIN_STD: f64 = 1e-4;
+
+/// Frames (0-based, 25 fps) at which the protocol reports, and their horizons in milliseconds.
+pub const REPORT_FRAMES: [(usize, u32); 6] =
+    [(1, 80), (3, 160), (7, 320), (9, 400), (13, 560), (24, 1000)];
+
+/// Exp-map frames turned into Martinez's Euler angles: every exp-map triple through
+/// `rotmat2euler(expmap2rotmat(.))`, then the global translation and the root's rotation set to
+/// zero, since the protocol scores the pose, not where the body is or which way it faces.
+pub fn to_euler(skeleton: &Skeleton, frames: ArrayView2<f64>) -> Array2<f64> {
+    let mut out = frames.to_owned();
+    for (j, joint) in skeleton.joints().iter().enumerate() {
+        if let JointRotation::ExpMap(cols) = skeleton.rotation(j) {
+            for mut row in out.outer_iter_mut() {
+                let e = if joint.parent.is_none() {
+                    [0.0; 3]
+                } else {
+                    martinez_euler(cols.map(|c| row[c]))
+                };
+                for (c, v) in cols.into_iter().zip(e) {
+                    row[c] = v;
+                }
+            }
+        }
+        for (k, channel) in joint.channels.iter().enumerate() {
+            if matches!(channel, Channel::Position(_)) {
+                let c = skeleton.channel_range(j).start + k;
+                out.column_mut(c).fill(0.0);
+            }
+        }
+    }
+    out
+}
+
+/// Per-frame Euclidean distance between ground-truth and predicted Euler frames, over the dimensions
+/// whose ground-truth standard deviation in this window exceeds [`MIN_STD`].
+pub fn frame_errors(gt_euler: ArrayView2<f64>, pred_euler: ArrayView2<f64>) -> Vec<f64> {
+    assert_eq!(
+        gt_euler.dim(),
+        pred_euler.dim(),
+        "ground truth and prediction differ in shape"
+    );
+    let used: Vec<usize> = (0..gt_euler.ncols())
+        .filter(|&d| gt_euler.column(d).std(0.0) > MIN_STD)
+        .collect();
+    gt_euler
+        .outer_iter()
+        .zip(pred_euler.outer_iter())
+        .map(|(g, p)| {
+            used.iter()
+                .map(|&d| (g[d] - p[d]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    #[test]
+    fn identical_sequences_score_zero_and_root_is_ignored() {
+        let s = Skeleton::h36m();
+        let gt = Array2::from_shape_fn((10, 99), |(t, c)| ((t * 7 + c * 3) % 11) as f64 * 0.05);
+        let e = to_euler(&s, gt.view());
+        assert!(e.slice(ndarray::s![.., 0..6]).iter().all(|&v| v == 0.0));
+        assert!(frame_errors(e.view(), e.view()).iter().all(|&v| v == 0.0));
+        // Moving only the root changes nothing; moving a joint by a small x-rotation shows up as
+        // exactly that angle on its first Euler dimension.
+        let mut pred = gt.clone();
+        pred.column_mut(0).mapv_inplace(|v| v + 100.0);
+        pred.column_mut(4).mapv_inplace(|v| v + 0.3);
+        assert_eq!(
+            frame_errors(e.view(), to_euler(&s, pred.view()).view()),
+            vec![0.0; 10]
+        );
+    }
+
+    #[test]
+    fn error_is_the_angle_on_used_dimensions() {
+        // Joint 1 rotates about x only, by a varying angle; the prediction lags by 0.1 rad.
+        let s = Skeleton::h36m();
+        let gt = Array2::from_shape_fn((5, 99), |(t, c)| if c == 6 { 0.1 * t as f64 } else { 0.0 });
+        let pred = gt.mapv(|v| if v != 0.0 { v - 0.1 } else { v });
+        let mut pred = pred;
+        pred[[0, 6]] = -0.1;
+        let err = frame_errors(
+            to_euler(&s, gt.view()).view(),
+            to_euler(&s, pred.view()).view(),
+        );
+        for e in err {
+            assert!((e - 0.1).abs() < 1e-6, "{e}");
+        }
+    }
+}
