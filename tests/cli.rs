@@ -1,1 +1,1 @@
-
+//! The `daelstm` binary as a user runs it.
