@@ -1,1 +1,172 @@
-//! The `daelstm` binary as a user runs it.
+//! The `daelstm` binary as a user runs it: real files in, named errors for bad ones.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use daelstm_core::fk::positions;
+use daelstm_core::io::bvh::load_bvh;
+use daelstm_core::io::expmap_text::load_h36m;
+
+fn daelstm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_daelstm"))
+        .args(args)
+        .output()
+        .expect("the daelstm binary runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("daelstm-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn arg(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn data_info_describes_a_bvh_file() {
+    let o = daelstm(&["data", "info", arg(&common::fixture("cmu/131_01.bvh"))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(out.contains("31 joints, 96 channels; root `Hips`"), "{out}");
+    assert!(out.contains("rate: 120 fps; frames: 994"), "{out}");
+    assert!(out.contains("dimensions kept"), "{out}");
+}
+
+#[test]
+fn data_info_on_a_dataset_lists_missing_files() {
+    let Some(dir) = common::data("h3.6m/dataset") else { return };
+    let o = daelstm(&["data", "info", &format!("h36m:{}", dir.display())]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(out.contains("189 clips, subjects S1 S11 S5 S6 S7 S8 S9"), "{out}");
+    assert!(out.contains("missing 21 files: S5/discussion_1.txt"), "{out}");
+    assert!(out.contains("dimensions kept (std >= 1e-4): 54 of 99"), "{out}");
+}
+
+#[test]
+fn h36m_clip_converts_to_bvh_with_the_same_joint_positions() {
+    let Some(dir) = common::data("h3.6m/dataset") else { return };
+    let tmp = scratch("convert");
+    let input = dir.join("S5/walking_1.txt");
+    let bvh = tmp.join("walking_1.bvh");
+    let o = daelstm(&["data", "convert", arg(&input), arg(&bvh)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let original = positions(&load_h36m(&input).unwrap());
+    let converted = positions(&load_bvh(&bvh).unwrap());
+    let worst = (&original - &converted).iter().fold(0.0f64, |a, d| a.max(d.abs()));
+    assert!(worst < 1e-3, "joint positions moved by {worst} mm");
+    // And back to exp-map text: same frames count, loadable.
+    let txt = tmp.join("again.txt");
+    let o = daelstm(&["data", "convert", arg(&bvh), arg(&txt)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(load_h36m(&txt).unwrap().num_frames(), 3000);
+}
+
+#[test]
+fn score_prints_the_published_zero_velocity_table_and_json() {
+    let Some(dir) = common::data("h3.6m/dataset") else { return };
+    let tmp = scratch("score");
+    let json = tmp.join("score.json");
+    let o = daelstm(&[
+        "score",
+        "--baseline",
+        "zero-velocity",
+        "--data",
+        &format!("h36m:{}", dir.display()),
+        "--json",
+        arg(&json),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    for row in [
+        "| zero-velocity | 0.39 | 0.68 | 0.99 | 1.15 | 1.35 | 1.32 |",
+        "| zero-velocity | 0.27 | 0.48 | 0.73 | 0.86 | 1.04 | 1.38 |",
+        "| zero-velocity | 0.26 | 0.48 | 0.97 | 0.95 | 1.02 | 1.69 |",
+    ] {
+        assert!(out.contains(row), "missing {row} in\n{out}");
+    }
+    assert!(out.contains("### discussion (on S11: S5 lacks it)"), "{out}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(report["rows"].as_array().unwrap().len(), 4);
+    assert_eq!(report["files_missing"].as_array().unwrap().len(), 21);
+}
+
+#[test]
+fn demo_writes_bvh_files_that_load_back() {
+    let tmp = scratch("demo");
+    let o = daelstm(&["demo", "--out", arg(&tmp)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("cm per joint"), "{}", stdout(&o));
+    for name in ["seed_then_zero_velocity.bvh", "seed_then_ground_truth.bvh"] {
+        let m = load_bvh(tmp.join(name)).unwrap();
+        assert_eq!((m.skeleton.len(), m.fps), (31, 30.0));
+    }
+}
+
+/// Each bad input gives a non-zero exit and an error naming the file and, where there is one, the
+/// line and field; never a panic.
+#[test]
+fn bad_input_gives_named_errors() {
+    let tmp = scratch("bad");
+    let clip = std::fs::read_to_string(common::fixture("cmu/131_01.bvh")).unwrap();
+    let truncated = tmp.join("truncated.bvh");
+    std::fs::write(&truncated, &clip[..clip.len() * 2 / 3]).unwrap();
+    let nan = tmp.join("nan.txt");
+    let mut fields = vec!["0.0"; 99];
+    fields[17] = "nan";
+    std::fs::write(&nan, format!("{}\n{}\n", vec!["0.0"; 99].join(","), fields.join(","))).unwrap();
+    let short = tmp.join("short.txt");
+    std::fs::write(&short, vec!["0.0"; 98].join(",")).unwrap();
+    let missing = tmp.join("absent.bvh");
+    let not_a_dataset = format!("h36m:{}", tmp.display());
+    let cases: Vec<(Vec<&str>, Vec<String>)> = vec![
+        (
+            vec!["data", "info", arg(&truncated)],
+            vec![format!("{}:", truncated.display()), "truncated".into()],
+        ),
+        (
+            vec!["data", "info", arg(&nan)],
+            vec![format!("{}:2:18", nan.display()), "NaN".into()],
+        ),
+        (
+            vec!["data", "info", arg(&short)],
+            vec![format!("{}:1", short.display()), "98 values, expected 99".into()],
+        ),
+        (
+            vec!["data", "info", arg(&missing)],
+            vec![missing.display().to_string(), "No such file".into()],
+        ),
+        (
+            vec!["score", "--data", "h36n:/tmp"],
+            vec!["unknown data format `h36n`".into()],
+        ),
+        (
+            vec!["score", "--data", &not_a_dataset],
+            vec!["is this the unpacked dataset folder?".into()],
+        ),
+    ];
+    for (args, needles) in cases {
+        let o = daelstm(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        for needle in needles {
+            assert!(err.contains(&needle), "{args:?}: `{needle}` not in: {err}");
+        }
+    }
+}

@@ -5,4 +5,5 @@
 pub mod baseline;
 pub mod euler;
 pub mod h36m;
+pub mod position;
 pub mod report;
