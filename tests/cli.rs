@@ -48,18 +48,31 @@ fn data_info_describes_a_bvh_file() {
 
 #[test]
 fn data_info_on_a_dataset_lists_missing_files() {
-    let Some(dir) = common::data("h3.6m/dataset") else { return };
+    let Some(dir) = common::data("h3.6m/dataset") else {
+        return;
+    };
     let o = daelstm(&["data", "info", &format!("h36m:{}", dir.display())]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
-    assert!(out.contains("189 clips, subjects S1 S11 S5 S6 S7 S8 S9"), "{out}");
-    assert!(out.contains("missing 21 files: S5/discussion_1.txt"), "{out}");
-    assert!(out.contains("dimensions kept (std >= 1e-4): 54 of 99"), "{out}");
+    assert!(
+        out.contains("189 clips, subjects S1 S11 S5 S6 S7 S8 S9"),
+        "{out}"
+    );
+    assert!(
+        out.contains("missing 21 files: S5/discussion_1.txt"),
+        "{out}"
+    );
+    assert!(
+        out.contains("dimensions kept (std >= 1e-4): 54 of 99"),
+        "{out}"
+    );
 }
 
 #[test]
 fn h36m_clip_converts_to_bvh_with_the_same_joint_positions() {
-    let Some(dir) = common::data("h3.6m/dataset") else { return };
+    let Some(dir) = common::data("h3.6m/dataset") else {
+        return;
+    };
     let tmp = scratch("convert");
     let input = dir.join("S5/walking_1.txt");
     let bvh = tmp.join("walking_1.bvh");
@@ -67,7 +80,9 @@ fn h36m_clip_converts_to_bvh_with_the_same_joint_positions() {
     assert!(o.status.success(), "{}", stderr(&o));
     let original = positions(&load_h36m(&input).unwrap());
     let converted = positions(&load_bvh(&bvh).unwrap());
-    let worst = (&original - &converted).iter().fold(0.0f64, |a, d| a.max(d.abs()));
+    let worst = (&original - &converted)
+        .iter()
+        .fold(0.0f64, |a, d| a.max(d.abs()));
     assert!(worst < 1e-3, "joint positions moved by {worst} mm");
     // And back to exp-map text: same frames count, loadable.
     let txt = tmp.join("again.txt");
@@ -78,7 +93,9 @@ fn h36m_clip_converts_to_bvh_with_the_same_joint_positions() {
 
 #[test]
 fn score_prints_the_published_zero_velocity_table_and_json() {
-    let Some(dir) = common::data("h3.6m/dataset") else { return };
+    let Some(dir) = common::data("h3.6m/dataset") else {
+        return;
+    };
     let tmp = scratch("score");
     let json = tmp.join("score.json");
     let o = daelstm(&[
@@ -99,7 +116,10 @@ fn score_prints_the_published_zero_velocity_table_and_json() {
     ] {
         assert!(out.contains(row), "missing {row} in\n{out}");
     }
-    assert!(out.contains("### discussion (on S11: S5 lacks it)"), "{out}");
+    assert!(
+        out.contains("### discussion (on S11: S5 lacks it)"),
+        "{out}"
+    );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(report["rows"].as_array().unwrap().len(), 4);
@@ -129,7 +149,11 @@ fn bad_input_gives_named_errors() {
     let nan = tmp.join("nan.txt");
     let mut fields = vec!["0.0"; 99];
     fields[17] = "nan";
-    std::fs::write(&nan, format!("{}\n{}\n", vec!["0.0"; 99].join(","), fields.join(","))).unwrap();
+    std::fs::write(
+        &nan,
+        format!("{}\n{}\n", vec!["0.0"; 99].join(","), fields.join(",")),
+    )
+    .unwrap();
     let short = tmp.join("short.txt");
     std::fs::write(&short, vec!["0.0"; 98].join(",")).unwrap();
     let missing = tmp.join("absent.bvh");
@@ -145,7 +169,10 @@ fn bad_input_gives_named_errors() {
         ),
         (
             vec!["data", "info", arg(&short)],
-            vec![format!("{}:1", short.display()), "98 values, expected 99".into()],
+            vec![
+                format!("{}:1", short.display()),
+                "98 values, expected 99".into(),
+            ],
         ),
         (
             vec!["data", "info", arg(&missing)],

@@ -27,7 +27,12 @@ fn test_windows_are_the_published_ones() {
     for (action, starts) in expected {
         let len = |sub| {
             let clip = index.clip("S5", action, sub).unwrap();
-            index.load(clip).unwrap().resample(25.0).unwrap().num_frames()
+            index
+                .load(clip)
+                .unwrap()
+                .resample(25.0)
+                .unwrap()
+                .num_frames()
         };
         let windows = martinez_window_starts(len(1), len(2), WindowCount::Eight).unwrap();
         let got: Vec<usize> = windows.iter().map(|w| w.1).collect();
@@ -46,7 +51,9 @@ fn zero_velocity_reproduces_the_published_euler_errors() {
         ("smoking", [0.26, 0.48, 0.97, 0.95, 1.02, 1.69]),
     ];
     for (action, numbers) in published {
-        let score = protocol.score(action, |seed, n| Ok(zero_velocity(seed, n))).unwrap();
+        let score = protocol
+            .score(action, |seed, n| Ok(zero_velocity(seed, n)))
+            .unwrap();
         assert_eq!(score.subject, "S5");
         let ours: Vec<f64> = score
             .at_report_frames()
@@ -71,7 +78,9 @@ fn index_names_the_missing_files() {
         Err(Error::Missing { missing, .. }) => assert_eq!(missing, ["S5/discussion_2.txt"]),
         other => panic!("expected a Missing error, got {other:?}"),
     }
-    let Some(cmu) = common::data("cmu_mocap") else { return };
+    let Some(cmu) = common::data("cmu_mocap") else {
+        return;
+    };
     let cmu = DatasetIndex::cmu(cmu).unwrap();
     assert!(cmu.clips.len() >= 90, "{} CMU clips", cmu.clips.len());
     for clip in &cmu.clips {
@@ -84,14 +93,21 @@ fn index_names_the_missing_files() {
 fn h36m_bone_lengths_are_preserved_frame_to_frame() {
     let Some(index) = h36m() else { return };
     let skeleton = Skeleton::h36m();
-    let rest: Vec<f64> = skeleton.joints().iter().map(|j| j.offset.length()).collect();
+    let rest: Vec<f64> = skeleton
+        .joints()
+        .iter()
+        .map(|j| j.offset.length())
+        .collect();
     for (subject, action) in [("S1", "walking"), ("S5", "eating"), ("S9", "sitting")] {
         let m = load_h36m(&index.clip(subject, action, 1).unwrap().path).unwrap();
         let p = positions(&m);
         for t in (0..m.num_frames()).step_by(7) {
             let lengths = bone_lengths(&skeleton, p.slice(s![t, .., ..]));
             for (j, (l, r)) in lengths.iter().zip(&rest).enumerate().skip(1) {
-                assert!((l - r).abs() < 1e-6, "{subject} {action} frame {t} joint {j}: {l} vs {r}");
+                assert!(
+                    (l - r).abs() < 1e-6,
+                    "{subject} {action} frame {t} joint {j}: {l} vs {r}"
+                );
             }
         }
         // A walking body stays stretched out: head to foot at standing length (mm) in every frame.
@@ -101,7 +117,10 @@ fn h36m_bone_lengths_are_preserved_frame_to_frame() {
             for t in 0..m.num_frames() {
                 let d = &p.slice(s![t, head, ..]) - &p.slice(s![t, foot, ..]);
                 let h = d.dot(&d).sqrt();
-                assert!(h > 1200.0 && h < 1700.0, "{subject} frame {t}: head {h:.0} mm from foot");
+                assert!(
+                    h > 1200.0 && h < 1700.0,
+                    "{subject} frame {t}: head {h:.0} mm from foot"
+                );
             }
         }
     }
@@ -109,7 +128,9 @@ fn h36m_bone_lengths_are_preserved_frame_to_frame() {
 
 #[test]
 fn cmu_131_walk_feet_stay_near_the_floor() {
-    let Some(dir) = common::data("bvh11-cmu131") else { return };
+    let Some(dir) = common::data("bvh11-cmu131") else {
+        return;
+    };
     // The metre-scaled copy, so that thresholds read in metres.
     let m = load_bvh(dir.join("scaled_131_01.bvh")).unwrap();
     let p = positions(&m);
@@ -117,20 +138,32 @@ fn cmu_131_walk_feet_stay_near_the_floor() {
     let toes = [s.find("LeftToe").unwrap(), s.find("RightToe").unwrap()];
     let feet = [s.find("LeftAnkle").unwrap(), s.find("RightAnkle").unwrap()];
     let lowest: Vec<f64> = (0..m.num_frames())
-        .map(|t| toes.iter().chain(&feet).map(|&j| p[[t, j, 1]]).fold(f64::INFINITY, f64::min))
+        .map(|t| {
+            toes.iter()
+                .chain(&feet)
+                .map(|&j| p[[t, j, 1]])
+                .fold(f64::INFINITY, f64::min)
+        })
         .collect();
     let floor = lowest.iter().copied().fold(f64::INFINITY, f64::min);
     let head = s.find("Head").unwrap();
     let mut standing = 0;
     for (t, low) in lowest.iter().enumerate() {
         // Walking keeps a foot on the ground: the lower foot never rises 10 cm above the floor...
-        assert!(low - floor < 0.10, "frame {t}: lowest foot {:.3} m above the floor", low - floor);
+        assert!(
+            low - floor < 0.10,
+            "frame {t}: lowest foot {:.3} m above the floor",
+            low - floor
+        );
         // ...and the head is at standing height (the clip has a short crouch in the middle).
         let h = p[[t, head, 1]] - floor;
         assert!(h > 0.7 && h < 1.6, "frame {t}: head at {h:.2} m");
         standing += usize::from(h > 1.15);
     }
-    assert!(standing * 10 > m.num_frames() * 8, "standing in {standing} frames");
+    assert!(
+        standing * 10 > m.num_frames() * 8,
+        "standing in {standing} frames"
+    );
     // The figure actually walks: the root travels more than 2 m.
     let start = p.slice(s![0, 0, ..]).to_owned();
     let end = p.slice(s![m.num_frames() - 1, 0, ..]).to_owned();
@@ -141,8 +174,17 @@ fn cmu_131_walk_feet_stay_near_the_floor() {
 #[test]
 fn shipped_fixtures_load() {
     let cmu = load_bvh(common::fixture("cmu/131_01.bvh")).unwrap();
-    assert_eq!((cmu.skeleton.len(), cmu.fps, cmu.num_frames()), (31, 120.0, 994));
+    assert_eq!(
+        (cmu.skeleton.len(), cmu.fps, cmu.num_frames()),
+        (31, 120.0, 994)
+    );
     let bandai = load_bvh(common::fixture("bandai/dataset-1_walk_normal_002.bvh")).unwrap();
     assert_eq!((bandai.skeleton.len(), bandai.fps), (22, 30.0));
-    assert!(bandai.skeleton.joints().iter().all(|j| j.channels.len() == 6));
+    assert!(
+        bandai
+            .skeleton
+            .joints()
+            .iter()
+            .all(|j| j.channels.len() == 6)
+    );
 }

@@ -43,14 +43,18 @@ pub fn run(args: DemoArgs) -> Result<()> {
     );
     let m = clip.resample(args.fps)?;
     let seed_end = args.start + args.seed_frames;
-    let horizon = m.num_frames().checked_sub(seed_end).filter(|&h| h > 0).with_context(|| {
-        format!(
-            "--start {} + --seed-frames {} leave no frames to predict in a clip of {}",
-            args.start,
-            args.seed_frames,
-            m.num_frames()
-        )
-    })?;
+    let horizon = m
+        .num_frames()
+        .checked_sub(seed_end)
+        .filter(|&h| h > 0)
+        .with_context(|| {
+            format!(
+                "--start {} + --seed-frames {} leave no frames to predict in a clip of {}",
+                args.start,
+                args.seed_frames,
+                m.num_frames()
+            )
+        })?;
     let seed = m.slice(args.start..seed_end)?;
     let truth = m.slice(seed_end..seed_end + horizon)?;
     let predicted = Motion::new(
@@ -61,10 +65,14 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let error = cm_per_joint(&truth, &predicted)?;
     println!(
         "seed: frames {}..{} at {} fps; predicting {horizon} frames ({:.1} s) with the zero-velocity baseline",
-        args.start, seed_end, m.fps,
+        args.start,
+        seed_end,
+        m.fps,
         horizon as f64 / m.fps
     );
-    println!("\n| horizon | cm per joint, root travel included (skeleton scaled to 1.7 m) |\n|---:|---:|");
+    println!(
+        "\n| horizon | cm per joint, root travel included (skeleton scaled to 1.7 m) |\n|---:|---:|"
+    );
     for secs in [0.5, 1.0, 2.0, 4.0] {
         let f = (secs * m.fps).round() as usize;
         if f >= 1 && f <= horizon {
