@@ -188,3 +188,46 @@ fn shipped_fixtures_load() {
             .all(|j| j.channels.len() == 6)
     );
 }
+
+#[test]
+fn bandai_fk_is_plausible_on_every_clip() {
+    let Some(dir) = common::data("dataset-1/data") else {
+        return;
+    };
+    let index = DatasetIndex::bvh(dir).unwrap();
+    assert_eq!(index.clips.len(), 174);
+    let (mut above, mut frames) = (0, 0);
+    for clip in &index.clips {
+        let m = index.load(clip).unwrap();
+        let p = positions(&m);
+        let s = &m.skeleton;
+        let (hips, head) = (s.find("Hips").unwrap(), s.find("Head").unwrap());
+        let first = bone_lengths(s, p.slice(s![0, .., ..]));
+        let mut head_above_hips = 0;
+        for t in 0..m.num_frames() {
+            // Below the hips the position channels repeat the offsets: rigid bones.
+            let lengths = bone_lengths(s, p.slice(s![t, .., ..]));
+            for j in (hips + 1)..s.len() {
+                assert!(
+                    (lengths[j] - first[j]).abs() < 1e-3,
+                    "{}: bone {j} stretches",
+                    clip.action
+                );
+            }
+            head_above_hips += usize::from(p[[t, head, 1]] > p[[t, hips, 1]] + 30.0);
+        }
+        // y is up and units are cm: every clip starts standing, head well above the hips.
+        assert!(
+            p[[0, head, 1]] > p[[0, hips, 1]] + 30.0,
+            "{} starts upside down",
+            clip.action
+        );
+        above += head_above_hips;
+        frames += m.num_frames();
+    }
+    // ...and stays so in nearly all frames (bows and crouches are the exceptions).
+    assert!(
+        above * 10 >= frames * 9,
+        "head above hips in {above} of {frames} frames"
+    );
+}

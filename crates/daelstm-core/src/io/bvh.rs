@@ -1061,11 +1061,14 @@ mod tests {
         let root = data_dir();
         let (bandai, cmu) = (root.join("dataset-1/data"), root.join("bvh11-cmu131"));
         if !bandai.is_dir() || !cmu.is_dir() {
-            eprintln!(
-                "skipping: {} or {} not found; run scripts/fetch-data.sh",
+            let msg = format!(
+                "{} or {} not found; run scripts/fetch-data.sh",
                 bandai.display(),
                 cmu.display()
             );
+            // scripts/test sets this whenever it unpacked the archives: then absence is a failure.
+            assert!(std::env::var_os("DAELSTM_REQUIRE_DATA").is_none(), "{msg}");
+            eprintln!("SKIPPED: {msg}");
             return;
         }
         let tmp = std::env::temp_dir().join(format!("daelstm-bvh-test-{}", std::process::id()));
