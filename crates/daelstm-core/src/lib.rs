@@ -12,6 +12,7 @@ pub mod error;
 pub mod features;
 pub mod fk;
 pub mod io;
+pub mod model;
 pub mod motion;
 pub mod rotation;
 pub mod skeleton;

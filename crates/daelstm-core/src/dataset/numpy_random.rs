@@ -49,6 +49,13 @@ impl RandomState {
         y ^ (y >> 18)
     }
 
+    /// `random_sample()`: uniform in `[0, 1)` with 53 random bits, numpy's recipe.
+    pub fn random_sample(&mut self) -> f64 {
+        let a = (self.next_u32() >> 5) as f64;
+        let b = (self.next_u32() >> 6) as f64;
+        (a * 67_108_864.0 + b) / 9_007_199_254_740_992.0
+    }
+
     /// `randint(low, high)`: uniform in `[low, high)`. Like numpy's legacy path, draws 32-bit words,
     /// masks them to the smallest all-ones mask covering the range, and rejects values past it.
     ///
@@ -98,6 +105,14 @@ mod tests {
         assert_eq!(rng.randint(-5, 100), NUMPY_LAST);
     }
 
+    #[test]
+    fn random_sample_matches_numpy() {
+        // python3 -c "import numpy as np; print(np.random.RandomState(7).random_sample(2).tolist())"
+        let mut rng = RandomState::new(7);
+        assert_eq!([rng.random_sample(), rng.random_sample()], NUMPY_SAMPLES);
+    }
+
+    const NUMPY_SAMPLES: [f64; 2] = [0.07630828937395717, 0.7799187922401146];
     const NUMPY_DRAWS: [i64; 4] = [1087, 1180, 1329, 955];
     const NUMPY_LAST: i64 = 55;
 }
