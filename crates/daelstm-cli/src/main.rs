@@ -6,6 +6,7 @@
 mod data;
 mod demo;
 mod score;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +24,8 @@ enum Command {
     Data(data::DataCommand),
     /// Score predictors on a benchmark (today: the zero-velocity baseline on Human3.6M).
     Score(score::ScoreArgs),
+    /// Train a model into a run folder (resumes an interrupted run in the same folder).
+    Train(train::TrainArgs),
     /// Run the demo on the clip that ships with daelstm: load, inspect, convert, write BVH.
     Demo(demo::DemoArgs),
 }
@@ -33,6 +36,7 @@ fn main() -> std::process::ExitCode {
         Command::Data(cmd) => data::run(cmd),
         Command::Score(args) => score::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Train(args) => train::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

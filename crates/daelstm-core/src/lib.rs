@@ -16,6 +16,7 @@ pub mod model;
 pub mod motion;
 pub mod rotation;
 pub mod skeleton;
+pub mod train;
 
 pub use error::{Error, Result};
 pub use motion::Motion;

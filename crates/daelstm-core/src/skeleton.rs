@@ -191,6 +191,17 @@ impl Skeleton {
         self.starts[j]..self.starts[j + 1]
     }
 
+    /// Whether `other` has the same joints, hierarchy and channels (offsets may differ): frames of
+    /// the two mean the same thing, so a model can learn from both.
+    pub fn same_layout(&self, other: &Skeleton) -> bool {
+        self.joints.len() == other.joints.len()
+            && self
+                .joints
+                .iter()
+                .zip(&other.joints)
+                .all(|(a, b)| a.name == b.name && a.parent == b.parent && a.channels == b.channels)
+    }
+
     /// The index of the joint called `name`.
     pub fn find(&self, name: &str) -> Option<usize> {
         self.joints.iter().position(|j| j.name == name)

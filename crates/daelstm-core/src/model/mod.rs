@@ -2,4 +2,6 @@
 //! (`Device::flex()` on the CPU), so a GPU backend is a feature flag away.
 
 pub mod dae;
+pub mod erd;
 pub mod joint_dropout;
+pub mod lstm;

@@ -1,0 +1,153 @@
+//! `daelstm train`: train a model into a run folder, with a progress bar per epoch. Running the same
+//! command again on the same `--out` resumes after the last finished epoch.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use burn::prelude::Device;
+use clap::{Args, ValueEnum};
+use daelstm_core::dataset::DataSpec;
+use daelstm_core::features::Scaling;
+use daelstm_core::model::dae::DaeConfig;
+use daelstm_core::train::checkpoint::RunDir;
+use daelstm_core::train::dae::train_dae;
+use daelstm_core::train::data::TrainData;
+use daelstm_core::train::{EpochSummary, Progress, TrainConfig, TrainJob};
+use indicatif::{ProgressBar, ProgressStyle};
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// The model to train (the D-AE today; LSTM-3LR, ERD and DAE-LSTM are on their way).
+    #[arg(long, value_enum)]
+    model: ModelKind,
+    /// The data: `h36m:DIR`, `cmu:DIR` or `bvh:DIR`.
+    #[arg(long)]
+    data: String,
+    /// Model sizes: `paper` (D-AE 3 x 3000) or `cpu` (D-AE 3 x 1024, trains on 2 cores).
+    #[arg(long, value_enum, default_value_t = Preset::Cpu)]
+    preset: Preset,
+    /// The run folder (weights, configs, log); an existing run there is resumed.
+    #[arg(long)]
+    out: PathBuf,
+    /// Epochs (default: the paper's 20).
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Batches per epoch (default: one pass over the training frames).
+    #[arg(long)]
+    batches_per_epoch: Option<usize>,
+    /// Batch size.
+    #[arg(long)]
+    batch_size: Option<usize>,
+    /// Initial learning rate.
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 1)]
+    seed: u32,
+    /// Resample the data to this frame rate (default: 25 fps for Human3.6M, the file's own else).
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Stop after this many epochs; the same command later carries on from there.
+    #[arg(long)]
+    stop_after: Option<usize>,
+    /// Width of the D-AE's hidden layers (overrides the preset).
+    #[arg(long)]
+    hidden: Option<usize>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ModelKind {
+    /// The Dropout Autoencoder (section 3.1).
+    Dae,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Preset {
+    /// The paper's sizes.
+    Paper,
+    /// Smaller sizes for a 2-core CPU.
+    Cpu,
+}
+
+/// Progress bars: one per epoch, with the running loss and an ETA.
+struct Bars {
+    bar: Option<ProgressBar>,
+}
+
+impl Progress for Bars {
+    fn start_epoch(&mut self, epoch: usize, epochs: usize, batches: usize) {
+        let bar = ProgressBar::new(batches as u64);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "epoch {prefix} [{bar:30}] {pos}/{len} batches, loss {msg} ({elapsed} < {eta})",
+            )
+            .expect("the template is valid")
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(format!("{epoch}/{epochs}"));
+        self.bar = Some(bar);
+    }
+
+    fn batch(&mut self, loss: f64) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(format!("{loss:.4}"));
+            bar.inc(1);
+        }
+    }
+
+    fn end_epoch(&mut self, s: &EpochSummary) {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+        println!(
+            "epoch {:>3}: train {:.4}, validation {:.4}, lr {:.1e}, noise {}, dropout {} ({:.1} s)",
+            s.epoch, s.train_loss, s.valid_loss, s.lr, s.noise, s.dropout, s.seconds
+        );
+    }
+}
+
+pub fn run(args: TrainArgs) -> Result<()> {
+    let spec: DataSpec = args.data.parse()?;
+    let mut train = TrainConfig::dae_paper();
+    train.seed = args.seed;
+    train.epochs = args.epochs.unwrap_or(train.epochs);
+    train.batch_size = args.batch_size.unwrap_or(train.batch_size);
+    train.batches_per_epoch = args.batches_per_epoch.or(train.batches_per_epoch);
+    train.learning_rate = args.lr.unwrap_or(train.learning_rate);
+    let data = TrainData::load(&spec, args.fps, Scaling::MinMax, args.seed)?;
+    println!("data: {}", data.description);
+    let command: Vec<String> = std::env::args().collect();
+    let device = Device::flex().autodiff();
+    let run = RunDir::new(&args.out);
+    match args.model {
+        ModelKind::Dae => {
+            let hidden = args.hidden.unwrap_or(match args.preset {
+                Preset::Paper => 3000,
+                Preset::Cpu => 1024,
+            });
+            let config = DaeConfig::new(data.normalizer.feature_dim()).with_hidden(hidden);
+            if let Some(state) = run.state()? {
+                println!(
+                    "resuming {} after epoch {}",
+                    args.out.display(),
+                    state.epoch
+                );
+            }
+            let job = TrainJob {
+                run: &run,
+                data: &data,
+                train: &train,
+                command: &command,
+                data_spec: &args.data,
+                device: &device,
+                stop_after: args.stop_after,
+            };
+            train_dae(&job, &config, &mut Bars { bar: None })?;
+        }
+    }
+    println!(
+        "run saved in {} (run.json, model-*.bpk, log.jsonl)",
+        args.out.display()
+    );
+    Ok(())
+}

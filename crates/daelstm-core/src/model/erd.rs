@@ -1,0 +1,185 @@
+//! The Encoder-Recurrent-Decoder of Fragkiadaki et al. (2015), a baseline of the paper's tables,
+//! as configured in the S-RNN code of Jain et al. for Human3.6M: a pose encoder (FC 500 ReLU, FC
+//! 500 linear), two stacked LSTM layers of 1000 units, and a pose decoder (FC 500 ReLU, FC 100
+//! ReLU, linear output). Unlike the LSTM-3LR it lets the recurrent layers work on a learnt pose
+//! embedding instead of the raw features.
+//!
+//! The recurrence, its state and the loss are those of [`super::lstm`].
+
+use super::lstm::{StackState, forward_stack, next_pose_loss, stacked_lstm};
+use burn::nn::{Linear, LinearConfig, Lstm};
+use burn::prelude::*;
+use burn::tensor::activation::relu;
+
+/// Hyperparameters of the ERD.
+#[derive(Config, Debug)]
+pub struct ErdConfig {
+    /// Model features per pose (the normaliser's kept dimensions).
+    pub features: usize,
+    /// Units of both encoder layers (S-RNN code: 500).
+    #[config(default = 500)]
+    pub encoder: usize,
+    /// Units of each LSTM layer (S-RNN code: 1000).
+    #[config(default = 1000)]
+    pub lstm_hidden: usize,
+    /// Stacked LSTM layers (S-RNN code: 2).
+    #[config(default = 2)]
+    pub lstm_layers: usize,
+    /// Units of the decoder's ReLU layers, in order (S-RNN code: 500 then 100).
+    #[config(default = "vec![500, 100]")]
+    pub decoder: Vec<usize>,
+}
+
+impl ErdConfig {
+    /// An ERD with fresh weights on `device`.
+    pub fn init(&self, device: &Device) -> Erd {
+        let mut width = self.lstm_hidden;
+        let decoder = self
+            .decoder
+            .iter()
+            .map(|&units| {
+                let layer = LinearConfig::new(width, units).init(device);
+                width = units;
+                layer
+            })
+            .collect();
+        Erd {
+            encoder_hidden: LinearConfig::new(self.features, self.encoder).init(device),
+            encoder_output: LinearConfig::new(self.encoder, self.encoder).init(device),
+            lstm: stacked_lstm(self.encoder, self.lstm_hidden, self.lstm_layers, device),
+            decoder,
+            output: LinearConfig::new(width, self.features).init(device),
+        }
+    }
+}
+
+/// The ERD's recurrent state: that of its LSTM layers.
+pub type ErdState = StackState;
+
+/// The ERD: encoder, stacked LSTM, decoder.
+#[derive(Module, Debug)]
+pub struct Erd {
+    /// First encoder layer (ReLU).
+    encoder_hidden: Linear,
+    /// Second encoder layer, linear: the pose embedding the LSTM reads.
+    encoder_output: Linear,
+    lstm: Vec<Lstm>,
+    /// Decoder layers (ReLU).
+    decoder: Vec<Linear>,
+    /// Linear map to the next pose.
+    output: Linear,
+}
+
+impl Erd {
+    /// Runs poses `[batch, time, features]` through the network, starting from `state` (zeros if
+    /// `None`). Output `[batch, time, features]`: the prediction at `t` is for frame `t + 1`. Also
+    /// returns the state after the last frame.
+    pub fn forward(&self, poses: Tensor<3>, state: Option<ErdState>) -> (Tensor<3>, ErdState) {
+        let embedded = self
+            .encoder_output
+            .forward(relu(self.encoder_hidden.forward(poses)));
+        let (hidden, state) = forward_stack(&self.lstm, embedded, state);
+        let decoded = self
+            .decoder
+            .iter()
+            .fold(hidden, |x, layer| relu(layer.forward(x)));
+        (self.output.forward(decoded), state)
+    }
+
+    /// One frame `[batch, features]`: predicts the next one and returns the updated state. A
+    /// sequence fed frame by frame gives the same predictions as one [`Self::forward`] over it.
+    pub fn step(&self, pose: Tensor<2>, state: Option<ErdState>) -> (Tensor<2>, ErdState) {
+        let (next, state) = self.forward(pose.unsqueeze_dim(1), state);
+        (next.squeeze_dim(1), state)
+    }
+
+    /// Equation 2 over sequences `[batch, time, features]`, starting from a zero state; see
+    /// [`next_pose_loss`].
+    pub fn loss(&self, poses: Tensor<3>) -> Tensor<1> {
+        next_pose_loss(poses, |seen| self.forward(seen, None).0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::lstm::tests::{max_abs_diff, sinusoids, train, zero_velocity_loss};
+    use burn::tensor::Distribution;
+
+    fn small(device: &Device) -> Erd {
+        ErdConfig::new(6)
+            .with_encoder(24)
+            .with_lstm_hidden(32)
+            .with_lstm_layers(2)
+            .with_decoder(vec![24, 12])
+            .init(device)
+    }
+
+    #[test]
+    fn shapes() {
+        let device = Device::flex();
+        let model = small(&device);
+        let poses = Tensor::random([4, 7, 6], Distribution::Default, &device);
+        let (out, state) = model.forward(poses.clone(), None);
+        assert_eq!(out.dims(), [4, 7, 6]);
+        assert_eq!(state.0.len(), 2);
+        for layer in &state.0 {
+            assert_eq!(layer.cell.dims(), [4, 32]);
+            assert_eq!(layer.hidden.dims(), [4, 32]);
+        }
+        let (next, state) = model.step(poses.slice(s![.., 0, ..]).squeeze_dim(1), Some(state));
+        assert_eq!(next.dims(), [4, 6]);
+        assert_eq!(state.0.len(), 2);
+        assert_eq!(model.loss(Tensor::zeros([4, 7, 6], &device)).dims(), [1]);
+    }
+
+    #[test]
+    fn default_sizes_are_the_s_rnn_codes() {
+        let config = ErdConfig::new(54);
+        assert_eq!(config.encoder, 500);
+        assert_eq!(config.lstm_hidden, 1000);
+        assert_eq!(config.lstm_layers, 2);
+        assert_eq!(config.decoder, vec![500, 100]);
+    }
+
+    #[test]
+    fn stepping_matches_forward() {
+        let device = Device::flex();
+        device.seed(5);
+        let model = small(&device);
+        let poses = Tensor::random([3, 12, 6], Distribution::Default, &device);
+        let (whole, _) = model.forward(poses.clone(), None);
+        let mut state = None;
+        let mut outputs = Vec::new();
+        for t in 0..12 {
+            let frame = poses.clone().slice(s![.., t, ..]).squeeze_dim(1);
+            let (next, s) = model.step(frame, state);
+            outputs.push(next);
+            state = Some(s);
+        }
+        let diff = max_abs_diff(whole, Tensor::stack::<3>(outputs, 1));
+        eprintln!("ERD step vs forward: outputs {diff:e}");
+        assert!(diff < 1e-5, "outputs differ by {diff}");
+    }
+
+    #[test]
+    fn learns_sinusoids_better_than_zero_velocity() {
+        let device = Device::flex().autodiff();
+        device.seed(13);
+        let model = small(&device);
+        let data = sinusoids(8, 30, 6, &device);
+        let zero_velocity = zero_velocity_loss(data.clone());
+        let (_, initial, last) = train(model, |m, x| m.loss(x), data, 300, 1e-2);
+        eprintln!(
+            "ERD loss: initial {initial:.4}, after training {last:.5} ({:.2}% of initial), \
+             zero-velocity {zero_velocity:.5}",
+            100.0 * last / initial
+        );
+        // Measured: initial 1.800, trained 0.00135 (0.08%), zero-velocity 0.0885.
+        assert!(last < 0.2 * initial, "loss {last} vs initial {initial}");
+        assert!(
+            last < 0.25 * zero_velocity,
+            "loss {last} vs zero-velocity {zero_velocity}"
+        );
+    }
+}

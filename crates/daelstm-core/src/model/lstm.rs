@@ -1,0 +1,276 @@
+//! The LSTM-3LR (section 3.2): three stacked LSTM layers and a linear read-out that predict the
+//! next pose from the poses so far. The paper uses the deterministic parametrisation (no mixture
+//! density output), trained with the Euclidean loss of equation 2; at inference its every
+//! prediction is filtered by the D-AE before it is fed back (section 3.3).
+//!
+//! The stacked-LSTM plumbing ([`StackState`], [`stacked_lstm`], [`forward_stack`]) and the loss
+//! ([`next_pose_loss`]) are shared with the ERD baseline in [`super::erd`], which puts the same
+//! kind of stack between its encoder and decoder.
+
+use burn::nn::{Linear, LinearConfig, Lstm, LstmConfig, LstmState};
+use burn::prelude::*;
+
+/// Hyperparameters of the LSTM-3LR.
+#[derive(Config, Debug)]
+pub struct Lstm3Config {
+    /// Model features per pose (the normaliser's kept dimensions).
+    pub features: usize,
+    /// Units of each LSTM layer (the paper, after Fragkiadaki et al.: 1000).
+    #[config(default = 1000)]
+    pub hidden: usize,
+    /// Stacked LSTM layers (the paper: 3).
+    #[config(default = 3)]
+    pub layers: usize,
+}
+
+impl Lstm3Config {
+    /// An LSTM-3LR with fresh weights on `device`.
+    pub fn init(&self, device: &Device) -> Lstm3 {
+        Lstm3 {
+            layers: stacked_lstm(self.features, self.hidden, self.layers, device),
+            output: LinearConfig::new(self.hidden, self.features).init(device),
+        }
+    }
+}
+
+/// The recurrent state of a stack of LSTM layers: one (cell, hidden) pair per layer, bottom layer
+/// first, each tensor `[batch, hidden]`. Carry it from one call to the next to continue a sequence.
+#[derive(Clone, Debug)]
+pub struct StackState(pub Vec<LstmState<2>>);
+
+/// The LSTM-3LR's recurrent state: that of its three layers.
+pub type Lstm3State = StackState;
+
+/// The LSTM-3LR: stacked LSTM layers, then a linear map from the top layer's hidden state to the
+/// next pose. The read-out is linear because poses are regressed, not classified.
+#[derive(Module, Debug)]
+pub struct Lstm3 {
+    layers: Vec<Lstm>,
+    output: Linear,
+}
+
+impl Lstm3 {
+    /// Runs poses `[batch, time, features]` through the network, starting from `state` (zeros if
+    /// `None`). Output `[batch, time, features]`: the prediction at `t` is for frame `t + 1`. Also
+    /// returns the state after the last frame.
+    pub fn forward(&self, poses: Tensor<3>, state: Option<Lstm3State>) -> (Tensor<3>, Lstm3State) {
+        let (hidden, state) = forward_stack(&self.layers, poses, state);
+        (self.output.forward(hidden), state)
+    }
+
+    /// One frame `[batch, features]`: predicts the next one and returns the updated state. A
+    /// sequence fed frame by frame gives the same predictions as one [`Self::forward`] over it.
+    pub fn step(&self, pose: Tensor<2>, state: Option<Lstm3State>) -> (Tensor<2>, Lstm3State) {
+        let (next, state) = self.forward(pose.unsqueeze_dim(1), state);
+        (next.squeeze_dim(1), state)
+    }
+
+    /// Equation 2 over sequences `[batch, time, features]`, starting from a zero state; see
+    /// [`next_pose_loss`].
+    pub fn loss(&self, poses: Tensor<3>) -> Tensor<1> {
+        next_pose_loss(poses, |seen| self.forward(seen, None).0)
+    }
+}
+
+/// `layers` LSTM layers of `hidden` units, the first reading `input` features, the others the
+/// layer below. Batch-first, like the rest of the crate's tensors.
+pub fn stacked_lstm(input: usize, hidden: usize, layers: usize, device: &Device) -> Vec<Lstm> {
+    (0..layers)
+        .map(|i| {
+            let width = if i == 0 { input } else { hidden };
+            LstmConfig::new(width, hidden, true).init(device)
+        })
+        .collect()
+}
+
+/// Runs `x` `[batch, time, input]` up a stack of LSTM layers, each starting from its part of
+/// `state` (zeros if `None`). Returns the top layer's hidden states `[batch, time, hidden]` and
+/// every layer's final state.
+///
+/// The whole sequence goes through one layer before the next starts: burn's `Lstm` is a single
+/// layer, and this order gives the same numbers as interleaving the layers frame by frame.
+pub fn forward_stack(
+    layers: &[Lstm],
+    x: Tensor<3>,
+    state: Option<StackState>,
+) -> (Tensor<3>, StackState) {
+    let initial = match state {
+        Some(StackState(states)) => {
+            assert_eq!(
+                states.len(),
+                layers.len(),
+                "state has {} layers, the stack {}",
+                states.len(),
+                layers.len()
+            );
+            states.into_iter().map(Some).collect()
+        }
+        None => vec![None; layers.len()],
+    };
+    let mut finals = Vec::with_capacity(layers.len());
+    let top = layers.iter().zip(initial).fold(x, |x, (layer, state)| {
+        let (hidden, last) = layer.forward(x, state);
+        finals.push(last);
+        hidden
+    });
+    (top, StackState(finals))
+}
+
+/// Equation 2 for a next-pose predictor: `predict` sees frames `0..T-1` of `poses`
+/// `[batch, T, features]` and its output is compared with frames `1..T`. The squared Euclidean
+/// error is summed over features and averaged over batch and time, so the value does not grow
+/// with the window length or batch size. Needs `T >= 2`.
+pub fn next_pose_loss(poses: Tensor<3>, predict: impl FnOnce(Tensor<3>) -> Tensor<3>) -> Tensor<1> {
+    let [_, time, _] = poses.dims();
+    assert!(time >= 2, "the next-pose loss needs two frames, got {time}");
+    let seen = poses.clone().slice(s![.., 0..time - 1, ..]);
+    let target = poses.slice(s![.., 1..time, ..]);
+    let diff = predict(seen) - target;
+    diff.powi_scalar(2).sum_dim(2).mean()
+}
+
+/// Helpers shared by this module's tests and [`super::erd`]'s.
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use burn::module::Module;
+    use burn::optim::{AdamConfig, GradientsParams};
+    use burn::tensor::{Distribution, TensorData};
+    use std::time::Instant;
+
+    /// Sinusoids of different phases and frequencies, one start phase per sequence:
+    /// `[batch, time, features]`, values in about `[0.1, 0.9]` like min-max normalised poses.
+    pub(crate) fn sinusoids(
+        batch: usize,
+        time: usize,
+        features: usize,
+        device: &Device,
+    ) -> Tensor<3> {
+        let mut values = Vec::with_capacity(batch * time * features);
+        for b in 0..batch {
+            let start = b as f32 * 0.7;
+            for t in 0..time {
+                for k in 0..features {
+                    // A period of 12-20 frames: the zero-velocity predictor, which is right for
+                    // slow motion, is far from perfect here.
+                    let omega = std::f32::consts::TAU / (12.0 + 2.0 * (k % 5) as f32);
+                    let phase = k as f32 * 0.9;
+                    values.push(0.5 + 0.4 * (omega * t as f32 + phase + start).sin());
+                }
+            }
+        }
+        Tensor::from_data(TensorData::new(values, [batch, time, features]), device)
+    }
+
+    /// Equation 2 for the zero-velocity predictor (frame `t + 1` = frame `t`).
+    pub(crate) fn zero_velocity_loss(poses: Tensor<3>) -> f32 {
+        next_pose_loss(poses, |seen| seen).into_scalar()
+    }
+
+    /// Largest absolute difference between two tensors of the same shape.
+    pub(crate) fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
+        (a - b).abs().max().into_scalar()
+    }
+
+    /// `steps` full-batch Adam steps at learning rate `lr` on `data`. Returns the trained model and
+    /// the loss before the first and after the last step.
+    pub(crate) fn train<M: Module>(
+        mut model: M,
+        loss: impl Fn(&M, Tensor<3>) -> Tensor<1>,
+        data: Tensor<3>,
+        steps: usize,
+        lr: f64,
+    ) -> (M, f32, f32) {
+        let mut optim = AdamConfig::new().init();
+        let started = Instant::now();
+        let initial: f32 = loss(&model, data.clone()).into_scalar();
+        for _ in 0..steps {
+            let l = loss(&model, data.clone());
+            let grads = GradientsParams::from_grads(l.backward(), &model);
+            model = optim.step(lr, model, grads);
+        }
+        let last: f32 = loss(&model, data).into_scalar();
+        eprintln!("{steps} Adam steps in {:.1?}", started.elapsed());
+        (model, initial, last)
+    }
+
+    fn small(device: &Device) -> Lstm3 {
+        Lstm3Config::new(6)
+            .with_hidden(16)
+            .with_layers(3)
+            .init(device)
+    }
+
+    #[test]
+    fn shapes() {
+        let device = Device::flex();
+        let model = small(&device);
+        let poses = Tensor::random([4, 7, 6], Distribution::Default, &device);
+        let (out, state) = model.forward(poses.clone(), None);
+        assert_eq!(out.dims(), [4, 7, 6]);
+        assert_eq!(state.0.len(), 3);
+        for layer in &state.0 {
+            assert_eq!(layer.cell.dims(), [4, 16]);
+            assert_eq!(layer.hidden.dims(), [4, 16]);
+        }
+        let (next, state) = model.step(poses.slice(s![.., 0, ..]).squeeze_dim(1), Some(state));
+        assert_eq!(next.dims(), [4, 6]);
+        assert_eq!(state.0.len(), 3);
+        assert_eq!(model.loss(Tensor::zeros([4, 7, 6], &device)).dims(), [1]);
+    }
+
+    #[test]
+    fn stepping_matches_forward() {
+        let device = Device::flex();
+        device.seed(3);
+        let model = small(&device);
+        let poses = Tensor::random([3, 12, 6], Distribution::Default, &device);
+        let (whole, whole_state) = model.forward(poses.clone(), None);
+        let mut state = None;
+        let mut outputs = Vec::new();
+        for t in 0..12 {
+            let frame = poses.clone().slice(s![.., t, ..]).squeeze_dim(1);
+            let (next, s) = model.step(frame, state);
+            outputs.push(next);
+            state = Some(s);
+        }
+        let stepped = Tensor::stack::<3>(outputs, 1);
+        let diff = max_abs_diff(whole, stepped);
+        let state = state.unwrap();
+        let state_diff = (0..3)
+            .map(|l| {
+                let (a, b) = (&whole_state.0[l], &state.0[l]);
+                max_abs_diff(a.cell.clone(), b.cell.clone())
+                    .max(max_abs_diff(a.hidden.clone(), b.hidden.clone()))
+            })
+            .fold(0.0f32, f32::max);
+        eprintln!("LSTM-3LR step vs forward: outputs {diff:e}, final state {state_diff:e}");
+        assert!(diff < 1e-5, "outputs differ by {diff}");
+        assert!(state_diff < 1e-5, "states differ by {state_diff}");
+    }
+
+    #[test]
+    fn learns_sinusoids_better_than_zero_velocity() {
+        let device = Device::flex().autodiff();
+        device.seed(11);
+        let model = Lstm3Config::new(6)
+            .with_hidden(32)
+            .with_layers(3)
+            .init(&device);
+        let data = sinusoids(8, 30, 6, &device);
+        let zero_velocity = zero_velocity_loss(data.clone());
+        let (_, initial, last) = train(model, |m, x| m.loss(x), data, 300, 1e-2);
+        eprintln!(
+            "LSTM-3LR loss: initial {initial:.4}, after training {last:.5} ({:.2}% of initial), \
+             zero-velocity {zero_velocity:.5}",
+            100.0 * last / initial
+        );
+        // Measured: initial 2.111, trained 0.00022 (0.01%), zero-velocity 0.0885. The margin to the
+        // zero-velocity loss is wide: the next frame is a fixed linear function of the current one.
+        assert!(last < 0.2 * initial, "loss {last} vs initial {initial}");
+        assert!(
+            last < 0.25 * zero_velocity,
+            "loss {last} vs zero-velocity {zero_velocity}"
+        );
+    }
+}

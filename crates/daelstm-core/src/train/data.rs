@@ -1,0 +1,151 @@
+//! Training data: clips of a dataset turned into normalised feature matrices, split into training
+//! and validation parts.
+
+use std::sync::Arc;
+
+use ndarray::{Array2, s};
+
+use crate::dataset::numpy_random::RandomState;
+use crate::dataset::{DataSpec, DatasetKind, H36M_TRAIN_SUBJECTS};
+use crate::error::{Error, Result};
+use crate::features::{Normalizer, Scaling};
+use crate::skeleton::Skeleton;
+
+/// Share of each clip (Human3.6M, CMU) or of the files (BVH) held out for validation.
+pub const VALIDATION_SHARE: f64 = 0.1;
+
+/// Normalised clips, ready for batching.
+#[derive(Clone, Debug)]
+pub struct TrainData {
+    /// The skeleton every clip shares.
+    pub skeleton: Arc<Skeleton>,
+    /// Frame rate after resampling.
+    pub fps: f64,
+    /// Statistics of the training frames.
+    pub normalizer: Normalizer,
+    /// Training clips, `[frames, features]`.
+    pub train: Vec<Array2<f32>>,
+    /// Validation clips, `[frames, features]`.
+    pub valid: Vec<Array2<f32>>,
+    /// What was used, for logs and checkpoints.
+    pub description: String,
+}
+
+impl TrainData {
+    /// Loads `spec`. Human3.6M: the training subjects (S1 S6 S7 S8 S9 S11) at 25 fps, the last
+    /// tenth of every clip for validation, so that every action is validated and S5 stays unseen.
+    /// CMU: the `train` split, likewise. BVH: every file with the first file's skeleton, resampled
+    /// to `fps` when given, a tenth of the files (at least one) drawn with `seed` for validation.
+    pub fn load(spec: &DataSpec, fps: Option<f64>, scaling: Scaling, seed: u32) -> Result<Self> {
+        let index = spec.index()?;
+        let clips: Vec<_> = index
+            .clips
+            .iter()
+            .filter(|c| match spec.kind {
+                DatasetKind::H36m => H36M_TRAIN_SUBJECTS
+                    .iter()
+                    .any(|s| c.subject == format!("S{s}")),
+                DatasetKind::CmuExpmap => c.subject == "train",
+                DatasetKind::Bvh => true,
+            })
+            .collect();
+        let target_fps = match spec.kind {
+            DatasetKind::H36m => Some(fps.unwrap_or(25.0)),
+            _ => fps,
+        };
+        let mut motions = Vec::with_capacity(clips.len());
+        for clip in &clips {
+            let m = index.load(clip)?;
+            motions.push(match target_fps {
+                Some(f) => m.resample(f)?,
+                None => m,
+            });
+        }
+        let first = motions.first().ok_or_else(|| {
+            Error::invalid(spec.dir.display().to_string(), "no training clips found")
+        })?;
+        let (skeleton, rate) = (first.skeleton.clone(), first.fps);
+        // Bandai's clips, for one, come with slightly different offsets but one channel layout.
+        let fits = |m: &crate::motion::Motion| m.skeleton.same_layout(&skeleton) && m.fps == rate;
+        let skipped = motions.iter().filter(|m| !fits(m)).count();
+        motions.retain(fits);
+
+        let (train_frames, valid_frames): (Vec<Array2<f64>>, Vec<Array2<f64>>) = match spec.kind {
+            DatasetKind::Bvh => {
+                let mut rng = RandomState::new(seed);
+                let n_valid = ((motions.len() as f64 * VALIDATION_SHARE).round() as usize).max(1);
+                let mut order: Vec<usize> = (0..motions.len()).collect();
+                // Fisher-Yates with our numpy-compatible generator: the split is reproducible.
+                for i in (1..order.len()).rev() {
+                    order.swap(i, rng.randint(0, i as i64 + 1) as usize);
+                }
+                let valid: Vec<usize> = order[..n_valid.min(motions.len() - 1)].to_vec();
+                let (mut t, mut v) = (Vec::new(), Vec::new());
+                for (i, m) in motions.into_iter().enumerate() {
+                    if valid.contains(&i) {
+                        v.push(m.frames)
+                    } else {
+                        t.push(m.frames)
+                    }
+                }
+                (t, v)
+            }
+            _ => motions
+                .into_iter()
+                .map(|m| {
+                    let cut = m.num_frames() - (m.num_frames() as f64 * VALIDATION_SHARE) as usize;
+                    (
+                        m.frames.slice(s![..cut, ..]).to_owned(),
+                        m.frames.slice(s![cut.., ..]).to_owned(),
+                    )
+                })
+                .unzip(),
+        };
+        let views: Vec<_> = train_frames.iter().map(|f| f.view()).collect();
+        let normalizer = Normalizer::fit(scaling, &views)?;
+        let features = |frames: &[Array2<f64>]| -> Result<Vec<Array2<f32>>> {
+            frames
+                .iter()
+                .map(|f| normalizer.normalize(f.view()))
+                .collect()
+        };
+        let (train, valid) = (features(&train_frames)?, features(&valid_frames)?);
+        let description = format!(
+            "{} ({:?}), {} training and {} validation clips at {rate} fps, {} features of {}{}",
+            spec.dir.display(),
+            spec.kind,
+            train.len(),
+            valid.len(),
+            normalizer.feature_dim(),
+            normalizer.frame_dim(),
+            if skipped > 0 {
+                format!("; {skipped} clips with another channel layout or rate skipped")
+            } else {
+                String::new()
+            }
+        );
+        Ok(TrainData {
+            skeleton,
+            fps: rate,
+            normalizer,
+            train,
+            valid,
+            description,
+        })
+    }
+
+    /// Every training frame as one `[frames, features]` matrix (the D-AE ignores time).
+    pub fn train_poses(&self) -> Array2<f32> {
+        stack(&self.train)
+    }
+
+    /// Every validation frame as one matrix.
+    pub fn valid_poses(&self) -> Array2<f32> {
+        stack(&self.valid)
+    }
+}
+
+fn stack(clips: &[Array2<f32>]) -> Array2<f32> {
+    let views: Vec<_> = clips.iter().map(|c| c.view()).collect();
+    ndarray::concatenate(ndarray::Axis(0), &views).expect("clips share the feature width")
+}

@@ -1,0 +1,105 @@
+//! Training: configs, data, schedules, run folders, and the training loops.
+
+pub mod checkpoint;
+pub mod dae;
+pub mod data;
+pub mod schedule;
+
+use serde::{Deserialize, Serialize};
+
+/// How a model is trained. Saved in every run folder.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// Epochs in all.
+    pub epochs: usize,
+    /// Poses (D-AE) or windows (sequence models) per batch.
+    pub batch_size: usize,
+    /// Batches per epoch; `None` for one pass over the training frames.
+    pub batches_per_epoch: Option<usize>,
+    /// Initial learning rate (the paper: 5e-4), halved when validation flattens.
+    pub learning_rate: f64,
+    /// Epochs without 1% validation gain before the learning rate is halved.
+    pub patience: usize,
+    /// Clip each parameter's gradient to this norm.
+    pub grad_clip: Option<f32>,
+    /// Seed of every random choice (batches, masks, noise, initial weights).
+    pub seed: u32,
+    /// D-AE Gaussian-noise curriculum (supplementary 6.1: 0.01, 0.05, 0.1).
+    pub noise: Vec<f64>,
+    /// D-AE joint-dropout curriculum (supplementary 6.1: 0.01, 0.02, 0.04, 0.08, 0.1).
+    pub dropout: Vec<f64>,
+}
+
+impl TrainConfig {
+    /// The paper's D-AE recipe: dropout and noise curricula, Adam at 5e-4, 20 epochs.
+    pub fn dae_paper() -> Self {
+        TrainConfig {
+            epochs: 20,
+            batch_size: 64,
+            batches_per_epoch: None,
+            learning_rate: 5e-4,
+            patience: 2,
+            grad_clip: Some(10.0),
+            seed: 1,
+            noise: vec![0.01, 0.05, 0.1],
+            dropout: vec![0.01, 0.02, 0.04, 0.08, 0.1],
+        }
+    }
+}
+
+/// Everything a training loop needs besides the model's own config.
+#[derive(Clone, Copy)]
+pub struct TrainJob<'a> {
+    /// Where checkpoints go (and where an interrupted run is resumed from).
+    pub run: &'a checkpoint::RunDir,
+    /// The data.
+    pub data: &'a data::TrainData,
+    /// The recipe.
+    pub train: &'a TrainConfig,
+    /// The command line, saved with the run.
+    pub command: &'a [String],
+    /// The data as named on the command line.
+    pub data_spec: &'a str,
+    /// Device to train on (an autodiff device).
+    pub device: &'a burn::prelude::Device,
+    /// Stop after this many epochs in this call (the same call later carries on).
+    pub stop_after: Option<usize>,
+}
+
+/// One finished epoch, as logged.
+#[derive(Clone, Debug, Serialize)]
+pub struct EpochSummary {
+    /// 1-based epoch number.
+    pub epoch: usize,
+    /// Mean training loss over the epoch's batches.
+    pub train_loss: f64,
+    /// Validation loss.
+    pub valid_loss: f64,
+    /// Learning rate used.
+    pub lr: f64,
+    /// Noise sigma used.
+    pub noise: f64,
+    /// Joint-dropout rate used.
+    pub dropout: f64,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+}
+
+/// Where a training loop reports what it is doing (the CLI draws progress bars).
+pub trait Progress {
+    /// An epoch of `batches` batches begins.
+    fn start_epoch(&mut self, epoch: usize, epochs: usize, batches: usize);
+    /// A batch finished with this loss.
+    fn batch(&mut self, loss: f64);
+    /// The epoch finished.
+    fn end_epoch(&mut self, summary: &EpochSummary);
+}
+
+/// Reports nothing.
+pub struct Silent;
+
+impl Progress for Silent {
+    fn start_epoch(&mut self, _: usize, _: usize, _: usize) {}
+    fn batch(&mut self, _: f64) {}
+    fn end_epoch(&mut self, _: &EpochSummary) {}
+}
