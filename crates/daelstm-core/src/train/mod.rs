@@ -2,6 +2,7 @@
 
 pub mod checkpoint;
 pub mod dae;
+pub mod fit;
 pub mod data;
 pub mod schedule;
 

@@ -1,0 +1,133 @@
+//! The training loop every model shares: resume from the run folder, seed each epoch, step Adam
+//! over the model's batches, validate, halve the learning rate on plateaus, log and checkpoint.
+//! A model brings only its loss on a random batch and its validation loss.
+
+use std::time::Instant;
+
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, TensorData};
+
+use crate::dataset::numpy_random::RandomState;
+use crate::error::{Error, Result};
+use crate::train::checkpoint::{FORMAT_VERSION, RunState};
+use crate::train::schedule::{Plateau, curriculum};
+use crate::train::{EpochSummary, Progress, TrainJob};
+
+/// The corruption settings of one epoch, from the config's curricula.
+#[derive(Clone, Copy, Debug)]
+pub struct Settings {
+    /// Noise standard deviation (the D-AE's Gaussian noise, a sequence model's input noise).
+    pub noise: f64,
+    /// Joint-dropout rate (D-AE only).
+    pub dropout: f64,
+}
+
+/// A `[rows, cols]` tensor of row-major values.
+pub fn tensor2(values: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
+    let rows = values.len() / cols.max(1);
+    Tensor::from_data(TensorData::new(values, [rows, cols]), device)
+}
+
+fn record_error(what: &str) -> impl Fn(burn::store::RecordError) -> Error + '_ {
+    move |e| Error::invalid(what, e.to_string())
+}
+
+/// Trains `model` (named `kind`, with hyperparameters `model_config`) for `job`, or resumes the run
+/// in `job.run`. `batch_loss` draws one batch with the generator it is given and returns its loss;
+/// `valid_loss` scores the model (in inference mode) on fixed validation data.
+pub fn fit<M: Module>(
+    job: &TrainJob,
+    kind: &str,
+    model_config: serde_json::Value,
+    mut model: M,
+    batches: usize,
+    mut batch_loss: impl FnMut(&M, &mut RandomState, Settings) -> Tensor<1>,
+    valid_loss: impl Fn(&M) -> f64,
+    progress: &mut dyn Progress,
+) -> Result<M> {
+    let TrainJob { run, data, train, command, data_spec, device, stop_after } = *job;
+    let mut optim = AdamConfig::new()
+        .with_grad_clipping(train.grad_clip.map(GradientClippingConfig::Norm))
+        .init();
+    let mut state = match run.state()? {
+        Some(s) => {
+            if s.model != kind || s.model_config != model_config || s.train != *train {
+                return Err(Error::invalid(
+                    run.path.display().to_string(),
+                    "holds a run with another model or config: choose another --out to start anew",
+                ));
+            }
+            let weights = Bytes::from_bytes_vec(run.read("model", s.epoch)?);
+            let record = ModuleRecord::from_bytes(weights).map_err(record_error("model weights"))?;
+            model = model.try_load_record(record).map_err(record_error("model weights"))?;
+            let moments = Bytes::from_bytes_vec(run.read("optimizer", s.epoch)?);
+            optim = optim.from_bytes(moments).map_err(record_error("optimizer state"))?;
+            s
+        }
+        None => RunState {
+            format_version: FORMAT_VERSION,
+            model: kind.into(),
+            model_config,
+            train: train.clone(),
+            command: command.to_vec(),
+            data: data_spec.to_string(),
+            data_description: data.description.clone(),
+            skeleton: (*data.skeleton).clone(),
+            fps: data.fps,
+            normalizer: data.normalizer.clone(),
+            epoch: 0,
+            plateau: Plateau::new(train.learning_rate, train.patience),
+        },
+    };
+
+    let last = stop_after.map_or(train.epochs, |n| (state.epoch + n).min(train.epochs));
+    while state.epoch < last {
+        let started = Instant::now();
+        let epoch = state.epoch;
+        // Seeding per epoch makes a resumed run draw exactly what an uninterrupted one would.
+        let mut rng = RandomState::new(train.seed.wrapping_add(epoch as u32 + 1));
+        device.seed(((train.seed as u64) << 32) + epoch as u64 + 1);
+        let settings = Settings {
+            noise: curriculum(&train.noise, epoch, train.epochs),
+            dropout: curriculum(&train.dropout, epoch, train.epochs),
+        };
+        let lr = state.plateau.lr;
+        progress.start_epoch(epoch + 1, train.epochs, batches);
+        let mut total = 0.0;
+        for _ in 0..batches {
+            let loss = batch_loss(&model, &mut rng, settings);
+            let value = loss.clone().into_scalar::<f32>() as f64;
+            if !value.is_finite() {
+                return Err(Error::invalid(
+                    "training",
+                    format!("loss became {value} in epoch {}: lower --lr", epoch + 1),
+                ));
+            }
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(lr, model, grads);
+            total += value;
+            progress.batch(value);
+        }
+        let valid = valid_loss(&model.valid());
+        state.plateau.observe(valid);
+        state.epoch += 1;
+        let summary = EpochSummary {
+            epoch: state.epoch,
+            train_loss: total / batches as f64,
+            valid_loss: valid,
+            lr,
+            noise: settings.noise,
+            dropout: settings.dropout,
+            seconds: started.elapsed().as_secs_f64(),
+        };
+        run.log(epoch, &serde_json::to_value(&summary).expect("summaries serialise"))?;
+        let weights = model.clone().into_record().into_bytes().map_err(record_error("model weights"))?;
+        let moments = optim.into_bytes().map_err(record_error("optimizer state"))?;
+        run.save(&state, &weights, &moments)?;
+        progress.end_epoch(&summary);
+    }
+    Ok(model)
+}
