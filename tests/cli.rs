@@ -312,3 +312,58 @@ fn interrupted_dae_training_resumes_bit_identically() {
         stderr(&o)
     );
 }
+
+/// LSTM-3LR and ERD train on real BVH windows: validation loss (eq. 2) falls, and the run folder
+/// records the model, its config and the command.
+#[test]
+fn sequence_models_train_on_real_windows() {
+    let Some(dir) = common::data("dataset-1/data") else {
+        return;
+    };
+    let tmp = scratch("sequence");
+    let data = format!("bvh:{}", dir.display());
+    for model in ["lstm3lr", "erd"] {
+        let out = tmp.join(model);
+        let o = daelstm(&[
+            "train",
+            "--model",
+            model,
+            "--data",
+            &data,
+            "--out",
+            arg(&out),
+            "--epochs",
+            "3",
+            "--batches-per-epoch",
+            "15",
+            "--hidden",
+            "32",
+            "--window",
+            "30",
+        ]);
+        assert!(o.status.success(), "{model}: {}", stderr(&o));
+        let log = std::fs::read_to_string(out.join("log.jsonl")).unwrap();
+        let valid: Vec<f64> = log
+            .lines()
+            .map(|l| {
+                serde_json::from_str::<serde_json::Value>(l).unwrap()["valid_loss"]
+                    .as_f64()
+                    .unwrap()
+            })
+            .collect();
+        assert_eq!(valid.len(), 3);
+        assert!(valid[2] < valid[0] * 0.8, "{model}: validation {valid:?}");
+        let state: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        assert_eq!(state["model"], model);
+        assert_eq!(state["train"]["window"], 30);
+        assert!(
+            state["command"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|a| a == "--window")
+        );
+        assert_eq!(state["normalizer"]["scaling"], "min-max");
+    }
+}

@@ -9,21 +9,25 @@ use clap::{Args, ValueEnum};
 use daelstm_core::dataset::DataSpec;
 use daelstm_core::features::Scaling;
 use daelstm_core::model::dae::DaeConfig;
+use daelstm_core::model::erd::ErdConfig;
+use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::train::checkpoint::RunDir;
 use daelstm_core::train::dae::train_dae;
 use daelstm_core::train::data::TrainData;
+use daelstm_core::train::sequence::train_sequence;
 use daelstm_core::train::{EpochSummary, Progress, TrainConfig, TrainJob};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
 pub struct TrainArgs {
-    /// The model to train (the D-AE today; LSTM-3LR, ERD and DAE-LSTM are on their way).
+    /// The model to train (DAE-LSTM, which joins a D-AE and an LSTM-3LR, is on its way).
     #[arg(long, value_enum)]
     model: ModelKind,
     /// The data: `h36m:DIR`, `cmu:DIR` or `bvh:DIR`.
     #[arg(long)]
     data: String,
-    /// Model sizes: `paper` (D-AE 3 x 3000) or `cpu` (D-AE 3 x 1024, trains on 2 cores).
+    /// Model sizes: `paper` (D-AE 3 x 3000, LSTM 3 x 1000, ERD LSTM 2 x 1000) or `cpu` (D-AE 3 x 1024,
+    /// LSTM 3 x 512, ERD LSTM 2 x 512, for 2 cores).
     #[arg(long, value_enum, default_value_t = Preset::Cpu)]
     preset: Preset,
     /// The run folder (weights, configs, log); an existing run there is resumed.
@@ -50,15 +54,22 @@ pub struct TrainArgs {
     /// Stop after this many epochs; the same command later carries on from there.
     #[arg(long)]
     stop_after: Option<usize>,
-    /// Width of the D-AE's hidden layers (overrides the preset).
+    /// Width of the hidden layers: D-AE dense, LSTM and ERD recurrent (overrides the preset).
     #[arg(long)]
     hidden: Option<usize>,
+    /// Frames per training window of LSTM-3LR / ERD.
+    #[arg(long)]
+    window: Option<usize>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
 enum ModelKind {
     /// The Dropout Autoencoder (section 3.1).
     Dae,
+    /// Three stacked LSTM layers (section 3.2).
+    Lstm3lr,
+    /// Fragkiadaki et al.'s encoder-recurrent-decoder.
+    Erd,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -108,10 +119,14 @@ impl Progress for Bars {
 
 pub fn run(args: TrainArgs) -> Result<()> {
     let spec: DataSpec = args.data.parse()?;
-    let mut train = TrainConfig::dae_paper();
+    let mut train = match args.model {
+        ModelKind::Dae => TrainConfig::dae_paper(),
+        ModelKind::Lstm3lr | ModelKind::Erd => TrainConfig::sequence_paper(),
+    };
     train.seed = args.seed;
     train.epochs = args.epochs.unwrap_or(train.epochs);
     train.batch_size = args.batch_size.unwrap_or(train.batch_size);
+    train.window = args.window.unwrap_or(train.window);
     train.batches_per_epoch = args.batches_per_epoch.or(train.batches_per_epoch);
     train.learning_rate = args.lr.unwrap_or(train.learning_rate);
     let data = TrainData::load(&spec, args.fps, Scaling::MinMax, args.seed)?;
@@ -119,30 +134,60 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let command: Vec<String> = std::env::args().collect();
     let device = Device::flex().autodiff();
     let run = RunDir::new(&args.out);
+    if let Some(state) = run.state()? {
+        println!(
+            "resuming {} after epoch {}",
+            args.out.display(),
+            state.epoch
+        );
+    }
+    let job = TrainJob {
+        run: &run,
+        data: &data,
+        train: &train,
+        command: &command,
+        data_spec: &args.data,
+        device: &device,
+        stop_after: args.stop_after,
+    };
+    let features = data.normalizer.feature_dim();
+    let paper = matches!(args.preset, Preset::Paper);
+    let bars = &mut Bars { bar: None };
     match args.model {
         ModelKind::Dae => {
-            let hidden = args.hidden.unwrap_or(match args.preset {
-                Preset::Paper => 3000,
-                Preset::Cpu => 1024,
-            });
-            let config = DaeConfig::new(data.normalizer.feature_dim()).with_hidden(hidden);
-            if let Some(state) = run.state()? {
-                println!(
-                    "resuming {} after epoch {}",
-                    args.out.display(),
-                    state.epoch
-                );
-            }
-            let job = TrainJob {
-                run: &run,
-                data: &data,
-                train: &train,
-                command: &command,
-                data_spec: &args.data,
-                device: &device,
-                stop_after: args.stop_after,
-            };
-            train_dae(&job, &config, &mut Bars { bar: None })?;
+            let hidden = args.hidden.unwrap_or(if paper { 3000 } else { 1024 });
+            train_dae(&job, &DaeConfig::new(features).with_hidden(hidden), bars)?;
+        }
+        ModelKind::Lstm3lr => {
+            let config = Lstm3Config::new(features).with_hidden(args.hidden.unwrap_or(if paper {
+                1000
+            } else {
+                512
+            }));
+            device.seed(train.seed as u64);
+            let model = config.init(&device);
+            train_sequence(
+                &job,
+                "lstm3lr",
+                serde_json::to_value(&config)?,
+                model,
+                |m, x| m.forward(x, None).0,
+                bars,
+            )?;
+        }
+        ModelKind::Erd => {
+            let config = ErdConfig::new(features)
+                .with_lstm_hidden(args.hidden.unwrap_or(if paper { 1000 } else { 512 }));
+            device.seed(train.seed as u64);
+            let model = config.init(&device);
+            train_sequence(
+                &job,
+                "erd",
+                serde_json::to_value(&config)?,
+                model,
+                |m, x| m.forward(x, None).0,
+                bars,
+            )?;
         }
     }
     println!(

@@ -21,7 +21,9 @@ pub fn train_dae(job: &TrainJob, config: &DaeConfig, progress: &mut dyn Progress
     let poses = data.train_poses();
     let rows = poses.nrows();
     let poses = poses.into_raw_vec_and_offset().0;
-    let batches = train.batches_per_epoch.unwrap_or(rows.div_ceil(train.batch_size).max(1));
+    let batches = train
+        .batches_per_epoch
+        .unwrap_or(rows.div_ceil(train.batch_size).max(1));
 
     // Validation: whole joints dropped at the curriculum's final rate, no noise.
     let valid = data.valid_poses();
@@ -34,7 +36,10 @@ pub fn train_dae(job: &TrainJob, config: &DaeConfig, progress: &mut dyn Progress
         if clean.is_empty() {
             return f64::NAN;
         }
-        let loss = model.loss(tensor2(clean.clone(), dim, &cpu), tensor2(corrupted.clone(), dim, &cpu));
+        let loss = model.loss(
+            tensor2(clean.clone(), dim, &cpu),
+            tensor2(corrupted.clone(), dim, &cpu),
+        );
         loss.into_scalar::<f32>() as f64
     };
 
@@ -52,5 +57,14 @@ pub fn train_dae(job: &TrainJob, config: &DaeConfig, progress: &mut dyn Progress
         let corrupted = corrupt(batch.clone(), tensor2(mask, dim, device), s.noise);
         model.loss(batch, corrupted)
     };
-    fit(job, "dae", model_config, model, batches, batch_loss, valid_loss, progress)
+    fit(
+        job,
+        "dae",
+        model_config,
+        model,
+        batches,
+        batch_loss,
+        valid_loss,
+        progress,
+    )
 }

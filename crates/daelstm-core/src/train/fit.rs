@@ -48,7 +48,15 @@ pub fn fit<M: Module>(
     valid_loss: impl Fn(&M) -> f64,
     progress: &mut dyn Progress,
 ) -> Result<M> {
-    let TrainJob { run, data, train, command, data_spec, device, stop_after } = *job;
+    let TrainJob {
+        run,
+        data,
+        train,
+        command,
+        data_spec,
+        device,
+        stop_after,
+    } = *job;
     let mut optim = AdamConfig::new()
         .with_grad_clipping(train.grad_clip.map(GradientClippingConfig::Norm))
         .init();
@@ -61,10 +69,15 @@ pub fn fit<M: Module>(
                 ));
             }
             let weights = Bytes::from_bytes_vec(run.read("model", s.epoch)?);
-            let record = ModuleRecord::from_bytes(weights).map_err(record_error("model weights"))?;
-            model = model.try_load_record(record).map_err(record_error("model weights"))?;
+            let record =
+                ModuleRecord::from_bytes(weights).map_err(record_error("model weights"))?;
+            model = model
+                .try_load_record(record)
+                .map_err(record_error("model weights"))?;
             let moments = Bytes::from_bytes_vec(run.read("optimizer", s.epoch)?);
-            optim = optim.from_bytes(moments).map_err(record_error("optimizer state"))?;
+            optim = optim
+                .from_bytes(moments)
+                .map_err(record_error("optimizer state"))?;
             s
         }
         None => RunState {
@@ -123,9 +136,18 @@ pub fn fit<M: Module>(
             dropout: settings.dropout,
             seconds: started.elapsed().as_secs_f64(),
         };
-        run.log(epoch, &serde_json::to_value(&summary).expect("summaries serialise"))?;
-        let weights = model.clone().into_record().into_bytes().map_err(record_error("model weights"))?;
-        let moments = optim.into_bytes().map_err(record_error("optimizer state"))?;
+        run.log(
+            epoch,
+            &serde_json::to_value(&summary).expect("summaries serialise"),
+        )?;
+        let weights = model
+            .clone()
+            .into_record()
+            .into_bytes()
+            .map_err(record_error("model weights"))?;
+        let moments = optim
+            .into_bytes()
+            .map_err(record_error("optimizer state"))?;
         run.save(&state, &weights, &moments)?;
         progress.end_epoch(&summary);
     }

@@ -2,9 +2,10 @@
 
 pub mod checkpoint;
 pub mod dae;
-pub mod fit;
 pub mod data;
+pub mod fit;
 pub mod schedule;
+pub mod sequence;
 
 use serde::{Deserialize, Serialize};
 
@@ -15,6 +16,8 @@ pub struct TrainConfig {
     pub epochs: usize,
     /// Poses (D-AE) or windows (sequence models) per batch.
     pub batch_size: usize,
+    /// Frames per training window of a sequence model (seed plus prediction length).
+    pub window: usize,
     /// Batches per epoch; `None` for one pass over the training frames.
     pub batches_per_epoch: Option<usize>,
     /// Initial learning rate (the paper: 5e-4), halved when validation flattens.
@@ -25,7 +28,8 @@ pub struct TrainConfig {
     pub grad_clip: Option<f32>,
     /// Seed of every random choice (batches, masks, noise, initial weights).
     pub seed: u32,
-    /// D-AE Gaussian-noise curriculum (supplementary 6.1: 0.01, 0.05, 0.1).
+    /// Noise curriculum: the D-AE's Gaussian noise (supplementary 6.1: 0.01, 0.05, 0.1), or the
+    /// noise on a sequence model's inputs.
     pub noise: Vec<f64>,
     /// D-AE joint-dropout curriculum (supplementary 6.1: 0.01, 0.02, 0.04, 0.08, 0.1).
     pub dropout: Vec<f64>,
@@ -37,6 +41,7 @@ impl TrainConfig {
         TrainConfig {
             epochs: 20,
             batch_size: 64,
+            window: 1,
             batches_per_epoch: None,
             learning_rate: 5e-4,
             patience: 2,
@@ -44,6 +49,24 @@ impl TrainConfig {
             seed: 1,
             noise: vec![0.01, 0.05, 0.1],
             dropout: vec![0.01, 0.02, 0.04, 0.08, 0.1],
+        }
+    }
+
+    /// LSTM-3LR / ERD: windows of 75 frames (a 50-frame seed and 25 predicted, at 25 fps), Adam
+    /// at 5e-4, input noise rising over the epochs. The noise levels are ours (features lie in
+    /// [0, 1]); the S-RNN code's schedule rises in iterations to a std of 1 on its own scaling.
+    pub fn sequence_paper() -> Self {
+        TrainConfig {
+            epochs: 20,
+            batch_size: 16,
+            window: 75,
+            batches_per_epoch: None,
+            learning_rate: 5e-4,
+            patience: 2,
+            grad_clip: Some(10.0),
+            seed: 1,
+            noise: vec![0.0, 0.005, 0.01, 0.02, 0.03],
+            dropout: vec![],
         }
     }
 }

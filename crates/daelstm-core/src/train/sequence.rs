@@ -1,0 +1,100 @@
+//! Training the next-pose predictors (LSTM-3LR, ERD; section 3.2) on windows of consecutive frames
+//! with eq. 2. Gaussian noise is added to the inputs, not the targets, rising over the epochs as in
+//! the S-RNN code, so that the model learns to recover from its own errors at rollout time.
+
+use burn::prelude::*;
+use burn::tensor::{Distribution, TensorData};
+
+use crate::dataset::numpy_random::RandomState;
+use crate::error::{Error, Result};
+use crate::model::lstm::next_pose_loss;
+use crate::train::fit::{Settings, fit};
+use crate::train::{Progress, TrainJob};
+
+/// `[windows, frames, features]` from `clips` at the given `(clip, start)` positions.
+fn windows(
+    clips: &[ndarray::Array2<f32>],
+    at: &[(usize, usize)],
+    len: usize,
+    device: &Device,
+) -> Tensor<3> {
+    let dim = clips.first().map_or(0, |c| c.ncols());
+    let mut values = Vec::with_capacity(at.len() * len * dim);
+    for &(c, start) in at {
+        values.extend(
+            clips[c]
+                .slice(ndarray::s![start..start + len, ..])
+                .iter()
+                .copied(),
+        );
+    }
+    Tensor::from_data(TensorData::new(values, [at.len(), len, dim]), device)
+}
+
+/// Trains (or resumes) a next-pose predictor named `kind`; `predict` maps poses
+/// `[batch, time, features]` to the predicted next poses.
+pub fn train_sequence<M: Module>(
+    job: &TrainJob,
+    kind: &str,
+    model_config: serde_json::Value,
+    model: M,
+    predict: impl Fn(&M, Tensor<3>) -> Tensor<3>,
+    progress: &mut dyn Progress,
+) -> Result<M> {
+    let (data, train, device) = (job.data, job.train, job.device);
+    let len = train.window;
+    // Every start that leaves a whole window; drawn uniformly, so long clips weigh more.
+    let starts: Vec<(usize, usize)> = data
+        .train
+        .iter()
+        .enumerate()
+        .flat_map(|(c, clip)| (0..(clip.nrows() + 1).saturating_sub(len)).map(move |t| (c, t)))
+        .collect();
+    if starts.is_empty() {
+        return Err(Error::invalid(
+            "training data",
+            format!("no clip has {len} frames: lower --window"),
+        ));
+    }
+    let batches = train
+        .batches_per_epoch
+        .unwrap_or((starts.len() / len).div_ceil(train.batch_size).max(1));
+    // Validation: consecutive non-overlapping windows of every validation clip.
+    let valid_at: Vec<(usize, usize)> = data
+        .valid
+        .iter()
+        .enumerate()
+        .flat_map(|(c, clip)| (0..clip.nrows() / len).map(move |w| (c, w * len)))
+        .collect();
+    let cpu = Device::flex();
+    let valid = (!valid_at.is_empty()).then(|| windows(&data.valid, &valid_at, len, &cpu));
+    let valid_loss = |model: &M| -> f64 {
+        valid.as_ref().map_or(f64::NAN, |v| {
+            next_pose_loss(v.clone(), |x| predict(model, x)).into_scalar::<f32>() as f64
+        })
+    };
+    let batch_loss = |model: &M, rng: &mut RandomState, s: Settings| {
+        let at: Vec<(usize, usize)> = (0..train.batch_size)
+            .map(|_| starts[rng.randint(0, starts.len() as i64) as usize])
+            .collect();
+        let clean = windows(&data.train, &at, len, device);
+        next_pose_loss(clean, |x| {
+            let noisy = if s.noise > 0.0 {
+                x.clone() + x.random_like(Distribution::Normal(0.0, s.noise))
+            } else {
+                x
+            };
+            predict(model, noisy)
+        })
+    };
+    fit(
+        job,
+        kind,
+        model_config,
+        model,
+        batches,
+        batch_loss,
+        valid_loss,
+        progress,
+    )
+}
