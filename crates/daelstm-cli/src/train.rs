@@ -9,11 +9,12 @@ use clap::{Args, ValueEnum};
 use daelstm_core::dataset::DataSpec;
 use daelstm_core::features::Scaling;
 use daelstm_core::model::dae::DaeConfig;
-use daelstm_core::model::erd::ErdConfig;
-use daelstm_core::model::lstm::Lstm3Config;
+use daelstm_core::model::erd::{Erd, ErdConfig};
+use daelstm_core::model::lstm::{Lstm3, Lstm3Config};
 use daelstm_core::train::checkpoint::RunDir;
 use daelstm_core::train::dae::train_dae;
 use daelstm_core::train::data::TrainData;
+use daelstm_core::train::fit::ModelId;
 use daelstm_core::train::sequence::train_sequence;
 use daelstm_core::train::{EpochSummary, Progress, TrainConfig, TrainJob};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -159,35 +160,26 @@ pub fn run(args: TrainArgs) -> Result<()> {
             train_dae(&job, &DaeConfig::new(features).with_hidden(hidden), bars)?;
         }
         ModelKind::Lstm3lr => {
-            let config = Lstm3Config::new(features).with_hidden(args.hidden.unwrap_or(if paper {
-                1000
-            } else {
-                512
-            }));
+            let hidden = args.hidden.unwrap_or(if paper { 1000 } else { 512 });
+            let config = Lstm3Config::new(features).with_hidden(hidden);
             device.seed(train.seed as u64);
-            let model = config.init(&device);
-            train_sequence(
-                &job,
-                "lstm3lr",
-                serde_json::to_value(&config)?,
-                model,
-                |m, x| m.forward(x, None).0,
-                bars,
-            )?;
+            let id = ModelId {
+                kind: "lstm3lr",
+                config: serde_json::to_value(&config)?,
+            };
+            let predict = |m: &Lstm3, x| m.forward(x, None).0;
+            train_sequence(&job, id, config.init(&device), predict, bars)?;
         }
         ModelKind::Erd => {
-            let config = ErdConfig::new(features)
-                .with_lstm_hidden(args.hidden.unwrap_or(if paper { 1000 } else { 512 }));
+            let hidden = args.hidden.unwrap_or(if paper { 1000 } else { 512 });
+            let config = ErdConfig::new(features).with_lstm_hidden(hidden);
             device.seed(train.seed as u64);
-            let model = config.init(&device);
-            train_sequence(
-                &job,
-                "erd",
-                serde_json::to_value(&config)?,
-                model,
-                |m, x| m.forward(x, None).0,
-                bars,
-            )?;
+            let id = ModelId {
+                kind: "erd",
+                config: serde_json::to_value(&config)?,
+            };
+            let predict = |m: &Erd, x| m.forward(x, None).0;
+            train_sequence(&job, id, config.init(&device), predict, bars)?;
         }
     }
     println!(

@@ -7,7 +7,7 @@ use crate::dataset::numpy_random::RandomState;
 use crate::error::Result;
 use crate::model::dae::{Dae, DaeConfig, corrupt};
 use crate::model::joint_dropout::JointGroups;
-use crate::train::fit::{fit, tensor2};
+use crate::train::fit::{ModelId, Settings, fit, tensor2};
 use crate::train::{Progress, TrainJob};
 
 /// Validation poses are corrupted once with this seed, so every epoch is measured on one task.
@@ -45,8 +45,11 @@ pub fn train_dae(job: &TrainJob, config: &DaeConfig, progress: &mut dyn Progress
 
     device.seed(train.seed as u64);
     let model = config.init(device);
-    let model_config = serde_json::to_value(config).expect("configs serialise");
-    let batch_loss = |model: &Dae, rng: &mut RandomState, s: crate::train::fit::Settings| {
+    let id = ModelId {
+        kind: "dae",
+        config: serde_json::to_value(config).expect("configs serialise"),
+    };
+    let batch_loss = |model: &Dae, rng: &mut RandomState, s: Settings| {
         let mut batch = Vec::with_capacity(train.batch_size * dim);
         for _ in 0..train.batch_size {
             let r = rng.randint(0, rows as i64) as usize;
@@ -57,14 +60,5 @@ pub fn train_dae(job: &TrainJob, config: &DaeConfig, progress: &mut dyn Progress
         let corrupted = corrupt(batch.clone(), tensor2(mask, dim, device), s.noise);
         model.loss(batch, corrupted)
     };
-    fit(
-        job,
-        "dae",
-        model_config,
-        model,
-        batches,
-        batch_loss,
-        valid_loss,
-        progress,
-    )
+    fit(job, id, model, batches, batch_loss, valid_loss, progress)
 }

@@ -35,13 +35,19 @@ fn record_error(what: &str) -> impl Fn(burn::store::RecordError) -> Error + '_ {
     move |e| Error::invalid(what, e.to_string())
 }
 
-/// Trains `model` (named `kind`, with hyperparameters `model_config`) for `job`, or resumes the run
-/// in `job.run`. `batch_loss` draws one batch with the generator it is given and returns its loss;
+/// What a run folder records of the model it trains.
+pub struct ModelId<'a> {
+    /// `dae`, `lstm3lr`, `erd`, `dae-lstm`.
+    pub kind: &'a str,
+    /// Its hyperparameters (its burn `Config` as JSON).
+    pub config: serde_json::Value,
+}
+
+/// Trains `model` (identified by `id`) for `job`, or resumes the run in `job.run`. `batch_loss` draws one batch with the generator it is given and returns its loss;
 /// `valid_loss` scores the model (in inference mode) on fixed validation data.
 pub fn fit<M: Module>(
     job: &TrainJob,
-    kind: &str,
-    model_config: serde_json::Value,
+    id: ModelId,
     mut model: M,
     batches: usize,
     mut batch_loss: impl FnMut(&M, &mut RandomState, Settings) -> Tensor<1>,
@@ -57,6 +63,10 @@ pub fn fit<M: Module>(
         device,
         stop_after,
     } = *job;
+    let ModelId {
+        kind,
+        config: model_config,
+    } = id;
     let mut optim = AdamConfig::new()
         .with_grad_clipping(train.grad_clip.map(GradientClippingConfig::Norm))
         .init();

@@ -8,7 +8,7 @@ use burn::tensor::{Distribution, TensorData};
 use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
 use crate::model::lstm::next_pose_loss;
-use crate::train::fit::{Settings, fit};
+use crate::train::fit::{ModelId, Settings, fit};
 use crate::train::{Progress, TrainJob};
 
 /// `[windows, frames, features]` from `clips` at the given `(clip, start)` positions.
@@ -31,12 +31,11 @@ fn windows(
     Tensor::from_data(TensorData::new(values, [at.len(), len, dim]), device)
 }
 
-/// Trains (or resumes) a next-pose predictor named `kind`; `predict` maps poses
-/// `[batch, time, features]` to the predicted next poses.
+/// Trains (or resumes) a next-pose predictor; `predict` maps poses `[batch, time, features]` to
+/// the predicted next poses.
 pub fn train_sequence<M: Module>(
     job: &TrainJob,
-    kind: &str,
-    model_config: serde_json::Value,
+    id: ModelId,
     model: M,
     predict: impl Fn(&M, Tensor<3>) -> Tensor<3>,
     progress: &mut dyn Progress,
@@ -87,14 +86,5 @@ pub fn train_sequence<M: Module>(
             predict(model, noisy)
         })
     };
-    fit(
-        job,
-        kind,
-        model_config,
-        model,
-        batches,
-        batch_loss,
-        valid_loss,
-        progress,
-    )
+    fit(job, id, model, batches, batch_loss, valid_loss, progress)
 }
