@@ -367,3 +367,63 @@ fn sequence_models_train_on_real_windows() {
         assert_eq!(state["normalizer"]["scaling"], "min-max");
     }
 }
+
+/// The DAE-LSTM recipe runs its three stages, resumes as a whole, and can start from a D-AE trained
+/// elsewhere.
+#[test]
+fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
+    let Some(dir) = common::data("dataset-1/data") else {
+        return;
+    };
+    let tmp = scratch("dae-lstm");
+    let data = format!("bvh:{}", dir.display());
+    let out = tmp.join("full");
+    let base = [
+        "train",
+        "--model",
+        "dae-lstm",
+        "--data",
+        &data,
+        "--epochs",
+        "2",
+        "--batches-per-epoch",
+        "8",
+        "--hidden",
+        "32",
+        "--dae-hidden",
+        "32",
+        "--window",
+        "20",
+    ];
+    let run = |extra: &[&str]| {
+        let mut args = base.to_vec();
+        args.extend_from_slice(extra);
+        let o = daelstm(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stdout(&o)
+    };
+    let first = run(&["--out", arg(&out)]);
+    for stage in ["1/3", "2/3", "3/3"] {
+        assert!(first.contains(&format!("stage {stage}")), "{first}");
+    }
+    for folder in ["pretrain-dae", "pretrain-lstm", "."] {
+        assert!(out.join(folder).join("model-2.bpk").exists(), "{folder}");
+    }
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(state["model"], "dae-lstm");
+    assert_eq!(state["train"]["learning_rate"], 1e-4);
+    assert_eq!(state["train"]["dropout"], serde_json::json!([0.1, 0.0]));
+    // Everything is done: running again trains nothing.
+    let again = run(&["--out", arg(&out)]);
+    assert!(!again.contains("epoch   1:"), "{again}");
+    // A D-AE from another run replaces the pre-training stage.
+    let reused = tmp.join("reused");
+    let dae = out.join("pretrain-dae");
+    let third = run(&["--out", arg(&reused), "--from-dae", arg(&dae)]);
+    assert!(
+        !third.contains("stage 1/3") && third.contains("stage 3/3"),
+        "{third}"
+    );
+    assert!(!reused.join("pretrain-dae").exists());
+}

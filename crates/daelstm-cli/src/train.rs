@@ -9,10 +9,12 @@ use clap::{Args, ValueEnum};
 use daelstm_core::dataset::DataSpec;
 use daelstm_core::features::Scaling;
 use daelstm_core::model::dae::DaeConfig;
+use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::erd::{Erd, ErdConfig};
 use daelstm_core::model::lstm::{Lstm3, Lstm3Config};
 use daelstm_core::train::checkpoint::RunDir;
 use daelstm_core::train::dae::train_dae;
+use daelstm_core::train::dae_lstm::{DaeLstmRecipe, train_dae_lstm};
 use daelstm_core::train::data::TrainData;
 use daelstm_core::train::fit::ModelId;
 use daelstm_core::train::sequence::train_sequence;
@@ -58,6 +60,18 @@ pub struct TrainArgs {
     /// Width of the hidden layers: D-AE dense, LSTM and ERD recurrent (overrides the preset).
     #[arg(long)]
     hidden: Option<usize>,
+    /// DAE-LSTM: width of the D-AE's layers (the LSTM's is --hidden).
+    #[arg(long)]
+    dae_hidden: Option<usize>,
+    /// DAE-LSTM: epochs of end-to-end fine-tuning (the paper: about two).
+    #[arg(long, default_value_t = 2)]
+    finetune_epochs: usize,
+    /// DAE-LSTM: take the D-AE from this finished `--model dae` run instead of pre-training one.
+    #[arg(long)]
+    from_dae: Option<PathBuf>,
+    /// DAE-LSTM: take the LSTM from this finished `--model lstm3lr` run.
+    #[arg(long)]
+    from_lstm: Option<PathBuf>,
     /// Frames per training window of LSTM-3LR / ERD.
     #[arg(long)]
     window: Option<usize>,
@@ -71,6 +85,8 @@ enum ModelKind {
     Lstm3lr,
     /// Fragkiadaki et al.'s encoder-recurrent-decoder.
     Erd,
+    /// The Dropout-Autoencoder LSTM (section 3.3): pre-trains both parts, then fine-tunes.
+    DaeLstm,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -107,6 +123,10 @@ impl Progress for Bars {
         }
     }
 
+    fn stage(&mut self, name: &str) {
+        println!("stage {name}");
+    }
+
     fn end_epoch(&mut self, s: &EpochSummary) {
         if let Some(bar) = self.bar.take() {
             bar.finish_and_clear();
@@ -120,16 +140,22 @@ impl Progress for Bars {
 
 pub fn run(args: TrainArgs) -> Result<()> {
     let spec: DataSpec = args.data.parse()?;
-    let mut train = match args.model {
-        ModelKind::Dae => TrainConfig::dae_paper(),
-        ModelKind::Lstm3lr | ModelKind::Erd => TrainConfig::sequence_paper(),
+    // Command-line overrides apply to every recipe a model uses.
+    let apply = |mut t: TrainConfig, epochs: Option<usize>| {
+        t.seed = args.seed;
+        t.epochs = epochs.unwrap_or(t.epochs);
+        t.batch_size = args.batch_size.unwrap_or(t.batch_size);
+        if t.window > 1 {
+            t.window = args.window.unwrap_or(t.window);
+        }
+        t.batches_per_epoch = args.batches_per_epoch.or(t.batches_per_epoch);
+        t.learning_rate = args.lr.unwrap_or(t.learning_rate);
+        t
     };
-    train.seed = args.seed;
-    train.epochs = args.epochs.unwrap_or(train.epochs);
-    train.batch_size = args.batch_size.unwrap_or(train.batch_size);
-    train.window = args.window.unwrap_or(train.window);
-    train.batches_per_epoch = args.batches_per_epoch.or(train.batches_per_epoch);
-    train.learning_rate = args.lr.unwrap_or(train.learning_rate);
+    let train = match args.model {
+        ModelKind::Dae => apply(TrainConfig::dae_paper(), args.epochs),
+        _ => apply(TrainConfig::sequence_paper(), args.epochs),
+    };
     let data = TrainData::load(&spec, args.fps, Scaling::MinMax, args.seed)?;
     println!("data: {}", data.description);
     let command: Vec<String> = std::env::args().collect();
@@ -169,6 +195,30 @@ pub fn run(args: TrainArgs) -> Result<()> {
             };
             let predict = |m: &Lstm3, x| m.forward(x, None).0;
             train_sequence(&job, id, config.init(&device), predict, bars)?;
+        }
+        ModelKind::DaeLstm => {
+            let paper_recipe = DaeLstmRecipe::paper();
+            let recipe = DaeLstmRecipe {
+                dae: apply(paper_recipe.dae, args.epochs),
+                lstm: apply(paper_recipe.lstm, args.epochs),
+                finetune: TrainConfig {
+                    learning_rate: paper_recipe.finetune.learning_rate,
+                    ..apply(paper_recipe.finetune, Some(args.finetune_epochs))
+                },
+                from_dae: args.from_dae.clone(),
+                from_lstm: args.from_lstm.clone(),
+            };
+            let lstm = Lstm3Config::new(features).with_hidden(args.hidden.unwrap_or(if paper {
+                1000
+            } else {
+                512
+            }));
+            let dae = DaeConfig::new(features).with_hidden(args.dae_hidden.unwrap_or(if paper {
+                3000
+            } else {
+                1024
+            }));
+            train_dae_lstm(&job, &recipe, &DaeLstmConfig::new(lstm, dae), bars)?;
         }
         ModelKind::Erd => {
             let hidden = args.hidden.unwrap_or(if paper { 1000 } else { 512 });

@@ -12,7 +12,7 @@ use burn::tensor::{Bytes, TensorData};
 
 use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
-use crate::train::checkpoint::{FORMAT_VERSION, RunState};
+use crate::train::checkpoint::{FORMAT_VERSION, RunDir, RunState};
 use crate::train::schedule::{Plateau, curriculum};
 use crate::train::{EpochSummary, Progress, TrainJob};
 
@@ -41,6 +41,28 @@ pub struct ModelId<'a> {
     pub kind: &'a str,
     /// Its hyperparameters (its burn `Config` as JSON).
     pub config: serde_json::Value,
+}
+
+/// The weights of the last finished epoch of the `kind` run in `run`, loaded into `model` (built
+/// from the run's own `model_config`).
+pub fn load_trained<M: Module>(run: &RunDir, kind: &str, model: M) -> Result<M> {
+    let state = run.state()?.ok_or_else(|| {
+        Error::invalid(run.path.display().to_string(), "holds no run (no run.json)")
+    })?;
+    if state.model != kind || state.epoch == 0 {
+        return Err(Error::invalid(
+            run.path.display().to_string(),
+            format!(
+                "holds a `{}` run after {} epochs, not a trained `{kind}`",
+                state.model, state.epoch
+            ),
+        ));
+    }
+    let weights = Bytes::from_bytes_vec(run.read("model", state.epoch)?);
+    let record = ModuleRecord::from_bytes(weights).map_err(record_error("model weights"))?;
+    model
+        .try_load_record(record)
+        .map_err(record_error("model weights"))
 }
 
 /// Trains `model` (identified by `id`) for `job`, or resumes the run in `job.run`. `batch_loss` draws one batch with the generator it is given and returns its loss;

@@ -2,6 +2,7 @@
 
 pub mod checkpoint;
 pub mod dae;
+pub mod dae_lstm;
 pub mod data;
 pub mod fit;
 pub mod schedule;
@@ -117,6 +118,10 @@ pub trait Progress {
     fn batch(&mut self, loss: f64);
     /// The epoch finished.
     fn end_epoch(&mut self, summary: &EpochSummary);
+    /// A recipe of several stages (DAE-LSTM) enters the stage called `name`.
+    fn stage(&mut self, name: &str) {
+        let _ = name;
+    }
 }
 
 /// Reports nothing.

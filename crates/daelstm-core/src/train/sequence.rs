@@ -32,12 +32,35 @@ fn windows(
 }
 
 /// Trains (or resumes) a next-pose predictor; `predict` maps poses `[batch, time, features]` to
-/// the predicted next poses.
+/// the predicted next poses. Its loss is eq. 2 on inputs with the epoch's noise added.
 pub fn train_sequence<M: Module>(
     job: &TrainJob,
     id: ModelId,
     model: M,
     predict: impl Fn(&M, Tensor<3>) -> Tensor<3>,
+    progress: &mut dyn Progress,
+) -> Result<M> {
+    let loss = |model: &M, clean: Tensor<3>, _: &mut RandomState, s: Settings| {
+        next_pose_loss(clean, |x| {
+            let noisy = if s.noise > 0.0 {
+                x.clone() + x.random_like(Distribution::Normal(0.0, s.noise))
+            } else {
+                x
+            };
+            predict(model, noisy)
+        })
+    };
+    train_windows(job, id, model, loss, &predict, progress)
+}
+
+/// Trains (or resumes) a model on random training windows with `loss`, validating eq. 2 of
+/// `predict` on fixed validation windows.
+pub fn train_windows<M: Module>(
+    job: &TrainJob,
+    id: ModelId,
+    model: M,
+    loss: impl Fn(&M, Tensor<3>, &mut RandomState, Settings) -> Tensor<1>,
+    predict: &dyn Fn(&M, Tensor<3>) -> Tensor<3>,
     progress: &mut dyn Progress,
 ) -> Result<M> {
     let (data, train, device) = (job.data, job.train, job.device);
@@ -76,15 +99,7 @@ pub fn train_sequence<M: Module>(
         let at: Vec<(usize, usize)> = (0..train.batch_size)
             .map(|_| starts[rng.randint(0, starts.len() as i64) as usize])
             .collect();
-        let clean = windows(&data.train, &at, len, device);
-        next_pose_loss(clean, |x| {
-            let noisy = if s.noise > 0.0 {
-                x.clone() + x.random_like(Distribution::Normal(0.0, s.noise))
-            } else {
-                x
-            };
-            predict(model, noisy)
-        })
+        loss(model, windows(&data.train, &at, len, device), rng, s)
     };
     fit(job, id, model, batches, batch_loss, valid_loss, progress)
 }
