@@ -259,7 +259,7 @@ fn interrupted_dae_training_resumes_bit_identically() {
         "{first}"
     );
     assert!(parts.join("model-2.bpk").exists() && !parts.join("model-4.bpk").exists());
-    let second = train(&parts, &[]);
+    let second = train(&parts, &["--resume"]);
     assert!(
         second.contains("resuming") && second.contains("epoch   4:"),
         "{second}"
@@ -293,7 +293,19 @@ fn interrupted_dae_training_resumes_bit_identically() {
     };
     let lines: Vec<&str> = log.lines().collect();
     assert!(loss(lines[3]) < loss(lines[0]), "{log}");
-    // A different config in the same folder is refused, not mixed in.
+    // An existing run is never overwritten by accident...
+    let o = daelstm(&[
+        "train",
+        "--model",
+        "dae",
+        "--data",
+        &data,
+        "--out",
+        arg(&parts),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("add --resume"), "{}", stderr(&o));
+    // ...a different config in the same folder is refused, not mixed in...
     let o = daelstm(&[
         "train",
         "--model",
@@ -304,6 +316,7 @@ fn interrupted_dae_training_resumes_bit_identically() {
         arg(&parts),
         "--epochs",
         "5",
+        "--resume",
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
@@ -311,6 +324,28 @@ fn interrupted_dae_training_resumes_bit_identically() {
         "{}",
         stderr(&o)
     );
+    // ...and so is data of another skeleton.
+    let cmu = common::data("bvh11-cmu131").unwrap();
+    let o = daelstm(&[
+        "train",
+        "--model",
+        "dae",
+        "--data",
+        &format!("bvh:{}", cmu.display()),
+        "--out",
+        arg(&parts),
+        "--epochs",
+        "4",
+        "--batches-per-epoch",
+        "20",
+        "--hidden",
+        "64",
+        "--seed",
+        "3",
+        "--resume",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("another skeleton"), "{}", stderr(&o));
 }
 
 /// LSTM-3LR and ERD train on real BVH windows: validation loss (eq. 2) falls, and the run folder
@@ -415,7 +450,7 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
     assert_eq!(state["train"]["learning_rate"], 1e-4);
     assert_eq!(state["train"]["dropout"], serde_json::json!([0.1, 0.0]));
     // Everything is done: running again trains nothing.
-    let again = run(&["--out", arg(&out)]);
+    let again = run(&["--out", arg(&out), "--resume"]);
     assert!(!again.contains("epoch   1:"), "{again}");
     // A D-AE from another run replaces the pre-training stage.
     let reused = tmp.join("reused");

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use burn::prelude::Device;
 use clap::{Args, ValueEnum};
 use daelstm_core::dataset::DataSpec;
@@ -54,6 +54,9 @@ pub struct TrainArgs {
     /// Resample the data to this frame rate (default: 25 fps for Human3.6M, the file's own else).
     #[arg(long)]
     fps: Option<f64>,
+    /// Continue the run already in --out (without it, an existing run there is an error).
+    #[arg(long)]
+    resume: bool,
     /// Stop after this many epochs; the same command later carries on from there.
     #[arg(long)]
     stop_after: Option<usize>,
@@ -123,6 +126,10 @@ impl Progress for Bars {
         }
     }
 
+    fn model(&mut self, kind: &str, params: usize) {
+        println!("model: {kind}, {params} parameters");
+    }
+
     fn stage(&mut self, name: &str) {
         println!("stage {name}");
     }
@@ -161,6 +168,17 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let command: Vec<String> = std::env::args().collect();
     let device = Device::flex().autodiff();
     let run = RunDir::new(&args.out);
+    let existing = ["", "pretrain-dae", "pretrain-lstm"]
+        .iter()
+        .any(|sub| args.out.join(sub).join("run.json").exists());
+    match (existing, args.resume) {
+        (true, false) => bail!(
+            "{} already holds a run: add --resume to continue it, or choose another --out",
+            args.out.display()
+        ),
+        (false, true) => bail!("--resume: {} holds no run to continue", args.out.display()),
+        _ => {}
+    }
     if let Some(state) = run.state()? {
         println!(
             "resuming {} after epoch {}",

@@ -71,7 +71,7 @@ pub fn train_dae_lstm(
             let run = RunDir::new(path);
             let dae_config: DaeConfig = stage_config(&run)?;
             (
-                load_trained(&run, "dae", dae_config.init(device))?,
+                load_trained(&run, "dae", job.data, dae_config.init(device))?,
                 dae_config,
             )
         }
@@ -94,7 +94,7 @@ pub fn train_dae_lstm(
             let run = RunDir::new(path);
             let lstm_config: Lstm3Config = stage_config(&run)?;
             (
-                load_trained(&run, "lstm3lr", lstm_config.init(device))?,
+                load_trained(&run, "lstm3lr", job.data, lstm_config.init(device))?,
                 lstm_config,
             )
         }

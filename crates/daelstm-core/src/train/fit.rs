@@ -13,6 +13,7 @@ use burn::tensor::{Bytes, TensorData};
 use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
 use crate::train::checkpoint::{FORMAT_VERSION, RunDir, RunState};
+use crate::train::data::TrainData;
 use crate::train::schedule::{Plateau, curriculum};
 use crate::train::{EpochSummary, Progress, TrainJob};
 
@@ -44,11 +45,18 @@ pub struct ModelId<'a> {
 }
 
 /// The weights of the last finished epoch of the `kind` run in `run`, loaded into `model` (built
-/// from the run's own `model_config`).
-pub fn load_trained<M: Module>(run: &RunDir, kind: &str, model: M) -> Result<M> {
+/// from the run's own `model_config`); refused unless it was trained on `data`'s layout.
+pub fn load_trained<M: Module>(run: &RunDir, kind: &str, data: &TrainData, model: M) -> Result<M> {
     let state = run.state()?.ok_or_else(|| {
         Error::invalid(run.path.display().to_string(), "holds no run (no run.json)")
     })?;
+    if !state.skeleton.same_layout(&data.skeleton) || state.normalizer.kept != data.normalizer.kept
+    {
+        return Err(Error::invalid(
+            run.path.display().to_string(),
+            "was trained on another skeleton or feature layout than this data",
+        ));
+    }
     if state.model != kind || state.epoch == 0 {
         return Err(Error::invalid(
             run.path.display().to_string(),
@@ -94,6 +102,21 @@ pub fn fit<M: Module>(
         .init();
     let mut state = match run.state()? {
         Some(s) => {
+            // A model only understands frames laid out like those it was trained on.
+            if !s.skeleton.same_layout(&data.skeleton) || s.normalizer.kept != data.normalizer.kept
+            {
+                return Err(Error::invalid(
+                    run.path.display().to_string(),
+                    format!(
+                        "was trained on another skeleton or feature layout ({} joints, {} features) \
+                         than this data ({} joints, {} features)",
+                        s.skeleton.len(),
+                        s.normalizer.feature_dim(),
+                        data.skeleton.len(),
+                        data.normalizer.feature_dim()
+                    ),
+                ));
+            }
             if s.model != kind || s.model_config != model_config || s.train != *train {
                 return Err(Error::invalid(
                     run.path.display().to_string(),
@@ -128,6 +151,7 @@ pub fn fit<M: Module>(
         },
     };
 
+    progress.model(kind, model.num_params());
     let last = stop_after.map_or(train.epochs, |n| (state.epoch + n).min(train.epochs));
     while state.epoch < last {
         let started = Instant::now();

@@ -118,6 +118,10 @@ pub trait Progress {
     fn batch(&mut self, loss: f64);
     /// The epoch finished.
     fn end_epoch(&mut self, summary: &EpochSummary);
+    /// Training of a `kind` model with `params` parameters begins.
+    fn model(&mut self, kind: &str, params: usize) {
+        let _ = (kind, params);
+    }
     /// A recipe of several stages (DAE-LSTM) enters the stage called `name`.
     fn stage(&mut self, name: &str) {
         let _ = name;
