@@ -76,6 +76,7 @@ impl DaeLstm {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::lstm::tests::step_through;
 
     #[test]
     fn filters_every_prediction_and_steps_like_forward() {
@@ -95,21 +96,9 @@ mod tests {
         let diff: f32 = (out.clone() - by_hand).abs().max().into_scalar();
         assert!(diff < 1e-6, "{diff}");
         // ...and stepping frame by frame with the carried state gives the same frames.
-        let mut state = None;
-        for t in 0..4 {
-            let frame = poses
-                .clone()
-                .slice(burn::tensor::s![.., t..t + 1, ..])
-                .reshape([2, 5]);
-            let (y, s) = model.step(frame, state);
-            state = Some(s);
-            let want = out
-                .clone()
-                .slice(burn::tensor::s![.., t..t + 1, ..])
-                .reshape([2, 5]);
-            let diff: f32 = (y - want).abs().max().into_scalar();
-            assert!(diff < 1e-5, "frame {t}: {diff}");
-        }
+        let (stepped, _) = step_through(poses.clone(), |x, st| model.step(x, st));
+        let diff: f32 = (stepped - out).abs().max().into_scalar();
+        assert!(diff < 1e-5, "stepping differs by {diff}");
         let mask = Tensor::<2>::ones([8, 5], &device);
         let loss: f32 = model.loss(poses, 0.0, mask).into_scalar();
         assert!(loss.is_finite() && loss > 0.0);

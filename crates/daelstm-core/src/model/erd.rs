@@ -103,7 +103,9 @@ impl Erd {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::lstm::tests::{max_abs_diff, sinusoids, train, zero_velocity_loss};
+    use crate::model::lstm::tests::{
+        max_abs_diff, sinusoids, step_through, train, zero_velocity_loss,
+    };
     use burn::tensor::Distribution;
 
     fn small(device: &Device) -> Erd {
@@ -149,15 +151,8 @@ mod tests {
         let model = small(&device);
         let poses = Tensor::random([3, 12, 6], Distribution::Default, &device);
         let (whole, _) = model.forward(poses.clone(), None);
-        let mut state = None;
-        let mut outputs = Vec::new();
-        for t in 0..12 {
-            let frame = poses.clone().slice(s![.., t, ..]).squeeze_dim(1);
-            let (next, s) = model.step(frame, state);
-            outputs.push(next);
-            state = Some(s);
-        }
-        let diff = max_abs_diff(whole, Tensor::stack::<3>(outputs, 1));
+        let (stepped, _) = step_through(poses, |x, st| model.step(x, st));
+        let diff = max_abs_diff(whole, stepped);
         eprintln!("ERD step vs forward: outputs {diff:e}");
         assert!(diff < 1e-5, "outputs differ by {diff}");
     }

@@ -167,6 +167,26 @@ pub(crate) mod tests {
         next_pose_loss(poses, |seen| seen).into_scalar()
     }
 
+    /// `step` over every frame of `poses` `[batch, time, features]`, carrying the state from one
+    /// frame to the next: the stepped outputs, stacked over time, and the final state.
+    pub(crate) fn step_through(
+        poses: Tensor<3>,
+        step: impl Fn(Tensor<2>, Option<StackState>) -> (Tensor<2>, StackState),
+    ) -> (Tensor<3>, StackState) {
+        let [_, time, _] = poses.dims();
+        let mut state = None;
+        let mut outputs = Vec::with_capacity(time);
+        for t in 0..time {
+            let (next, s) = step(poses.clone().slice(s![.., t, ..]).squeeze_dim(1), state);
+            outputs.push(next);
+            state = Some(s);
+        }
+        (
+            Tensor::stack::<3>(outputs, 1),
+            state.expect("at least one frame"),
+        )
+    }
+
     /// Largest absolute difference between two tensors of the same shape.
     pub(crate) fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
         (a - b).abs().max().into_scalar()
@@ -226,17 +246,8 @@ pub(crate) mod tests {
         let model = small(&device);
         let poses = Tensor::random([3, 12, 6], Distribution::Default, &device);
         let (whole, whole_state) = model.forward(poses.clone(), None);
-        let mut state = None;
-        let mut outputs = Vec::new();
-        for t in 0..12 {
-            let frame = poses.clone().slice(s![.., t, ..]).squeeze_dim(1);
-            let (next, s) = model.step(frame, state);
-            outputs.push(next);
-            state = Some(s);
-        }
-        let stepped = Tensor::stack::<3>(outputs, 1);
+        let (stepped, state) = step_through(poses, |x, st| model.step(x, st));
         let diff = max_abs_diff(whole, stepped);
-        let state = state.unwrap();
         let state_diff = (0..3)
             .map(|l| {
                 let (a, b) = (&whole_state.0[l], &state.0[l]);
