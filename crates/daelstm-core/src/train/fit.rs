@@ -209,3 +209,60 @@ pub fn fit<M: Module>(
     }
     Ok(model)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::{Normalizer, Scaling};
+    use crate::model::dae::DaeConfig;
+    use crate::skeleton::Skeleton;
+    use crate::train::TrainConfig;
+    use crate::train::data::TrainData;
+    use std::sync::Arc;
+
+    #[test]
+    fn saved_weights_load_back_to_identical_outputs() {
+        let frames = ndarray::Array2::from_shape_fn((6, 99), |(t, c)| ((t * 7 + c) % 5) as f64);
+        let normalizer = Normalizer::fit(Scaling::MinMax, &[frames.view()]).unwrap();
+        let data = TrainData {
+            skeleton: Arc::new(Skeleton::h36m()),
+            fps: 25.0,
+            train: vec![],
+            valid: vec![],
+            description: "constructed".into(),
+            normalizer: normalizer.clone(),
+        };
+        let dim = normalizer.feature_dim();
+        let device = Device::flex();
+        device.seed(9);
+        let config = DaeConfig::new(dim).with_hidden(16);
+        let model = config.init(&device);
+        let state = RunState {
+            format_version: FORMAT_VERSION,
+            model: "dae".into(),
+            model_config: serde_json::to_value(&config).unwrap(),
+            train: TrainConfig::dae_paper(),
+            command: vec![],
+            data: "constructed".into(),
+            data_description: String::new(),
+            skeleton: Skeleton::h36m(),
+            fps: 25.0,
+            normalizer,
+            epoch: 1,
+            plateau: Plateau::new(1e-3, 2),
+        };
+        let dir = std::env::temp_dir().join(format!("daelstm-fit-{}", std::process::id()));
+        let run = RunDir::new(&dir);
+        let weights = model.clone().into_record().into_bytes().unwrap();
+        run.save(&state, &weights, &[]).unwrap();
+        let loaded = load_trained(&run, "dae", &data, config.init(&device)).unwrap();
+        let x = Tensor::<2>::ones([3, dim], &device).mul_scalar(0.25);
+        let (a, b) = (model.forward(x.clone()), loaded.forward(x));
+        let diff: f32 = (a - b).abs().max().into_scalar();
+        assert_eq!(diff, 0.0);
+        // A run of another kind is refused by name.
+        let err = load_trained(&run, "lstm3lr", &data, config.init(&device)).unwrap_err();
+        assert!(err.to_string().contains("not a trained `lstm3lr`"), "{err}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}

@@ -17,8 +17,8 @@ pub fn curriculum(stages: &[f64], epoch: usize, epochs: usize) -> f64 {
 pub struct Plateau {
     /// Current learning rate.
     pub lr: f64,
-    /// Best validation loss so far.
-    pub best: f64,
+    /// Best validation loss so far (`None` before the first finite one; JSON has no infinity).
+    pub best: Option<f64>,
     /// Epochs since `best` improved.
     pub stale: usize,
     /// Epochs without improvement before halving.
@@ -32,7 +32,7 @@ impl Plateau {
     pub fn new(lr: f64, patience: usize) -> Self {
         Plateau {
             lr,
-            best: f64::INFINITY,
+            best: None,
             stale: 0,
             patience,
             min_gain: 0.01,
@@ -41,14 +41,19 @@ impl Plateau {
 
     /// Records an epoch's validation loss; returns the learning rate for the next epoch.
     pub fn observe(&mut self, valid_loss: f64) -> f64 {
-        if valid_loss < self.best * (1.0 - self.min_gain) {
-            self.best = valid_loss;
-            self.stale = 0;
-        } else {
-            self.best = self.best.min(valid_loss);
-            self.stale += 1;
-            if self.stale >= self.patience {
-                self.lr /= 2.0;
+        match self.best {
+            // Without a (finite) validation loss there is nothing to judge a plateau by.
+            _ if !valid_loss.is_finite() => {}
+            Some(best) if valid_loss >= best * (1.0 - self.min_gain) => {
+                self.best = Some(best.min(valid_loss));
+                self.stale += 1;
+                if self.stale >= self.patience {
+                    self.lr /= 2.0;
+                    self.stale = 0;
+                }
+            }
+            _ => {
+                self.best = Some(valid_loss);
                 self.stale = 0;
             }
         }
@@ -78,5 +83,7 @@ mod tests {
         assert_eq!(p.observe(0.499), 4e-4); // under 1% better: stale 1
         assert_eq!(p.observe(0.6), 2e-4); // stale 2: halve
         assert_eq!(p.observe(0.3), 2e-4);
+        assert_eq!(p.observe(f64::NAN), 2e-4);
+        assert_eq!(p.best, Some(0.3));
     }
 }
