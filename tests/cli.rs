@@ -8,6 +8,8 @@ use std::process::{Command, Output};
 use daelstm_core::fk::positions;
 use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::io::expmap_text::load_h36m;
+use daelstm_core::predict::Trained;
+use ndarray::s;
 
 fn daelstm(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_daelstm"))
@@ -400,7 +402,92 @@ fn sequence_models_train_on_real_windows() {
                 .any(|a| a == "--window")
         );
         assert_eq!(state["normalizer"]["scaling"], "min-max");
+
+        // Rolling out is feeding each prediction back: the (k+1)-th predicted frame is what the
+        // model predicts next after the seed plus the first k predicted frames.
+        let trained = Trained::load(&out).unwrap();
+        let clip = load_bvh(dir.join("dataset-1_walk_normal_002.bvh")).unwrap();
+        let seed = clip.frames.slice(s![..20, ..]);
+        let rolled = trained.rollout(seed, 6).unwrap();
+        assert_eq!(rolled.dim(), (6, clip.frames.ncols()));
+        for k in 0..5 {
+            let longer =
+                ndarray::concatenate(ndarray::Axis(0), &[seed, rolled.slice(s![..k + 1, ..])])
+                    .unwrap();
+            let next = trained.rollout(longer.view(), 1).unwrap();
+            let worst = (&next.row(0) - &rolled.row(k + 1))
+                .iter()
+                .fold(0.0f64, |a, d| a.max(d.abs()));
+            assert!(worst < 1e-3, "{model}: frame {}: {worst}", k + 1);
+        }
+        // A Bandai model is not a Human3.6M model: score says so.
+        if let Some(h36m) = common::data("h3.6m/dataset") {
+            let o = daelstm(&[
+                "score",
+                "--data",
+                &format!("h36m:{}", h36m.display()),
+                "--model",
+                arg(&out),
+            ]);
+            assert_eq!(o.status.code(), Some(1));
+            assert!(
+                stderr(&o).contains("not on Human3.6M at 25 fps"),
+                "{}",
+                stderr(&o)
+            );
+        }
     }
+}
+
+/// A model trained on Human3.6M is scored beside the zero-velocity baseline by the same protocol.
+#[test]
+fn score_rolls_out_a_trained_model() {
+    let Some(dir) = common::data("h3.6m/dataset") else {
+        return;
+    };
+    let tmp = scratch("score-model");
+    let data = format!("h36m:{}", dir.display());
+    let out = tmp.join("lstm");
+    let o = daelstm(&[
+        "train",
+        "--model",
+        "lstm3lr",
+        "--data",
+        &data,
+        "--out",
+        arg(&out),
+        "--epochs",
+        "2",
+        "--batches-per-epoch",
+        "5",
+        "--hidden",
+        "16",
+        "--window",
+        "30",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = daelstm(&[
+        "score",
+        "--data",
+        &data,
+        "--model",
+        arg(&out),
+        "--actions",
+        "walking",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let row = text
+        .lines()
+        .find(|l| l.starts_with("| lstm3lr ("))
+        .unwrap_or_else(|| panic!("no model row in\n{text}"));
+    let numbers: Vec<f64> = row
+        .split('|')
+        .filter_map(|c| c.trim().parse().ok())
+        .collect();
+    assert_eq!(numbers.len(), 6, "{row}");
+    assert!(numbers.iter().all(|v| v.is_finite() && *v > 0.0), "{row}");
+    assert!(text.contains("| zero-velocity | 0.39 | 0.68 |"), "{text}");
 }
 
 /// The DAE-LSTM recipe runs its three stages, resumes as a whole, and can start from a D-AE trained

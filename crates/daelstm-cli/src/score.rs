@@ -4,8 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
+use daelstm_core::Skeleton;
 use daelstm_core::dataset::{DataSpec, DatasetKind, WindowCount};
 use daelstm_core::io::write_atomically;
+use daelstm_core::predict::Trained;
 use daelstm_metrics::baseline::zero_velocity;
 use daelstm_metrics::h36m::Protocol;
 use daelstm_metrics::report::{EulerReport, Row};
@@ -15,6 +17,9 @@ pub struct ScoreArgs {
     /// The dataset: `h36m:DIR` (the folder holding S1..S11, or one above `h3.6m/dataset`).
     #[arg(long)]
     data: String,
+    /// A trained run folder to score (lstm3lr, erd or dae-lstm); repeat for several.
+    #[arg(long)]
+    model: Vec<PathBuf>,
     /// A baseline to score.
     #[arg(long, value_enum, default_value_t = Baseline::ZeroVelocity)]
     baseline: Baseline,
@@ -46,6 +51,22 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         n => bail!("--windows {n}: the protocols have 8 or 256 windows"),
     };
     let protocol = Protocol::new(spec.index()?, count)?;
+    let mut models = Vec::new();
+    for path in &args.model {
+        let trained = Trained::load(path)?;
+        if !trained.state.skeleton.same_layout(&Skeleton::h36m()) || trained.state.fps != 25.0 {
+            bail!(
+                "{}: trained on {} at {} fps, not on Human3.6M at 25 fps",
+                path.display(),
+                trained.state.data,
+                trained.state.fps
+            );
+        }
+        models.push((
+            format!("{} ({})", trained.state.model, path.display()),
+            trained,
+        ));
+    }
     let mut rows = Vec::new();
     for action in &args.actions {
         let score = protocol.score(action, |seed, n| Ok(zero_velocity(seed, n)))?;
@@ -55,6 +76,13 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             },
             score,
         });
+        for (name, trained) in &models {
+            let score = protocol.score(action, |seed, n| trained.rollout(seed, n))?;
+            rows.push(Row {
+                method: name.clone(),
+                score,
+            });
+        }
     }
     let report = EulerReport {
         data: format!(

@@ -14,6 +14,7 @@ pub mod fk;
 pub mod io;
 pub mod model;
 pub mod motion;
+pub mod predict;
 pub mod rotation;
 pub mod skeleton;
 pub mod train;

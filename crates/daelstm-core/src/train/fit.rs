@@ -66,6 +66,11 @@ pub fn load_trained<M: Module>(run: &RunDir, kind: &str, data: &TrainData, model
             ),
         ));
     }
+    load_weights(run, &state, model)
+}
+
+/// The weights `run` saved after its last finished epoch, loaded into `model`.
+pub fn load_weights<M: Module>(run: &RunDir, state: &RunState, model: M) -> Result<M> {
     let weights = Bytes::from_bytes_vec(run.read("model", state.epoch)?);
     let record = ModuleRecord::from_bytes(weights).map_err(record_error("model weights"))?;
     model

@@ -1,0 +1,130 @@
+//! Prediction: load a trained run folder and roll a seed out into the future. The seed primes the
+//! recurrent state; then every predicted pose (filtered by the D-AE for a DAE-LSTM) is fed back as
+//! the next input. Runs in inference mode on the CPU backend, no autodiff.
+
+use std::path::Path;
+
+use burn::prelude::*;
+use burn::tensor::TensorData;
+use ndarray::{Array2, ArrayView2};
+
+use crate::error::{Error, Result};
+use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig};
+use crate::model::erd::{Erd, ErdConfig};
+use crate::model::lstm::{Lstm3, Lstm3Config, StackState};
+use crate::train::checkpoint::{RunDir, RunState};
+use crate::train::fit::load_weights;
+
+/// A trained next-pose predictor.
+#[derive(Debug)]
+pub enum SequenceModel {
+    /// LSTM-3LR.
+    Lstm3(Lstm3),
+    /// ERD.
+    Erd(Erd),
+    /// DAE-LSTM: LSTM-3LR predictions filtered by the D-AE.
+    DaeLstm(DaeLstm),
+}
+
+impl SequenceModel {
+    fn forward(&self, poses: Tensor<3>) -> (Tensor<3>, StackState) {
+        match self {
+            SequenceModel::Lstm3(m) => m.forward(poses, None),
+            SequenceModel::Erd(m) => m.forward(poses, None),
+            SequenceModel::DaeLstm(m) => m.forward(poses, None),
+        }
+    }
+
+    fn step(&self, pose: Tensor<2>, state: StackState) -> (Tensor<2>, StackState) {
+        match self {
+            SequenceModel::Lstm3(m) => m.step(pose, Some(state)),
+            SequenceModel::Erd(m) => m.step(pose, Some(state)),
+            SequenceModel::DaeLstm(m) => m.step(pose, Some(state)),
+        }
+    }
+}
+
+/// A run folder's model with everything needed to use it on full frames.
+#[derive(Debug)]
+pub struct Trained {
+    /// What `run.json` says: config, skeleton, normaliser, data, command.
+    pub state: RunState,
+    /// The model.
+    pub model: SequenceModel,
+    device: Device,
+}
+
+impl Trained {
+    /// Loads the run folder at `path` (an `lstm3lr`, `erd` or `dae-lstm` run).
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let run = RunDir::new(path.as_ref());
+        let context = || path.as_ref().display().to_string();
+        let state = run.state()?.ok_or_else(|| {
+            Error::invalid(context(), "holds no run (no run.json): train one first")
+        })?;
+        if state.epoch == 0 {
+            return Err(Error::invalid(context(), "has no finished epoch yet"));
+        }
+        let device = Device::flex();
+        let config = |e: serde_json::Error| Error::invalid(context(), format!("model_config: {e}"));
+        let model = match state.model.as_str() {
+            "lstm3lr" => {
+                let c: Lstm3Config =
+                    serde_json::from_value(state.model_config.clone()).map_err(config)?;
+                SequenceModel::Lstm3(load_weights(&run, &state, c.init(&device))?)
+            }
+            "erd" => {
+                let c: ErdConfig =
+                    serde_json::from_value(state.model_config.clone()).map_err(config)?;
+                SequenceModel::Erd(load_weights(&run, &state, c.init(&device))?)
+            }
+            "dae-lstm" => {
+                let c: DaeLstmConfig =
+                    serde_json::from_value(state.model_config.clone()).map_err(config)?;
+                SequenceModel::DaeLstm(load_weights(&run, &state, c.init(&device))?)
+            }
+            other => {
+                return Err(Error::invalid(
+                    context(),
+                    format!(
+                        "holds a `{other}` model, which does not predict motion (use an lstm3lr, erd or dae-lstm run)"
+                    ),
+                ));
+            }
+        };
+        Ok(Trained {
+            state,
+            model,
+            device,
+        })
+    }
+
+    /// The `frames` full frames that follow the full-frame `seed` (at the model's frame rate, with
+    /// its skeleton's channels).
+    pub fn rollout(&self, seed: ArrayView2<f64>, frames: usize) -> Result<Array2<f64>> {
+        let normalizer = &self.state.normalizer;
+        let features = normalizer.normalize(seed)?;
+        let (t, dim) = features.dim();
+        if t == 0 {
+            return Err(Error::invalid("seed", "has no frames"));
+        }
+        let values = features.into_raw_vec_and_offset().0;
+        let seed = Tensor::<3>::from_data(TensorData::new(values, [1, t, dim]), &self.device);
+        let (outputs, mut state) = self.model.forward(seed);
+        let mut pose = outputs
+            .slice(burn::tensor::s![.., t - 1, ..])
+            .reshape([1, dim]);
+        let mut predicted = Vec::with_capacity(frames * dim);
+        for k in 0..frames {
+            predicted.extend(pose.clone().into_data().iter::<f32>());
+            if k + 1 < frames {
+                let (next, s) = self.model.step(pose, state);
+                pose = next;
+                state = s;
+            }
+        }
+        let predicted = Array2::from_shape_vec((frames, dim), predicted)
+            .map_err(|e| Error::invalid("rollout", e.to_string()))?;
+        normalizer.denormalize(predicted.view())
+    }
+}
