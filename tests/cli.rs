@@ -26,6 +26,13 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// `daelstm train --model MODEL --data DATA --out OUT` plus `options` (whitespace-separated).
+fn train(model: &str, data: &str, out: &Path, options: &str) -> Output {
+    let mut args = vec!["train", "--model", model, "--data", data, "--out", arg(out)];
+    args.extend(options.split_whitespace());
+    daelstm(&args)
+}
+
 /// A fresh scratch folder for one test.
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("daelstm-cli-{name}-{}", std::process::id()));
@@ -230,38 +237,21 @@ fn interrupted_dae_training_resumes_bit_identically() {
     };
     let tmp = scratch("resume");
     let data = format!("bvh:{}", dir.display());
-    let train = |out: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "train",
-            "--model",
-            "dae",
-            "--data",
-            &data,
-            "--out",
-            arg(out),
-            "--epochs",
-            "4",
-            "--batches-per-epoch",
-            "20",
-            "--hidden",
-            "64",
-            "--seed",
-            "3",
-        ];
-        args.extend_from_slice(extra);
-        let o = daelstm(&args);
+    let options = "--epochs 4 --batches-per-epoch 20 --hidden 64 --seed 3";
+    let run = |out: &Path, extra: &str| {
+        let o = train("dae", &data, out, &format!("{options} {extra}"));
         assert!(o.status.success(), "{}", stderr(&o));
         stdout(&o)
     };
     let (whole, parts) = (tmp.join("whole"), tmp.join("parts"));
-    train(&whole, &[]);
-    let first = train(&parts, &["--stop-after", "2"]);
+    run(&whole, "");
+    let first = run(&parts, "--stop-after 2");
     assert!(
         first.contains("epoch   2:") && !first.contains("epoch   3:"),
         "{first}"
     );
     assert!(parts.join("model-2.bpk").exists() && !parts.join("model-4.bpk").exists());
-    let second = train(&parts, &["--resume"]);
+    let second = run(&parts, "--resume");
     assert!(
         second.contains("resuming") && second.contains("epoch   4:"),
         "{second}"
@@ -296,30 +286,11 @@ fn interrupted_dae_training_resumes_bit_identically() {
     let lines: Vec<&str> = log.lines().collect();
     assert!(loss(lines[3]) < loss(lines[0]), "{log}");
     // An existing run is never overwritten by accident...
-    let o = daelstm(&[
-        "train",
-        "--model",
-        "dae",
-        "--data",
-        &data,
-        "--out",
-        arg(&parts),
-    ]);
+    let o = train("dae", &data, &parts, "");
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("add --resume"), "{}", stderr(&o));
     // ...a different config in the same folder is refused, not mixed in...
-    let o = daelstm(&[
-        "train",
-        "--model",
-        "dae",
-        "--data",
-        &data,
-        "--out",
-        arg(&parts),
-        "--epochs",
-        "5",
-        "--resume",
-    ]);
+    let o = train("dae", &data, &parts, "--epochs 5 --resume");
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("choose another --out"),
@@ -328,24 +299,8 @@ fn interrupted_dae_training_resumes_bit_identically() {
     );
     // ...and so is data of another skeleton.
     let cmu = common::data("bvh11-cmu131").unwrap();
-    let o = daelstm(&[
-        "train",
-        "--model",
-        "dae",
-        "--data",
-        &format!("bvh:{}", cmu.display()),
-        "--out",
-        arg(&parts),
-        "--epochs",
-        "4",
-        "--batches-per-epoch",
-        "20",
-        "--hidden",
-        "64",
-        "--seed",
-        "3",
-        "--resume",
-    ]);
+    let cmu = format!("bvh:{}", cmu.display());
+    let o = train("dae", &cmu, &parts, &format!("{options} --resume"));
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("another skeleton"), "{}", stderr(&o));
 }
@@ -361,23 +316,12 @@ fn sequence_models_train_on_real_windows() {
     let data = format!("bvh:{}", dir.display());
     for model in ["lstm3lr", "erd"] {
         let out = tmp.join(model);
-        let o = daelstm(&[
-            "train",
-            "--model",
+        let o = train(
             model,
-            "--data",
             &data,
-            "--out",
-            arg(&out),
-            "--epochs",
-            "3",
-            "--batches-per-epoch",
-            "15",
-            "--hidden",
-            "32",
-            "--window",
-            "30",
-        ]);
+            &out,
+            "--epochs 3 --batches-per-epoch 15 --hidden 32 --window 30",
+        );
         assert!(o.status.success(), "{model}: {}", stderr(&o));
         let log = std::fs::read_to_string(out.join("log.jsonl")).unwrap();
         let valid: Vec<f64> = log
@@ -448,23 +392,12 @@ fn score_rolls_out_a_trained_model() {
     let tmp = scratch("score-model");
     let data = format!("h36m:{}", dir.display());
     let out = tmp.join("lstm");
-    let o = daelstm(&[
-        "train",
-        "--model",
+    let o = train(
         "lstm3lr",
-        "--data",
         &data,
-        "--out",
-        arg(&out),
-        "--epochs",
-        "2",
-        "--batches-per-epoch",
-        "5",
-        "--hidden",
-        "16",
-        "--window",
-        "30",
-    ]);
+        &out,
+        "--epochs 2 --batches-per-epoch 5 --hidden 16 --window 30",
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let o = daelstm(&[
         "score",
@@ -500,31 +433,13 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
     let tmp = scratch("dae-lstm");
     let data = format!("bvh:{}", dir.display());
     let out = tmp.join("full");
-    let base = [
-        "train",
-        "--model",
-        "dae-lstm",
-        "--data",
-        &data,
-        "--epochs",
-        "2",
-        "--batches-per-epoch",
-        "8",
-        "--hidden",
-        "32",
-        "--dae-hidden",
-        "32",
-        "--window",
-        "20",
-    ];
-    let run = |extra: &[&str]| {
-        let mut args = base.to_vec();
-        args.extend_from_slice(extra);
-        let o = daelstm(&args);
+    let options = "--epochs 2 --batches-per-epoch 8 --hidden 32 --dae-hidden 32 --window 20";
+    let run = |out: &Path, extra: &str| {
+        let o = train("dae-lstm", &data, out, &format!("{options} {extra}"));
         assert!(o.status.success(), "{}", stderr(&o));
         stdout(&o)
     };
-    let first = run(&["--out", arg(&out)]);
+    let first = run(&out, "");
     for stage in ["1/3", "2/3", "3/3"] {
         assert!(first.contains(&format!("stage {stage}")), "{first}");
     }
@@ -537,12 +452,12 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
     assert_eq!(state["train"]["learning_rate"], 1e-4);
     assert_eq!(state["train"]["dropout"], serde_json::json!([0.1, 0.0]));
     // Everything is done: running again trains nothing.
-    let again = run(&["--out", arg(&out), "--resume"]);
+    let again = run(&out, "--resume");
     assert!(!again.contains("epoch   1:"), "{again}");
     // A D-AE from another run replaces the pre-training stage.
     let reused = tmp.join("reused");
     let dae = out.join("pretrain-dae");
-    let third = run(&["--out", arg(&reused), "--from-dae", arg(&dae)]);
+    let third = run(&reused, &format!("--from-dae {}", dae.display()));
     assert!(
         !third.contains("stage 1/3") && third.contains("stage 3/3"),
         "{third}"
