@@ -104,7 +104,7 @@ impl Erd {
 mod tests {
     use super::*;
     use crate::model::lstm::tests::{
-        max_abs_diff, sinusoids, step_through, train, zero_velocity_loss,
+        check_shapes, max_abs_diff, sinusoids, step_through, train, zero_velocity_loss,
     };
     use burn::tensor::Distribution;
 
@@ -121,18 +121,13 @@ mod tests {
     fn shapes() {
         let device = Device::flex();
         let model = small(&device);
-        let poses = Tensor::random([4, 7, 6], Distribution::Default, &device);
-        let (out, state) = model.forward(poses.clone(), None);
-        assert_eq!(out.dims(), [4, 7, 6]);
-        assert_eq!(state.0.len(), 2);
-        for layer in &state.0 {
-            assert_eq!(layer.cell.dims(), [4, 32]);
-            assert_eq!(layer.hidden.dims(), [4, 32]);
-        }
-        let (next, state) = model.step(poses.slice(s![.., 0, ..]).squeeze_dim(1), Some(state));
-        assert_eq!(next.dims(), [4, 6]);
-        assert_eq!(state.0.len(), 2);
-        assert_eq!(model.loss(Tensor::zeros([4, 7, 6], &device)).dims(), [1]);
+        check_shapes(
+            2,
+            32,
+            |x| model.forward(x, None),
+            |x, st| model.step(x, Some(st)),
+            |x| model.loss(x),
+        );
     }
 
     #[test]

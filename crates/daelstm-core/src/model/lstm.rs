@@ -167,6 +167,30 @@ pub(crate) mod tests {
         next_pose_loss(poses, |seen| seen).into_scalar()
     }
 
+    /// Checks a next-pose predictor with `layers` recurrent layers of `hidden` units on poses of
+    /// 6 features: output, state, step and loss shapes.
+    pub(crate) fn check_shapes(
+        layers: usize,
+        hidden: usize,
+        forward: impl Fn(Tensor<3>) -> (Tensor<3>, StackState),
+        step: impl Fn(Tensor<2>, StackState) -> (Tensor<2>, StackState),
+        loss: impl Fn(Tensor<3>) -> Tensor<1>,
+    ) {
+        let device = Device::flex();
+        let poses = Tensor::random([4, 7, 6], Distribution::Default, &device);
+        let (out, state) = forward(poses.clone());
+        assert_eq!(out.dims(), [4, 7, 6]);
+        assert_eq!(state.0.len(), layers);
+        for layer in &state.0 {
+            assert_eq!(layer.cell.dims(), [4, hidden]);
+            assert_eq!(layer.hidden.dims(), [4, hidden]);
+        }
+        let (next, state) = step(poses.slice(s![.., 0, ..]).squeeze_dim(1), state);
+        assert_eq!(next.dims(), [4, 6]);
+        assert_eq!(state.0.len(), layers);
+        assert_eq!(loss(Tensor::zeros([4, 7, 6], &device)).dims(), [1]);
+    }
+
     /// `step` over every frame of `poses` `[batch, time, features]`, carrying the state from one
     /// frame to the next: the stepped outputs, stacked over time, and the final state.
     pub(crate) fn step_through(
@@ -225,18 +249,13 @@ pub(crate) mod tests {
     fn shapes() {
         let device = Device::flex();
         let model = small(&device);
-        let poses = Tensor::random([4, 7, 6], Distribution::Default, &device);
-        let (out, state) = model.forward(poses.clone(), None);
-        assert_eq!(out.dims(), [4, 7, 6]);
-        assert_eq!(state.0.len(), 3);
-        for layer in &state.0 {
-            assert_eq!(layer.cell.dims(), [4, 16]);
-            assert_eq!(layer.hidden.dims(), [4, 16]);
-        }
-        let (next, state) = model.step(poses.slice(s![.., 0, ..]).squeeze_dim(1), Some(state));
-        assert_eq!(next.dims(), [4, 6]);
-        assert_eq!(state.0.len(), 3);
-        assert_eq!(model.loss(Tensor::zeros([4, 7, 6], &device)).dims(), [1]);
+        check_shapes(
+            3,
+            16,
+            |x| model.forward(x, None),
+            |x, st| model.step(x, Some(st)),
+            |x| model.loss(x),
+        );
     }
 
     #[test]
