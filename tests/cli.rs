@@ -323,6 +323,11 @@ fn sequence_models_train_on_real_windows() {
             "--epochs 3 --batches-per-epoch 15 --hidden 32 --window 30",
         );
         assert!(o.status.success(), "{model}: {}", stderr(&o));
+        assert!(
+            stdout(&o).contains("validation loss of zero-velocity"),
+            "{}",
+            stdout(&o)
+        );
         let log = std::fs::read_to_string(out.join("log.jsonl")).unwrap();
         let valid: Vec<f64> = log
             .lines()

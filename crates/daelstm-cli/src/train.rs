@@ -130,6 +130,10 @@ impl Progress for Bars {
         println!("model: {kind}, {params} parameters");
     }
 
+    fn reference(&mut self, what: &str, loss: f64) {
+        println!("validation loss of {what}: {loss:.4}");
+    }
+
     fn stage(&mut self, name: &str) {
         println!("stage {name}");
     }

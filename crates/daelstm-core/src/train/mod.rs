@@ -122,6 +122,10 @@ pub trait Progress {
     fn model(&mut self, kind: &str, params: usize) {
         let _ = (kind, params);
     }
+    /// A reference validation loss to read the model's against (e.g. the zero-velocity predictor's).
+    fn reference(&mut self, what: &str, loss: f64) {
+        let _ = (what, loss);
+    }
     /// A recipe of several stages (DAE-LSTM) enters the stage called `name`.
     fn stage(&mut self, name: &str) {
         let _ = name;

@@ -101,5 +101,10 @@ pub fn train_windows<M: Module>(
             .collect();
         loss(model, windows(&data.train, &at, len, device), rng, s)
     };
+    if let Some(v) = &valid {
+        // Repeating the last frame is the bar a next-pose predictor has to clear.
+        let zero_velocity = next_pose_loss(v.clone(), |x| x).into_scalar::<f32>() as f64;
+        progress.reference("zero-velocity (repeat the last frame)", zero_velocity);
+    }
     fit(job, id, model, batches, batch_loss, valid_loss, progress)
 }
