@@ -200,16 +200,20 @@ pub fn run(args: TrainArgs) -> Result<()> {
         stop_after: args.stop_after,
     };
     let features = data.normalizer.feature_dim();
-    let paper = matches!(args.preset, Preset::Paper);
+    // Widths of the D-AE's dense layers and of the recurrent layers.
+    let (dae_width, rnn_width) = match args.preset {
+        Preset::Paper => (3000, 1000),
+        Preset::Cpu => (1024, 512),
+    };
+    let rnn_hidden = args.hidden.unwrap_or(rnn_width);
     let bars = &mut Bars { bar: None };
     match args.model {
         ModelKind::Dae => {
-            let hidden = args.hidden.unwrap_or(if paper { 3000 } else { 1024 });
+            let hidden = args.hidden.unwrap_or(dae_width);
             train_dae(&job, &DaeConfig::new(features).with_hidden(hidden), bars)?;
         }
         ModelKind::Lstm3lr => {
-            let hidden = args.hidden.unwrap_or(if paper { 1000 } else { 512 });
-            let config = Lstm3Config::new(features).with_hidden(hidden);
+            let config = Lstm3Config::new(features).with_hidden(rnn_hidden);
             device.seed(train.seed as u64);
             let id = ModelId {
                 kind: "lstm3lr",
@@ -230,21 +234,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 from_dae: args.from_dae.clone(),
                 from_lstm: args.from_lstm.clone(),
             };
-            let lstm = Lstm3Config::new(features).with_hidden(args.hidden.unwrap_or(if paper {
-                1000
-            } else {
-                512
-            }));
-            let dae = DaeConfig::new(features).with_hidden(args.dae_hidden.unwrap_or(if paper {
-                3000
-            } else {
-                1024
-            }));
+            let lstm = Lstm3Config::new(features).with_hidden(rnn_hidden);
+            let dae = DaeConfig::new(features).with_hidden(args.dae_hidden.unwrap_or(dae_width));
             train_dae_lstm(&job, &recipe, &DaeLstmConfig::new(lstm, dae), bars)?;
         }
         ModelKind::Erd => {
-            let hidden = args.hidden.unwrap_or(if paper { 1000 } else { 512 });
-            let config = ErdConfig::new(features).with_lstm_hidden(hidden);
+            let config = ErdConfig::new(features).with_lstm_hidden(rnn_hidden);
             device.seed(train.seed as u64);
             let id = ModelId {
                 kind: "erd",

@@ -56,11 +56,6 @@ impl Motion {
         self.frames.nrows()
     }
 
-    /// Length in seconds.
-    pub fn duration(&self) -> f64 {
-        self.num_frames() as f64 / self.fps
-    }
-
     /// Every `step`-th frame, starting with the first (Martinez's "even" frames for `step = 2`).
     pub fn every_nth(&self, step: usize) -> Motion {
         assert!(step > 0, "step must be positive");

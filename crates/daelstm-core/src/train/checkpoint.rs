@@ -146,21 +146,4 @@ impl RunDir {
         text.push('\n');
         write_atomically(&path, text.as_bytes())
     }
-
-    /// The log's lines as JSON values.
-    pub fn read_log(&self) -> Result<Vec<serde_json::Value>> {
-        let path = self.file("log.jsonl");
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        text.lines()
-            .enumerate()
-            .map(|(i, l)| {
-                serde_json::from_str(l).map_err(|e| Error::Parse {
-                    path: path.clone(),
-                    line: i + 1,
-                    column: Some(e.column()),
-                    message: e.to_string(),
-                })
-            })
-            .collect()
-    }
 }
