@@ -33,6 +33,28 @@ fn train(model: &str, data: &str, out: &Path, options: &str) -> Output {
     daelstm(&args)
 }
 
+/// `daelstm predict` of 300 frames from `seed` into `out` with every model of `models`.
+fn predict(models: &[&Path], seed: &str, out: &Path, options: &str) -> Output {
+    let mut args = vec!["predict", "--seed", seed, "--out", arg(out)];
+    for m in models {
+        args.extend(["--model", arg(m)]);
+    }
+    args.extend(options.split_whitespace());
+    daelstm(&args)
+}
+
+/// Loads a BVH file this project wrote and checks its length and skeleton against `like`'s.
+fn check_bvh(path: &Path, frames: usize, like: &daelstm_core::Skeleton) {
+    let m = load_bvh(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(m.num_frames(), frames, "{}", path.display());
+    assert!(
+        m.skeleton.same_layout(like),
+        "{}: another skeleton",
+        path.display()
+    );
+    assert!(m.frames.iter().all(|v| v.is_finite()));
+}
+
 /// A fresh scratch folder for one test.
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("daelstm-cli-{name}-{}", std::process::id()));
@@ -369,6 +391,26 @@ fn sequence_models_train_on_real_windows() {
                 .fold(0.0f64, |a, d| a.max(d.abs()));
             assert!(worst < 1e-3, "{model}: frame {}: {worst}", k + 1);
         }
+        // 300 predicted frames from a Bandai seed, on the seed's own skeleton, beside the truth.
+        let seed = common::fixture("bandai/dataset-1_walk_normal_002.bvh");
+        let pred = out.join("pred.bvh");
+        // Bandai clips are short (this one: 31 frames at 30 fps): seed with the first 20.
+        let o = predict(
+            &[&out],
+            arg(&seed),
+            &pred,
+            "--seed-range 0..20 --with-ground-truth",
+        );
+        assert!(o.status.success(), "{model}: {}", stderr(&o));
+        let bandai = load_bvh(&seed).unwrap();
+        check_bvh(&pred, 300, &bandai.skeleton);
+        let truth = load_bvh(out.join("pred.truth.bvh")).unwrap();
+        assert_eq!(truth.num_frames(), 11, "as far as the data goes");
+        assert_eq!(
+            truth.frames.row(0),
+            bandai.frames.row(20),
+            "the truth follows the seed"
+        );
         // A Bandai model is not a Human3.6M model: score says so.
         if let Some(h36m) = common::data("h3.6m/dataset") {
             let o = daelstm(&[
@@ -426,6 +468,82 @@ fn score_rolls_out_a_trained_model() {
     assert_eq!(numbers.len(), 6, "{row}");
     assert!(numbers.iter().all(|v| v.is_finite() && *v > 0.0), "{row}");
     assert!(text.contains("| zero-velocity | 0.39 | 0.68 |"), "{text}");
+
+    // A Human3.6M test window, predicted into BVH (Euler, for Blender), exp-map text and CSV.
+    let window = format!("{data}:S5/walking_1@1087");
+    for ext in ["bvh", "txt", "csv"] {
+        let pred = tmp.join(format!("walking.{ext}"));
+        let o = predict(&[&out], &window, &pred, "--with-ground-truth");
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(stdout(&o).contains("from frame 1087"), "{}", stdout(&o));
+        assert!(tmp.join(format!("walking.truth.{ext}")).exists());
+    }
+    let h36m = daelstm_core::Skeleton::h36m();
+    let bvh = load_bvh(tmp.join("walking.bvh")).unwrap();
+    assert_eq!(bvh.num_frames(), 300);
+    assert_eq!(bvh.skeleton.len(), h36m.len());
+    let text = load_h36m(tmp.join("walking.txt")).unwrap();
+    assert_eq!((text.num_frames(), text.frames.ncols()), (300, 99));
+    // The BVH holds the same poses as the exp-map text: same joint positions.
+    let (a, b) = (positions(&bvh), positions(&text.every_nth(1)));
+    let worst = (&a - &b).iter().fold(0.0f64, |m, d| m.max(d.abs()));
+    assert!(worst < 1e-3, "BVH and exp-map outputs differ by {worst} mm");
+    let csv = std::fs::read_to_string(tmp.join("walking.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 301);
+    assert!(csv.starts_with("time,Hips.Xposition"), "{}", &csv[..80]);
+    // The truth is the data itself: frames 1137.. of S5 walking 1 at 25 fps.
+    let truth = load_h36m(tmp.join("walking.truth.txt")).unwrap();
+    let clip = load_h36m(dir.join("S5/walking_1.txt"))
+        .unwrap()
+        .every_nth(2);
+    let worst = (&truth.frames - &clip.frames.slice(s![1137..1437, ..]))
+        .iter()
+        .fold(0.0f64, |m, d| m.max(d.abs()));
+    assert!(worst < 1e-6, "{worst}");
+    // A seed past the end of the clip is refused with the numbers.
+    let o = predict(
+        &[&out],
+        &format!("{data}:S5/walking_1@99999"),
+        &tmp.join("x.bvh"),
+        "",
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("needs 100049 frames"), "{}", stderr(&o));
+}
+
+/// A model trained on CMU BVH predicts from a CMU seed at the file's own 120 fps.
+#[test]
+fn predict_continues_a_cmu_bvh_seed() {
+    let Some(dir) = common::data("bvh11-cmu131") else {
+        return;
+    };
+    let tmp = scratch("predict-cmu");
+    let out = tmp.join("lstm");
+    let data = format!("bvh:{}", dir.display());
+    let o = train(
+        "lstm3lr",
+        &data,
+        &out,
+        "--epochs 1 --batches-per-epoch 3 --hidden 16 --window 30",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let seed = common::fixture("cmu/131_01.bvh");
+    let pred = tmp.join("pred.bvh");
+    let o = predict(&[&out], arg(&seed), &pred, "--frames 300 --include-seed");
+    assert!(o.status.success(), "{}", stderr(&o));
+    check_bvh(&pred, 350, &load_bvh(&seed).unwrap().skeleton);
+    // The seed is the file's last 50 frames, and comes first in the output.
+    let (written, original) = (load_bvh(&pred).unwrap(), load_bvh(&seed).unwrap());
+    let n = original.num_frames();
+    let worst = (&written.frames.slice(s![..50, ..]) - &original.frames.slice(s![n - 50.., ..]))
+        .iter()
+        .fold(0.0f64, |m, d| m.max(d.abs()));
+    assert!(worst < 1e-4, "{worst}");
+    // A Bandai seed does not fit a CMU model.
+    let bandai = common::fixture("bandai/dataset-1_walk_normal_002.bvh");
+    let o = predict(&[&out], arg(&bandai), &tmp.join("x.bvh"), "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("another skeleton"), "{}", stderr(&o));
 }
 
 /// The DAE-LSTM recipe runs its three stages, resumes as a whole, and can start from a D-AE trained
@@ -468,4 +586,22 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
         "{third}"
     );
     assert!(!reused.join("pretrain-dae").exists());
+    // The DAE-LSTM and its own unfiltered LSTM side by side, one file each.
+    let seed = common::fixture("bandai/dataset-1_walk_normal_002.bvh");
+    let lstm = out.join("pretrain-lstm");
+    let o = predict(
+        &[&out, &lstm],
+        arg(&seed),
+        &tmp.join("pred.bvh"),
+        "--seed-frames 20",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let skeleton = load_bvh(&seed).unwrap().skeleton;
+    check_bvh(&tmp.join("pred.full.bvh"), 300, &skeleton);
+    check_bvh(&tmp.join("pred.pretrain-lstm.bvh"), 300, &skeleton);
+    let (a, b) = (
+        load_bvh(tmp.join("pred.full.bvh")).unwrap(),
+        load_bvh(tmp.join("pred.pretrain-lstm.bvh")).unwrap(),
+    );
+    assert!(a.frames != b.frames, "the D-AE filter changes the rollout");
 }

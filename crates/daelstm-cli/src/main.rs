@@ -5,6 +5,7 @@
 
 mod data;
 mod demo;
+mod predict;
 mod score;
 mod train;
 
@@ -22,10 +23,12 @@ enum Command {
     /// Inspect and convert motion files and datasets.
     #[command(subcommand)]
     Data(data::DataCommand),
-    /// Score predictors on a benchmark (today: the zero-velocity baseline on Human3.6M).
+    /// Score trained models and baselines on the Human3.6M benchmark.
     Score(score::ScoreArgs),
     /// Train a model into a run folder (resumes an interrupted run in the same folder).
     Train(train::TrainArgs),
+    /// Predict the motion that follows a seed, with one or more trained models.
+    Predict(predict::PredictArgs),
     /// Run the demo on the clip that ships with daelstm: load, inspect, convert, write BVH.
     Demo(demo::DemoArgs),
 }
@@ -37,6 +40,7 @@ fn main() -> std::process::ExitCode {
         Command::Score(args) => score::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Train(args) => train::run(args),
+        Command::Predict(args) => predict::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

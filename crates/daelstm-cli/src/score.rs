@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use daelstm_core::Skeleton;
 use daelstm_core::dataset::{DataSpec, DatasetKind, WindowCount};
 use daelstm_core::io::write_atomically;
-use daelstm_core::predict::Trained;
+use daelstm_core::predict::predictor::{Model, Predictor};
 use daelstm_metrics::baseline::zero_velocity;
 use daelstm_metrics::h36m::Protocol;
 use daelstm_metrics::report::{EulerReport, Row};
@@ -53,19 +53,17 @@ pub fn run(args: ScoreArgs) -> Result<()> {
     let protocol = Protocol::new(spec.index()?, count)?;
     let mut models = Vec::new();
     for path in &args.model {
-        let trained = Trained::load(path)?;
-        if !trained.state.skeleton.same_layout(&Skeleton::h36m()) || trained.state.fps != 25.0 {
+        let model = Model::load(path)?;
+        let run = model.run();
+        if !run.skeleton.same_layout(&Skeleton::h36m()) || run.fps != 25.0 {
             bail!(
                 "{}: trained on {} at {} fps, not on Human3.6M at 25 fps",
                 path.display(),
-                trained.state.data,
-                trained.state.fps
+                run.data,
+                run.fps
             );
         }
-        models.push((
-            format!("{} ({})", trained.state.model, path.display()),
-            trained,
-        ));
+        models.push((format!("{} ({})", run.model, path.display()), model));
     }
     let mut rows = Vec::new();
     for action in &args.actions {
@@ -76,8 +74,10 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             },
             score,
         });
-        for (name, trained) in &models {
-            let score = protocol.score(action, |seed, n| trained.rollout(seed, n))?;
+        for (name, model) in &models {
+            let score = protocol.score(action, |seed, n| {
+                Ok(Predictor::new(model, seed)?.rollout(n).remove(0))
+            })?;
             rows.push(Row {
                 method: name.clone(),
                 score,

@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Result, bail};
-use burn::prelude::Device;
 use clap::{Args, ValueEnum};
+use daelstm_core::backend::Backend;
 use daelstm_core::dataset::DataSpec;
 use daelstm_core::features::Scaling;
 use daelstm_core::model::dae::DaeConfig;
@@ -23,7 +23,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
 pub struct TrainArgs {
-    /// The model to train (DAE-LSTM, which joins a D-AE and an LSTM-3LR, is on its way).
+    /// The model to train.
     #[arg(long, value_enum)]
     model: ModelKind,
     /// The data: `h36m:DIR`, `cmu:DIR` or `bvh:DIR`.
@@ -78,6 +78,12 @@ pub struct TrainArgs {
     /// Frames per training window of LSTM-3LR / ERD.
     #[arg(long)]
     window: Option<usize>,
+    /// Initial rate of the dropout between layers (the paper: 0.5), halved on plateaus.
+    #[arg(long)]
+    layer_dropout: Option<f64>,
+    /// Where to train: flex (CPU), or wgpu / cuda in a build with that cargo feature.
+    #[arg(long, default_value = "flex")]
+    backend: Backend,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -143,8 +149,16 @@ impl Progress for Bars {
             bar.finish_and_clear();
         }
         println!(
-            "epoch {:>3}: train {:.4}, validation {:.4}, lr {:.1e}, noise {}, dropout {} ({:.1} s)",
-            s.epoch, s.train_loss, s.valid_loss, s.lr, s.noise, s.dropout, s.seconds
+            "epoch {:>3}: train {:.4}, validation {:.4}, lr {:.1e}, noise {}, joint dropout {}, \
+             layer dropout {} ({:.1} s)",
+            s.epoch,
+            s.train_loss,
+            s.valid_loss,
+            s.lr,
+            s.noise,
+            s.dropout,
+            s.layer_dropout,
+            s.seconds
         );
     }
 }
@@ -161,6 +175,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
         t.batches_per_epoch = args.batches_per_epoch.or(t.batches_per_epoch);
         t.learning_rate = args.lr.unwrap_or(t.learning_rate);
+        t.layer_dropout = args.layer_dropout.unwrap_or(t.layer_dropout);
         t
     };
     let train = match args.model {
@@ -170,7 +185,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let data = TrainData::load(&spec, args.fps, Scaling::MinMax, args.seed)?;
     println!("data: {}", data.description);
     let command: Vec<String> = std::env::args().collect();
-    let device = Device::flex().autodiff();
+    let device = args.backend.device()?.autodiff();
     let run = RunDir::new(&args.out);
     let existing = ["", "pretrain-dae", "pretrain-lstm"]
         .iter()
@@ -227,8 +242,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
             let recipe = DaeLstmRecipe {
                 dae: apply(paper_recipe.dae, args.epochs),
                 lstm: apply(paper_recipe.lstm, args.epochs),
+                // Fine-tuning keeps the paper's own rate and no layer dropout.
                 finetune: TrainConfig {
                     learning_rate: paper_recipe.finetune.learning_rate,
+                    layer_dropout: paper_recipe.finetune.layer_dropout,
                     ..apply(paper_recipe.finetune, Some(args.finetune_epochs))
                 },
                 from_dae: args.from_dae.clone(),

@@ -113,15 +113,38 @@ impl Normalizer {
     /// Full frames of model features, constant dimensions restored to their training mean.
     pub fn denormalize(&self, features: ArrayView2<f32>) -> Result<Array2<f64>> {
         self.check_width(features.ncols(), self.feature_dim(), "features")?;
-        let mut out =
-            Array2::from_shape_fn((features.nrows(), self.frame_dim()), |(_, d)| self.mean[d]);
-        for (k, &d) in self.kept.iter().enumerate() {
-            let (offset, scale) = self.scale(d);
-            for t in 0..features.nrows() {
-                out[[t, d]] = features[[t, k]] as f64 * scale + offset;
+        let mut out = Array2::zeros((features.nrows(), self.frame_dim()));
+        for (f, mut o) in features.outer_iter().zip(out.outer_iter_mut()) {
+            let o = o.as_slice_mut().expect("a fresh array is contiguous");
+            match f.as_slice() {
+                Some(f) => self.denormalize_into(f, o),
+                None => self.denormalize_into(&f.to_vec(), o),
             }
         }
         Ok(out)
+    }
+
+    /// One full frame of one feature vector, written into `frame` without allocating (the
+    /// predictor's per-step path). Panics unless the widths are `feature_dim` and `frame_dim`.
+    pub fn denormalize_into(&self, features: &[f32], frame: &mut [f64]) {
+        assert_eq!(features.len(), self.feature_dim(), "feature width");
+        assert_eq!(frame.len(), self.frame_dim(), "frame width");
+        frame.copy_from_slice(&self.mean);
+        for (&d, &x) in self.kept.iter().zip(features) {
+            let (offset, scale) = self.scale(d);
+            frame[d] = x as f64 * scale + offset;
+        }
+    }
+
+    /// One feature vector of one full frame, written into `features` without allocating.
+    /// Panics unless the widths are `frame_dim` and `feature_dim`.
+    pub fn normalize_into(&self, frame: &[f64], features: &mut [f32]) {
+        assert_eq!(frame.len(), self.frame_dim(), "frame width");
+        assert_eq!(features.len(), self.feature_dim(), "feature width");
+        for (&d, x) in self.kept.iter().zip(features) {
+            let (offset, scale) = self.scale(d);
+            *x = ((frame[d] - offset) / scale) as f32;
+        }
     }
 
     /// `denormalize(normalize(frames))`: what a model's view of the data looks like in full frames.

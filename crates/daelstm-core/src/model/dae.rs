@@ -2,10 +2,12 @@
 //! one. Trained on poses with whole joints dropped and Gaussian noise added, it learns how joints
 //! co-vary, and at prediction time filters every pose the LSTM produces.
 
-use burn::nn::{Linear, LinearConfig};
+use burn::nn::{Dropout, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::Distribution;
 use burn::tensor::activation::relu;
+
+use super::{LayerDropout, dropout};
 
 /// Hyperparameters of the D-AE.
 #[derive(Config, Debug)]
@@ -34,6 +36,7 @@ impl DaeConfig {
         Dae {
             hidden,
             output: LinearConfig::new(width, self.features).init(device),
+            dropout: dropout(0.0),
         }
     }
 }
@@ -43,15 +46,22 @@ impl DaeConfig {
 pub struct Dae {
     hidden: Vec<Linear>,
     output: Linear,
+    /// After every hidden layer, in training only.
+    dropout: Dropout,
+}
+
+impl LayerDropout for Dae {
+    fn set_layer_dropout(&mut self, rate: f64) {
+        self.dropout = dropout(rate);
+    }
 }
 
 impl Dae {
     /// Filters poses `[batch, features]`.
     pub fn forward(&self, poses: Tensor<2>) -> Tensor<2> {
-        let x = self
-            .hidden
-            .iter()
-            .fold(poses, |x, layer| relu(layer.forward(x)));
+        let x = self.hidden.iter().fold(poses, |x, layer| {
+            self.dropout.forward(relu(layer.forward(x)))
+        });
         self.output.forward(x)
     }
 
@@ -60,6 +70,19 @@ impl Dae {
     pub fn loss(&self, clean: Tensor<2>, corrupted: Tensor<2>) -> Tensor<1> {
         let diff = self.forward(corrupted) - clean;
         diff.powi_scalar(2).sum_dim(1).mean()
+    }
+}
+
+/// Read access for the hand-written inference engine ([`crate::predict::engine`]).
+impl Dae {
+    /// The ReLU hidden layers, in order.
+    pub(crate) fn hidden(&self) -> &[Linear] {
+        &self.hidden
+    }
+
+    /// The linear map back to a pose.
+    pub(crate) fn output(&self) -> &Linear {
+        &self.output
     }
 }
 

@@ -4,6 +4,7 @@
 
 use burn::prelude::*;
 
+use crate::model::LayerDropout;
 use crate::model::dae::{Dae, DaeConfig, corrupt};
 use crate::model::lstm::{Lstm3, Lstm3Config, Lstm3State, next_pose_loss};
 
@@ -30,6 +31,13 @@ pub struct DaeLstm {
     pub lstm: Lstm3,
     /// The filter.
     pub dae: Dae,
+}
+
+impl LayerDropout for DaeLstm {
+    fn set_layer_dropout(&mut self, rate: f64) {
+        self.lstm.set_layer_dropout(rate);
+        self.dae.set_layer_dropout(rate);
+    }
 }
 
 impl DaeLstm {
@@ -76,12 +84,13 @@ impl DaeLstm {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::lstm::tests::seeded;
     use crate::model::lstm::tests::step_through;
 
     #[test]
     fn filters_every_prediction_and_steps_like_forward() {
         let device = Device::flex();
-        device.seed(3);
+        let _rng = seeded(&device, 3);
         let config = DaeLstmConfig::new(
             Lstm3Config::new(5).with_hidden(8),
             DaeConfig::new(5).with_hidden(6).with_layers(2),

@@ -7,7 +7,8 @@
 //! The recurrence, its state and the loss are those of [`super::lstm`].
 
 use super::lstm::{StackState, forward_stack, next_pose_loss, stacked_lstm};
-use burn::nn::{Linear, LinearConfig, Lstm};
+use super::{LayerDropout, dropout};
+use burn::nn::{Dropout, Linear, LinearConfig, Lstm};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
@@ -49,6 +50,7 @@ impl ErdConfig {
             lstm: stacked_lstm(self.encoder, self.lstm_hidden, self.lstm_layers, device),
             decoder,
             output: LinearConfig::new(width, self.features).init(device),
+            dropout: dropout(0.0),
         }
     }
 }
@@ -68,6 +70,14 @@ pub struct Erd {
     decoder: Vec<Linear>,
     /// Linear map to the next pose.
     output: Linear,
+    /// On the embedding and every LSTM layer's output, in training only.
+    dropout: Dropout,
+}
+
+impl LayerDropout for Erd {
+    fn set_layer_dropout(&mut self, rate: f64) {
+        self.dropout = dropout(rate);
+    }
 }
 
 impl Erd {
@@ -78,7 +88,8 @@ impl Erd {
         let embedded = self
             .encoder_output
             .forward(relu(self.encoder_hidden.forward(poses)));
-        let (hidden, state) = forward_stack(&self.lstm, embedded, state);
+        let embedded = self.dropout.forward(embedded);
+        let (hidden, state) = forward_stack(&self.lstm, &self.dropout, embedded, state);
         let decoded = self
             .decoder
             .iter()
@@ -100,9 +111,33 @@ impl Erd {
     }
 }
 
+/// Read access for the hand-written inference engine ([`crate::predict::engine`]).
+impl Erd {
+    /// The encoder: its ReLU layer, then its linear output layer.
+    pub(crate) fn encoder(&self) -> [&Linear; 2] {
+        [&self.encoder_hidden, &self.encoder_output]
+    }
+
+    /// The stacked LSTM layers, bottom first.
+    pub(crate) fn lstm(&self) -> &[Lstm] {
+        &self.lstm
+    }
+
+    /// The decoder's ReLU layers, in order.
+    pub(crate) fn decoder(&self) -> &[Linear] {
+        &self.decoder
+    }
+
+    /// The linear map to the next pose.
+    pub(crate) fn output(&self) -> &Linear {
+        &self.output
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::lstm::tests::seeded;
     use crate::model::lstm::tests::{
         check_shapes, max_abs_diff, sinusoids, step_through, train, zero_velocity_loss,
     };
@@ -120,6 +155,7 @@ mod tests {
     #[test]
     fn shapes() {
         let device = Device::flex();
+        let _rng = seeded(&device, 1);
         let model = small(&device);
         check_shapes(
             2,
@@ -142,7 +178,7 @@ mod tests {
     #[test]
     fn stepping_matches_forward() {
         let device = Device::flex();
-        device.seed(5);
+        let _rng = seeded(&device, 5);
         let model = small(&device);
         let poses = Tensor::random([3, 12, 6], Distribution::Default, &device);
         let (whole, _) = model.forward(poses.clone(), None);
@@ -155,7 +191,7 @@ mod tests {
     #[test]
     fn learns_sinusoids_better_than_zero_velocity() {
         let device = Device::flex().autodiff();
-        device.seed(13);
+        let _rng = seeded(&device, 13);
         let model = small(&device);
         let data = sinusoids(8, 30, 6, &device);
         let zero_velocity = zero_velocity_loss(data.clone());

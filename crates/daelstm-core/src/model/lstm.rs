@@ -7,8 +7,10 @@
 //! ([`next_pose_loss`]) are shared with the ERD baseline in [`super::erd`], which puts the same
 //! kind of stack between its encoder and decoder.
 
-use burn::nn::{Linear, LinearConfig, Lstm, LstmConfig, LstmState};
+use burn::nn::{Dropout, Linear, LinearConfig, Lstm, LstmConfig, LstmState};
 use burn::prelude::*;
+
+use super::{LayerDropout, dropout};
 
 /// Hyperparameters of the LSTM-3LR.
 #[derive(Config, Debug)]
@@ -29,6 +31,7 @@ impl Lstm3Config {
         Lstm3 {
             layers: stacked_lstm(self.features, self.hidden, self.layers, device),
             output: LinearConfig::new(self.hidden, self.features).init(device),
+            dropout: dropout(0.0),
         }
     }
 }
@@ -47,6 +50,14 @@ pub type Lstm3State = StackState;
 pub struct Lstm3 {
     layers: Vec<Lstm>,
     output: Linear,
+    /// On every layer's output, in training only.
+    dropout: Dropout,
+}
+
+impl LayerDropout for Lstm3 {
+    fn set_layer_dropout(&mut self, rate: f64) {
+        self.dropout = dropout(rate);
+    }
 }
 
 impl Lstm3 {
@@ -54,7 +65,7 @@ impl Lstm3 {
     /// `None`). Output `[batch, time, features]`: the prediction at `t` is for frame `t + 1`. Also
     /// returns the state after the last frame.
     pub fn forward(&self, poses: Tensor<3>, state: Option<Lstm3State>) -> (Tensor<3>, Lstm3State) {
-        let (hidden, state) = forward_stack(&self.layers, poses, state);
+        let (hidden, state) = forward_stack(&self.layers, &self.dropout, poses, state);
         (self.output.forward(hidden), state)
     }
 
@@ -72,6 +83,19 @@ impl Lstm3 {
     }
 }
 
+/// Read access for the hand-written inference engine ([`crate::predict::engine`]).
+impl Lstm3 {
+    /// The stacked LSTM layers, bottom first.
+    pub(crate) fn layers(&self) -> &[Lstm] {
+        &self.layers
+    }
+
+    /// The linear read-out.
+    pub(crate) fn output(&self) -> &Linear {
+        &self.output
+    }
+}
+
 /// `layers` LSTM layers of `hidden` units, the first reading `input` features, the others the
 /// layer below. Batch-first, like the rest of the crate's tensors.
 pub fn stacked_lstm(input: usize, hidden: usize, layers: usize, device: &Device) -> Vec<Lstm> {
@@ -84,13 +108,14 @@ pub fn stacked_lstm(input: usize, hidden: usize, layers: usize, device: &Device)
 }
 
 /// Runs `x` `[batch, time, input]` up a stack of LSTM layers, each starting from its part of
-/// `state` (zeros if `None`). Returns the top layer's hidden states `[batch, time, hidden]` and
-/// every layer's final state.
+/// `state` (zeros if `None`), with `dropout` on every layer's output. Returns the top layer's
+/// hidden states `[batch, time, hidden]` and every layer's final state.
 ///
 /// The whole sequence goes through one layer before the next starts: burn's `Lstm` is a single
 /// layer, and this order gives the same numbers as interleaving the layers frame by frame.
 pub fn forward_stack(
     layers: &[Lstm],
+    dropout: &Dropout,
     x: Tensor<3>,
     state: Option<StackState>,
 ) -> (Tensor<3>, StackState) {
@@ -111,7 +136,7 @@ pub fn forward_stack(
     let top = layers.iter().zip(initial).fold(x, |x, (layer, state)| {
         let (hidden, last) = layer.forward(x, state);
         finals.push(last);
-        hidden
+        dropout.forward(hidden)
     });
     (top, StackState(finals))
 }
@@ -137,6 +162,15 @@ pub(crate) mod tests {
     use burn::optim::{AdamConfig, GradientsParams};
     use burn::tensor::{Distribution, TensorData};
     use std::time::Instant;
+
+    /// burn's random generator is global to the backend, so tests that seed it and then draw from
+    /// it hold this lock: parallel tests would otherwise draw from one another's sequence.
+    pub(crate) fn seeded(device: &Device, seed: u64) -> std::sync::MutexGuard<'static, ()> {
+        static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let guard = RNG.lock().unwrap_or_else(|e| e.into_inner());
+        device.seed(seed);
+        guard
+    }
 
     /// Sinusoids of different phases and frequencies, one start phase per sequence:
     /// `[batch, time, features]`, values in about `[0.1, 0.9]` like min-max normalised poses.
@@ -248,6 +282,7 @@ pub(crate) mod tests {
     #[test]
     fn shapes() {
         let device = Device::flex();
+        let _rng = seeded(&device, 1);
         let model = small(&device);
         check_shapes(
             3,
@@ -261,7 +296,7 @@ pub(crate) mod tests {
     #[test]
     fn stepping_matches_forward() {
         let device = Device::flex();
-        device.seed(3);
+        let _rng = seeded(&device, 3);
         let model = small(&device);
         let poses = Tensor::random([3, 12, 6], Distribution::Default, &device);
         let (whole, whole_state) = model.forward(poses.clone(), None);
@@ -282,7 +317,7 @@ pub(crate) mod tests {
     #[test]
     fn learns_sinusoids_better_than_zero_velocity() {
         let device = Device::flex().autodiff();
-        device.seed(11);
+        let _rng = seeded(&device, 11);
         let model = Lstm3Config::new(6)
             .with_hidden(32)
             .with_layers(3)

@@ -23,7 +23,7 @@ use crate::train::TrainConfig;
 use crate::train::schedule::Plateau;
 
 /// Version of the run-folder layout; bumped when it changes incompatibly.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// The contents of `run.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -1,8 +1,6 @@
 //! Pre-training the D-AE (section 3.1, supplementary 6.1): poses with whole joints dropped and
 //! Gaussian noise added, reconstructed by eq. 1, under the dropout and noise curricula.
 
-use burn::prelude::*;
-
 use crate::dataset::numpy_random::RandomState;
 use crate::error::Result;
 use crate::model::dae::{Dae, DaeConfig, corrupt};
@@ -31,14 +29,15 @@ pub fn train_dae(job: &TrainJob, config: &DaeConfig, progress: &mut dyn Progress
     let mask = groups.mask(valid.nrows(), rate, &mut RandomState::new(VALID_SEED));
     let clean: Vec<f32> = valid.iter().copied().collect();
     let corrupted: Vec<f32> = clean.iter().zip(&mask).map(|(x, m)| x * m).collect();
-    let cpu = Device::flex();
+    // Validation runs in inference mode on the training backend.
+    let inference = device.clone().inner();
     let valid_loss = |model: &Dae| -> f64 {
         if clean.is_empty() {
             return f64::NAN;
         }
         let loss = model.loss(
-            tensor2(clean.clone(), dim, &cpu),
-            tensor2(corrupted.clone(), dim, &cpu),
+            tensor2(clean.clone(), dim, &inference),
+            tensor2(corrupted.clone(), dim, &inference),
         );
         loss.into_scalar::<f32>() as f64
     };

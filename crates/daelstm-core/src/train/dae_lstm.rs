@@ -36,7 +36,8 @@ pub struct DaeLstmRecipe {
 
 impl DaeLstmRecipe {
     /// The paper's recipe: D-AE and LSTM as in their own recipes, then 2 epochs of fine-tuning at
-    /// 1e-4 ("typically starts to converge after two epochs"), joint dropout 0.1 then 0.
+    /// 1e-4 ("typically starts to converge after two epochs"), joint dropout 0.1 then 0 and no
+    /// dropout between layers ("removing the dropouts during this fine-tuning ... improves").
     pub fn paper() -> Self {
         let lstm = TrainConfig::sequence_paper();
         let finetune = TrainConfig {
@@ -44,6 +45,7 @@ impl DaeLstmRecipe {
             learning_rate: 1e-4,
             noise: lstm.noise.last().copied().into_iter().collect(),
             dropout: vec![0.1, 0.0],
+            layer_dropout: 0.0,
             ..lstm.clone()
         };
         DaeLstmRecipe {

@@ -12,6 +12,7 @@ use burn::tensor::{Bytes, TensorData};
 
 use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
+use crate::model::LayerDropout;
 use crate::train::checkpoint::{FORMAT_VERSION, RunDir, RunState};
 use crate::train::data::TrainData;
 use crate::train::schedule::{Plateau, curriculum};
@@ -80,7 +81,7 @@ pub fn load_weights<M: Module>(run: &RunDir, state: &RunState, model: M) -> Resu
 
 /// Trains `model` (identified by `id`) for `job`, or resumes the run in `job.run`. `batch_loss` draws one batch with the generator it is given and returns its loss;
 /// `valid_loss` scores the model (in inference mode) on fixed validation data.
-pub fn fit<M: Module>(
+pub fn fit<M: Module + LayerDropout>(
     job: &TrainJob,
     id: ModelId,
     mut model: M,
@@ -152,7 +153,7 @@ pub fn fit<M: Module>(
             fps: data.fps,
             normalizer: data.normalizer.clone(),
             epoch: 0,
-            plateau: Plateau::new(train.learning_rate, train.patience),
+            plateau: Plateau::new(train.learning_rate, train.layer_dropout, train.patience),
         },
     };
 
@@ -168,7 +169,8 @@ pub fn fit<M: Module>(
             noise: curriculum(&train.noise, epoch, train.epochs),
             dropout: curriculum(&train.dropout, epoch, train.epochs),
         };
-        let lr = state.plateau.lr;
+        let (lr, layer_dropout) = (state.plateau.lr, state.plateau.layer_dropout);
+        model.set_layer_dropout(layer_dropout);
         progress.start_epoch(epoch + 1, train.epochs, batches);
         let mut total = 0.0;
         for _ in 0..batches {
@@ -195,6 +197,7 @@ pub fn fit<M: Module>(
             lr,
             noise: settings.noise,
             dropout: settings.dropout,
+            layer_dropout,
             seconds: started.elapsed().as_secs_f64(),
         };
         run.log(
@@ -220,6 +223,7 @@ mod tests {
     use super::*;
     use crate::features::{Normalizer, Scaling};
     use crate::model::dae::DaeConfig;
+    use crate::model::lstm::tests::seeded;
     use crate::skeleton::Skeleton;
     use crate::train::TrainConfig;
     use crate::train::data::TrainData;
@@ -239,7 +243,7 @@ mod tests {
         };
         let dim = normalizer.feature_dim();
         let device = Device::flex();
-        device.seed(9);
+        let _rng = seeded(&device, 9);
         let config = DaeConfig::new(dim).with_hidden(16);
         let model = config.init(&device);
         let state = RunState {
@@ -254,7 +258,7 @@ mod tests {
             fps: 25.0,
             normalizer,
             epoch: 1,
-            plateau: Plateau::new(1e-3, 2),
+            plateau: Plateau::new(1e-3, 0.0, 2),
         };
         let dir = std::env::temp_dir().join(format!("daelstm-fit-{}", std::process::id()));
         let run = RunDir::new(&dir);

@@ -34,6 +34,10 @@ pub struct TrainConfig {
     pub noise: Vec<f64>,
     /// D-AE joint-dropout curriculum (supplementary 6.1: 0.01, 0.02, 0.04, 0.08, 0.1).
     pub dropout: Vec<f64>,
+    /// Initial rate of the dropout between layers (section 4.2: 0.5), halved with the learning
+    /// rate whenever validation flattens.
+    #[serde(default)]
+    pub layer_dropout: f64,
 }
 
 impl TrainConfig {
@@ -50,6 +54,7 @@ impl TrainConfig {
             seed: 1,
             noise: vec![0.01, 0.05, 0.1],
             dropout: vec![0.01, 0.02, 0.04, 0.08, 0.1],
+            layer_dropout: 0.5,
         }
     }
 
@@ -68,6 +73,7 @@ impl TrainConfig {
             seed: 1,
             noise: vec![0.0, 0.005, 0.01, 0.02, 0.03],
             dropout: vec![],
+            layer_dropout: 0.5,
         }
     }
 }
@@ -106,6 +112,8 @@ pub struct EpochSummary {
     pub noise: f64,
     /// Joint-dropout rate used.
     pub dropout: f64,
+    /// Rate of the dropout between layers used.
+    pub layer_dropout: f64,
     /// Wall-clock seconds.
     pub seconds: f64,
 }

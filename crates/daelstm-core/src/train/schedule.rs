@@ -1,5 +1,6 @@
 //! Schedules from the paper: curricula that step through settings in equal shares of the epochs
-//! (supplementary 6.1), and a learning rate halved whenever validation loss flattens (section 4.2).
+//! (supplementary 6.1), and a learning rate and dropout rate halved whenever validation loss
+//! flattens (section 4.2).
 
 use serde::{Deserialize, Serialize};
 
@@ -11,12 +12,15 @@ pub fn curriculum(stages: &[f64], epoch: usize, epochs: usize) -> f64 {
     }
 }
 
-/// Halves the learning rate when the validation loss has not improved by `min_gain` (relative)
-/// for `patience` epochs.
+/// Halves the learning rate and the layer-dropout rate when the validation loss has not improved
+/// by `min_gain` (relative) for `patience` epochs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Plateau {
     /// Current learning rate.
     pub lr: f64,
+    /// Current rate of the dropout between layers.
+    #[serde(default)]
+    pub layer_dropout: f64,
     /// Best validation loss so far (`None` before the first finite one; JSON has no infinity).
     pub best: Option<f64>,
     /// Epochs since `best` improved.
@@ -28,10 +32,11 @@ pub struct Plateau {
 }
 
 impl Plateau {
-    /// Starts at `lr`.
-    pub fn new(lr: f64, patience: usize) -> Self {
+    /// Starts at learning rate `lr` and layer dropout `layer_dropout`.
+    pub fn new(lr: f64, layer_dropout: f64, patience: usize) -> Self {
         Plateau {
             lr,
+            layer_dropout,
             best: None,
             stale: 0,
             patience,
@@ -49,6 +54,7 @@ impl Plateau {
                 self.stale += 1;
                 if self.stale >= self.patience {
                     self.lr /= 2.0;
+                    self.layer_dropout /= 2.0;
                     self.stale = 0;
                 }
             }
@@ -77,11 +83,13 @@ mod tests {
 
     #[test]
     fn plateau_halves_after_patience_flat_epochs() {
-        let mut p = Plateau::new(4e-4, 2);
+        let mut p = Plateau::new(4e-4, 0.5, 2);
         assert_eq!(p.observe(1.0), 4e-4);
         assert_eq!(p.observe(0.5), 4e-4);
         assert_eq!(p.observe(0.499), 4e-4); // under 1% better: stale 1
-        assert_eq!(p.observe(0.6), 2e-4); // stale 2: halve
+        assert_eq!(p.layer_dropout, 0.5);
+        assert_eq!(p.observe(0.6), 2e-4); // stale 2: halve, dropout too
+        assert_eq!(p.layer_dropout, 0.25);
         assert_eq!(p.observe(0.3), 2e-4);
         assert_eq!(p.observe(f64::NAN), 2e-4);
         assert_eq!(p.best, Some(0.3));

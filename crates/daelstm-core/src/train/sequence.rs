@@ -7,6 +7,7 @@ use burn::tensor::{Distribution, TensorData};
 
 use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
+use crate::model::LayerDropout;
 use crate::model::lstm::next_pose_loss;
 use crate::train::fit::{ModelId, Settings, fit};
 use crate::train::{Progress, TrainJob};
@@ -33,7 +34,7 @@ fn windows(
 
 /// Trains (or resumes) a next-pose predictor; `predict` maps poses `[batch, time, features]` to
 /// the predicted next poses. Its loss is eq. 2 on inputs with the epoch's noise added.
-pub fn train_sequence<M: Module>(
+pub fn train_sequence<M: Module + LayerDropout>(
     job: &TrainJob,
     id: ModelId,
     model: M,
@@ -55,7 +56,7 @@ pub fn train_sequence<M: Module>(
 
 /// Trains (or resumes) a model on random training windows with `loss`, validating eq. 2 of
 /// `predict` on fixed validation windows.
-pub fn train_windows<M: Module>(
+pub fn train_windows<M: Module + LayerDropout>(
     job: &TrainJob,
     id: ModelId,
     model: M,
@@ -88,8 +89,9 @@ pub fn train_windows<M: Module>(
         .enumerate()
         .flat_map(|(c, clip)| (0..clip.nrows() / len).map(move |w| (c, w * len)))
         .collect();
-    let cpu = Device::flex();
-    let valid = (!valid_at.is_empty()).then(|| windows(&data.valid, &valid_at, len, &cpu));
+    // Validation runs in inference mode on the training backend.
+    let inference = device.clone().inner();
+    let valid = (!valid_at.is_empty()).then(|| windows(&data.valid, &valid_at, len, &inference));
     let valid_loss = |model: &M| -> f64 {
         valid.as_ref().map_or(f64::NAN, |v| {
             next_pose_loss(v.clone(), |x| predict(model, x)).into_scalar::<f32>() as f64

@@ -1,6 +1,9 @@
 //! Prediction: load a trained run folder and roll a seed out into the future. The seed primes the
 //! recurrent state; then every predicted pose (filtered by the D-AE for a DAE-LSTM) is fed back as
-//! the next input. Runs in inference mode on the CPU backend, no autodiff.
+//! the next input. Runs in inference mode, no autodiff, on any backend.
+
+pub mod engine;
+pub mod predictor;
 
 use std::path::Path;
 
@@ -55,8 +58,13 @@ pub struct Trained {
 }
 
 impl Trained {
-    /// Loads the run folder at `path` (an `lstm3lr`, `erd` or `dae-lstm` run).
+    /// Loads the run folder at `path` (an `lstm3lr`, `erd` or `dae-lstm` run) onto the CPU.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        Self::load_on(path, &Device::flex())
+    }
+
+    /// Loads the run folder at `path` onto `device`.
+    pub fn load_on(path: impl AsRef<Path>, device: &Device) -> Result<Self> {
         let run = RunDir::new(path.as_ref());
         let context = || path.as_ref().display().to_string();
         let state = run.state()?.ok_or_else(|| {
@@ -65,7 +73,7 @@ impl Trained {
         if state.epoch == 0 {
             return Err(Error::invalid(context(), "has no finished epoch yet"));
         }
-        let device = Device::flex();
+        let device = device.clone();
         let config = |e: serde_json::Error| Error::invalid(context(), format!("model_config: {e}"));
         let model = match state.model.as_str() {
             "lstm3lr" => {

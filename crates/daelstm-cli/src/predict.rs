@@ -1,0 +1,273 @@
+//! `daelstm predict`: roll a trained model out from a seed and write the predicted motion as BVH,
+//! exp-map text or CSV.
+
+use std::fmt::Write as _;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use daelstm_core::convert::{RotationFormat, convert_rotations};
+use daelstm_core::dataset::{DataSpec, DatasetKind, SEED_FRAMES};
+use daelstm_core::io::bvh::save_bvh;
+use daelstm_core::io::expmap_text::save_expmap_text;
+use daelstm_core::io::write_atomically;
+use daelstm_core::predict::predictor::{Model, Predictor};
+use daelstm_core::{Channel, Motion, RotationOrder, Skeleton};
+
+use crate::data::{TextFormat, load};
+
+#[derive(Args)]
+pub struct PredictArgs {
+    /// A trained run folder (lstm3lr, erd or dae-lstm); repeat to compare several on one seed.
+    #[arg(long, required = true)]
+    model: Vec<PathBuf>,
+    /// The seed: a motion file (`.bvh`, or Human3.6M exp-map `.txt`), or a dataset window
+    /// `h36m:DIR:S5/walking_1@1087` (the seed's first frame, counted at the model's rate).
+    #[arg(long)]
+    seed: String,
+    /// Seed frames: the last ones of a file, or the window's (the paper: 50).
+    #[arg(long, default_value_t = SEED_FRAMES)]
+    seed_frames: usize,
+    /// Take the seed from these frames of a file instead (`START..END`, at the model's rate).
+    #[arg(long)]
+    seed_range: Option<String>,
+    /// Frames to predict (the paper: 300, 12 s at 25 fps).
+    #[arg(long, default_value_t = 300)]
+    frames: usize,
+    /// Output file: `.bvh` (the seed's own skeleton and channels; exp-map data as ZXY Euler),
+    /// `.txt` (exp-map text) or `.csv` (one column per channel). With several models each output
+    /// is named after its run folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the true continuation of the seed (`NAME.truth.EXT`), as far as the data goes.
+    #[arg(long)]
+    with_ground_truth: bool,
+    /// Put the seed in front of the prediction in the output, to watch the transition.
+    #[arg(long)]
+    include_seed: bool,
+}
+
+pub fn run(args: PredictArgs) -> Result<()> {
+    let models = args
+        .model
+        .iter()
+        .map(|path| Model::load(path).with_context(|| format!("loading {}", path.display())))
+        .collect::<Result<Vec<_>>>()?;
+    let fps = models[0].fps();
+    if let Some(other) = models.iter().position(|m| m.fps() != fps) {
+        bail!(
+            "{} was trained at {} fps, {} at {fps} fps: compare models of one frame rate",
+            args.model[other].display(),
+            models[other].fps(),
+            args.model[0].display()
+        );
+    }
+    let (raw, window_start) = load_seed(&args.seed)?;
+    for (model, path) in models.iter().zip(&args.model) {
+        if !model.skeleton().same_layout(&raw.skeleton) {
+            bail!(
+                "{} was trained on another skeleton ({} joints, {} channels) than the seed's \
+                 ({} joints, {} channels): seed it with motion of its training data",
+                path.display(),
+                model.skeleton().len(),
+                model.skeleton().num_channels(),
+                raw.skeleton.len(),
+                raw.skeleton.num_channels()
+            );
+        }
+    }
+    let clip = raw.resample(fps)?;
+    let seed_frames = seed_frames(&args, &clip, window_start)?;
+    let seed_start = seed_frames.start;
+    let seed = clip.slice(seed_frames)?;
+    println!(
+        "seed: {} frames of {} at {fps} fps (from frame {seed_start})",
+        seed.num_frames(),
+        args.seed
+    );
+    for (model, path) in models.iter().zip(&args.model) {
+        let mut predictor = Predictor::new(model, seed.frames.view())?;
+        let frames = predictor.rollout(args.frames).remove(0);
+        let mut predicted = Motion::new(seed.skeleton.clone(), fps, frames)?;
+        if args.include_seed {
+            predicted = seed.concat(&predicted)?;
+        }
+        let out = output_path(&args.out, path, models.len() > 1, None);
+        write_motion(&predicted, &out)?;
+        println!(
+            "{} ({}): wrote {} ({} frames)",
+            path.display(),
+            model.run().model,
+            out.display(),
+            predicted.num_frames()
+        );
+    }
+    if args.with_ground_truth {
+        let after = seed_start + seed.num_frames();
+        let end = (after + args.frames).min(clip.num_frames());
+        let mut truth = clip.slice(after..end)?;
+        if truth.num_frames() < args.frames {
+            println!(
+                "the data holds {} frames after the seed, not {}",
+                truth.num_frames(),
+                args.frames
+            );
+        }
+        if args.include_seed {
+            truth = seed.concat(&truth)?;
+        }
+        let out = output_path(&args.out, &args.model[0], false, Some("truth"));
+        write_motion(&truth, &out)?;
+        println!(
+            "ground truth: wrote {} ({} frames)",
+            out.display(),
+            truth.num_frames()
+        );
+    }
+    Ok(())
+}
+
+/// The motion the seed comes from, at its file's rate, and the first frame a dataset window names.
+fn load_seed(seed: &str) -> Result<(Motion, Option<usize>)> {
+    if Path::new(seed).exists() {
+        Ok((load(Path::new(seed), TextFormat::H36m)?, None))
+    } else {
+        let (clip, start) = dataset_window(seed)?;
+        Ok((clip, Some(start)))
+    }
+}
+
+/// The seed's frames in `clip` (at the model's rate): `--seed-range`, the window's, or the last.
+fn seed_frames(
+    args: &PredictArgs,
+    clip: &Motion,
+    window_start: Option<usize>,
+) -> Result<Range<usize>> {
+    let (n, fps) = (clip.num_frames(), clip.fps);
+    let start = match (&args.seed_range, window_start) {
+        (Some(range), _) => {
+            let (a, b) = range
+                .split_once("..")
+                .and_then(|(a, b)| Some((a.parse::<usize>().ok()?, b.parse::<usize>().ok()?)))
+                .with_context(|| format!("--seed-range {range}: expected START..END"))?;
+            if a >= b || b > n {
+                bail!("--seed-range {range}: the clip has frames 0..{n} at {fps} fps");
+            }
+            return Ok(a..b);
+        }
+        (None, Some(start)) => start,
+        (None, None) => n.saturating_sub(args.seed_frames),
+    };
+    if start + args.seed_frames > n {
+        bail!(
+            "{}: a {}-frame seed from frame {start} needs {} frames, the clip has {n} at {fps} fps",
+            args.seed,
+            args.seed_frames,
+            start + args.seed_frames
+        );
+    }
+    Ok(start..start + args.seed_frames)
+}
+
+/// `h36m:DIR:S5/walking_1@1087`: the clip at its file's rate, and the seed's first frame.
+fn dataset_window(seed: &str) -> Result<(Motion, usize)> {
+    let usage = || {
+        format!(
+            "--seed {seed}: not a file, nor a window like h36m:DIR:S5/walking_1@1087 \
+             (for BVH data pass the file itself)"
+        )
+    };
+    let (spec, window) = seed.rsplit_once(':').with_context(usage)?;
+    let (clip, start) = window.split_once('@').with_context(usage)?;
+    let start: usize = start.parse().ok().with_context(usage)?;
+    let spec: DataSpec = spec.parse()?;
+    if spec.kind != DatasetKind::H36m {
+        bail!(usage());
+    }
+    let (subject, take) = clip.split_once('/').with_context(usage)?;
+    let (action, sub) = take.rsplit_once('_').with_context(usage)?;
+    let sub: u32 = sub.parse().ok().with_context(usage)?;
+    let index = spec.index()?;
+    let clip = index.clip(subject, action, sub)?;
+    Ok((index.load(clip)?, start))
+}
+
+/// `out` itself, or with the run folder's name (several models) or a tag before its extension.
+fn output_path(out: &Path, model: &Path, by_model: bool, tag: Option<&str>) -> PathBuf {
+    let stem = out
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let ext = out
+        .extension()
+        .map_or_else(String::new, |e| e.to_string_lossy().into_owned());
+    let name = match (by_model, tag) {
+        (_, Some(tag)) => format!("{stem}.{tag}.{ext}"),
+        (true, None) => {
+            let run = model
+                .file_name()
+                .map_or_else(|| "model".into(), |n| n.to_string_lossy());
+            format!("{stem}.{run}.{ext}")
+        }
+        (false, None) => return out.to_path_buf(),
+    };
+    out.with_file_name(name)
+}
+
+/// Writes `motion` in the format `path`'s extension names.
+fn write_motion(motion: &Motion, path: &Path) -> Result<()> {
+    let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
+    match ext.as_deref() {
+        Some("bvh") => {
+            // BVH has Euler channels only: exp-map skeletons are re-expressed, BVH ones kept.
+            let has_expmap = motion
+                .skeleton
+                .joints()
+                .iter()
+                .any(|j| j.channels.iter().any(|c| matches!(c, Channel::ExpMap(_))));
+            if has_expmap {
+                let order = RotationOrder::ALL
+                    .into_iter()
+                    .find(|o| o.to_string() == "ZXY")
+                    .expect("ZXY is an order");
+                save_bvh(
+                    &convert_rotations(motion, RotationFormat::Euler(order))?,
+                    path,
+                )?;
+            } else {
+                save_bvh(motion, path)?;
+            }
+        }
+        Some("txt") => save_expmap_text(&convert_rotations(motion, RotationFormat::ExpMap)?, path)?,
+        Some("csv") => write_atomically(path, to_csv(motion).as_bytes())?,
+        _ => bail!("{}: write .bvh, .txt or .csv", path.display()),
+    }
+    Ok(())
+}
+
+/// One header row of `joint.channel` names, then one row per frame.
+fn to_csv(motion: &Motion) -> String {
+    let skeleton: &Arc<Skeleton> = &motion.skeleton;
+    let mut header = vec!["time".to_string()];
+    for joint in skeleton.joints() {
+        for c in &joint.channels {
+            let (axis, kind) = match c {
+                Channel::Position(a) => (a, "position"),
+                Channel::Rotation(a) => (a, "rotation"),
+                Channel::ExpMap(a) => (a, "expmap"),
+            };
+            header.push(format!("{}.{}{kind}", joint.name, axis.letter()));
+        }
+    }
+    let mut out = header.join(",");
+    out.push('\n');
+    for (t, frame) in motion.frames.outer_iter().enumerate() {
+        let _ = write!(out, "{:.6}", t as f64 / motion.fps);
+        for v in frame {
+            let _ = write!(out, ",{v:.6}");
+        }
+        out.push('\n');
+    }
+    out
+}

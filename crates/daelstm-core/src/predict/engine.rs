@@ -1,0 +1,960 @@
+//! A hand-written inference engine for rollouts: the weights of a trained next-pose predictor as
+//! plain `f32` arrays, stepped one frame at a time for a whole batch of sequences, without burn
+//! and without allocating.
+//!
+//! burn's CPU backend allocates tensors on every step and its skinny matrix-vector path runs on one
+//! thread (docs/architecture.md, the probe notes). A game engine wants a `step()` that allocates
+//! nothing, so this module copies the weights out once ([`Engine::from_model`]) and keeps the
+//! recurrent state and every scratch buffer in an [`EngineState`] made for one batch size.
+//!
+//! Layout, chosen for one streaming pass over the weights per step:
+//! - **LSTM layer**: the input->4h and hidden->4h transforms fused into one row-major matrix
+//!   `[4h, in + h]` (rows padded to a multiple of 8 with zeros) and one bias (the two burn biases
+//!   added). Its rows are ordered unit by unit, the four gates of unit `j` (burn's order: input,
+//!   forget, output, cell) in rows `4j..4j + 4`, so that a thread that owns a block of units reads
+//!   those rows once against the concatenated `[x; h]` of every sequence of the batch and updates
+//!   its units' cells at once. The state keeps each layer's `[x; h]` (the input part overwritten
+//!   every step, the hidden part the layer's previous output) and its cell, `[h, batch]`.
+//! - **Dense layer** (ERD encoder and decoder, read-outs, D-AE): a row-major `[out, in]` matrix,
+//!   the transpose of burn's `[d_input, d_output]`, with ReLU fused where the model has one.
+//!
+//! Row blocks are spread over threads with rayon when a layer is large enough to pay for it; each
+//! dot product is computed by one thread, in a fixed order, so results do not depend on the number
+//! of threads. The inner loops are written for auto-vectorisation: eight independent lane
+//! accumulators per dot product, four weight rows against two sequences at a time (each weight and
+//! input load feeds several multiply-adds). On x86-64 CPUs with AVX2 and FMA (detected at run time,
+//! so no `target-cpu` flag is needed) the same loops are compiled a second time for those features;
+//! see [`Kernel`].
+//!
+//! **Allocation**: [`Engine::step`] allocates nothing itself. Called from a thread of a rayon pool
+//! (e.g. inside `ThreadPool::install`), nothing in it allocates (tested). Called from a thread
+//! outside every pool while a layer is large enough to be split, rayon hands the work to the
+//! global pool through its injector queue, which allocates a small block once every 63 hand-overs
+//! (crossbeam's `Injector`), i.e. about once every eight steps; run the rollout loop inside a pool
+//! to avoid even that.
+
+use burn::nn::activation::Activation;
+use burn::nn::{Linear, Lstm};
+use burn::prelude::*;
+use rayon::prelude::*;
+
+use super::SequenceModel;
+
+/// Lanes of the vector accumulators; rows are padded to a multiple of this.
+const LANES: usize = 8;
+
+/// Weight rows a kernel tile reads at once (the four gates of one LSTM unit).
+const TILE_ROWS: usize = 4;
+
+/// Sequences of the batch a kernel tile reads at once.
+const TILE_BATCH: usize = 2;
+
+/// Multiply-adds below which a layer runs on the calling thread: splitting smaller layers costs
+/// more in wake-ups than it saves.
+const PARALLEL_WORK: usize = 1 << 16;
+
+/// `n` rounded up to a whole number of lanes.
+fn padded(n: usize) -> usize {
+    n.div_ceil(LANES) * LANES
+}
+
+/// A tensor's values, row-major in its logical shape.
+fn values<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
+    tensor
+        .into_data()
+        .try_into_vec::<f32>()
+        .expect("model weights are f32")
+}
+
+/// Which compilation of the inner loops runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kernel {
+    /// The target's baseline instructions (SSE2 on x86-64), separate multiply and add.
+    Portable,
+    /// x86-64 with AVX2 and FMA, detected at run time: 8-wide fused multiply-adds.
+    #[cfg(target_arch = "x86_64")]
+    Avx2Fma,
+}
+
+impl Kernel {
+    /// The best kernel this CPU runs, unless the environment variable `DAELSTM_ENGINE_KERNEL` is
+    /// `portable` (for comparisons).
+    fn detect() -> Kernel {
+        if std::env::var_os("DAELSTM_ENGINE_KERNEL").is_some_and(|k| k == "portable") {
+            return Kernel::Portable;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            return Kernel::Avx2Fma;
+        }
+        Kernel::Portable
+    }
+}
+
+/// A dense layer `y = W x + b`, with ReLU if `relu`.
+#[derive(Clone, Debug)]
+struct Dense {
+    inputs: usize,
+    /// Row length of `weights` (`inputs` padded).
+    stride: usize,
+    /// `[outputs, stride]`, row-major, zeros in the padding.
+    weights: Vec<f32>,
+    /// `[outputs]`.
+    bias: Vec<f32>,
+    relu: bool,
+}
+
+impl Dense {
+    fn from_linear(linear: &Linear, relu: bool) -> Dense {
+        let weight = linear.weight.val();
+        let [inputs, outputs] = weight.dims();
+        // burn's Linear computes `x W + b` with W `[d_input, d_output]`.
+        let w = values(weight);
+        let stride = padded(inputs);
+        let mut weights = vec![0.0; outputs * stride];
+        for i in 0..inputs {
+            for o in 0..outputs {
+                weights[o * stride + i] = w[i * outputs + o];
+            }
+        }
+        let bias = match &linear.bias {
+            Some(b) => values(b.val()),
+            None => vec![0.0; outputs],
+        };
+        Dense {
+            inputs,
+            stride,
+            weights,
+            bias,
+            relu,
+        }
+    }
+
+    fn outputs(&self) -> usize {
+        self.bias.len()
+    }
+
+    /// `out[o * batch + b]` = the layer's output `o` for input row `b` of `x` (`[batch, stride]`).
+    fn forward(&self, kernel: Kernel, x: &[f32], batch: usize, out: &mut [f32]) {
+        let rows = self.outputs();
+        let out = &mut out[..rows * batch];
+        let block = block_rows(rows, TILE_ROWS);
+        let run = |(k, out): (usize, &mut [f32])| {
+            let first = k * block;
+            let n = out.len() / batch;
+            let w = &self.weights[first * self.stride..(first + n) * self.stride];
+            affine(
+                kernel,
+                w,
+                &self.bias[first..first + n],
+                x,
+                self.stride,
+                batch,
+                out,
+            );
+            if self.relu {
+                out.iter_mut().for_each(|v| *v = v.max(0.0));
+            }
+        };
+        if rows * self.stride * batch < PARALLEL_WORK {
+            out.chunks_mut(block * batch).enumerate().for_each(run);
+        } else {
+            out.par_chunks_mut(block * batch).enumerate().for_each(run);
+        }
+    }
+}
+
+/// One LSTM layer, input and hidden transforms fused (see the module docs for the layout).
+#[derive(Clone, Debug)]
+struct LstmLayer {
+    inputs: usize,
+    hidden: usize,
+    /// Row length of `weights` (`inputs + hidden` padded).
+    stride: usize,
+    /// `[4 * hidden, stride]`: row `4j + q` is gate `q` (input, forget, output, cell) of unit `j`,
+    /// columns `0..inputs` its input weights, `inputs..inputs + hidden` its recurrent weights.
+    weights: Vec<f32>,
+    /// `[4 * hidden]`, same row order: the input and hidden transforms' biases added.
+    bias: Vec<f32>,
+}
+
+impl LstmLayer {
+    fn from_lstm(lstm: &Lstm) -> LstmLayer {
+        assert!(
+            !lstm.input_forget && lstm.clip.is_none() && !lstm.reverse,
+            "the engine steps plain LSTM layers (no coupled forget gate, cell clipping or reversal)"
+        );
+        assert!(
+            matches!(lstm.gate_activation, Activation::Sigmoid(_))
+                && matches!(lstm.cell_activation, Activation::Tanh(_))
+                && matches!(lstm.hidden_activation, Activation::Tanh(_)),
+            "the engine expects sigmoid gates and tanh cell and hidden activations"
+        );
+        let forget = lstm.forget_gate.as_ref().expect("a forget gate");
+        let gates = [&lstm.input_gate, forget, &lstm.output_gate, &lstm.cell_gate];
+        let hidden = lstm.d_hidden;
+        let [inputs, _] = lstm.input_gate.input_transform.weight.dims();
+        let stride = padded(inputs + hidden);
+        let mut weights = vec![0.0; 4 * hidden * stride];
+        let mut bias = vec![0.0; 4 * hidden];
+        for (q, gate) in gates.into_iter().enumerate() {
+            // Both transforms are `[d_input, d_output]`: column j feeds unit j.
+            let w_in = values(gate.input_transform.weight.val());
+            let w_h = values(gate.hidden_transform.weight.val());
+            let b_in = gate.input_transform.bias.as_ref().map(|b| values(b.val()));
+            let b_h = gate.hidden_transform.bias.as_ref().map(|b| values(b.val()));
+            for j in 0..hidden {
+                let row = &mut weights[(4 * j + q) * stride..][..stride];
+                for i in 0..inputs {
+                    row[i] = w_in[i * hidden + j];
+                }
+                for i in 0..hidden {
+                    row[inputs + i] = w_h[i * hidden + j];
+                }
+                bias[4 * j + q] =
+                    b_in.as_ref().map_or(0.0, |b| b[j]) + b_h.as_ref().map_or(0.0, |b| b[j]);
+            }
+        }
+        LstmLayer {
+            inputs,
+            hidden,
+            stride,
+            weights,
+            bias,
+        }
+    }
+
+    /// One step for every sequence: `xh` is `[batch, stride]` (input, previous hidden state,
+    /// zeros), `cell` `[hidden, batch]` is updated in place, the new hidden state goes to `h_new`
+    /// `[hidden, batch]`, `gates` is scratch of at least `4 * hidden * batch`.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &self,
+        kernel: Kernel,
+        xh: &[f32],
+        batch: usize,
+        cell: &mut [f32],
+        h_new: &mut [f32],
+        gates: &mut [f32],
+    ) {
+        let units = block_rows(self.hidden, 1);
+        let gates = &mut gates[..4 * self.hidden * batch];
+        let h_new = &mut h_new[..self.hidden * batch];
+        let run = |(k, ((gates, cell), h_new)): (usize, ((&mut [f32], &mut [f32]), &mut [f32]))| {
+            let first = 4 * k * units;
+            let rows = gates.len() / batch;
+            let w = &self.weights[first * self.stride..(first + rows) * self.stride];
+            affine(
+                kernel,
+                w,
+                &self.bias[first..first + rows],
+                xh,
+                self.stride,
+                batch,
+                gates,
+            );
+            // gates[(4u + q) * batch + b]: gate q of the block's unit u for sequence b.
+            for (u, (cell, h)) in cell
+                .chunks_exact_mut(batch)
+                .zip(h_new.chunks_exact_mut(batch))
+                .enumerate()
+            {
+                let g = &gates[4 * u * batch..][..4 * batch];
+                for b in 0..batch {
+                    let input = sigmoid(g[b]);
+                    let forget = sigmoid(g[batch + b]);
+                    let output = sigmoid(g[2 * batch + b]);
+                    let candidate = g[3 * batch + b].tanh();
+                    let c = forget * cell[b] + input * candidate;
+                    cell[b] = c;
+                    h[b] = output * c.tanh();
+                }
+            }
+        };
+        let work = 4 * self.hidden * self.stride * batch;
+        let (gate_block, unit_block) = (4 * units * batch, units * batch);
+        if work < PARALLEL_WORK {
+            gates
+                .chunks_mut(gate_block)
+                .zip(cell.chunks_mut(unit_block))
+                .zip(h_new.chunks_mut(unit_block))
+                .enumerate()
+                .for_each(run);
+        } else {
+            gates
+                .par_chunks_mut(gate_block)
+                .zip(cell.par_chunks_mut(unit_block))
+                .zip(h_new.par_chunks_mut(unit_block))
+                .enumerate()
+                .for_each(run);
+        }
+    }
+}
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// Rows (or LSTM units) per parallel block: about eight blocks per thread, so that a thread slowed
+/// by other work on its core is helped out, in whole tiles of `multiple` rows.
+fn block_rows(rows: usize, multiple: usize) -> usize {
+    let blocks = 8 * rayon::current_num_threads();
+    let per_block = rows.div_ceil(blocks).max(16);
+    per_block.div_ceil(multiple) * multiple
+}
+
+/// `out[r * batch + b] = bias[r] + w[r] · x[b]` for the rows of `w` (`[rows, stride]`) and the
+/// inputs `x` (`[batch, stride]`), both zero-padded to `stride`, a multiple of [`LANES`].
+fn affine(
+    kernel: Kernel,
+    w: &[f32],
+    bias: &[f32],
+    x: &[f32],
+    stride: usize,
+    batch: usize,
+    out: &mut [f32],
+) {
+    match kernel {
+        Kernel::Portable => affine_with::<false>(w, bias, x, stride, batch, out),
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Kernel::Avx2Fma` is only chosen by `Kernel::detect` after the CPU reported
+        // both features, the one requirement of calling a `#[target_feature]` function.
+        Kernel::Avx2Fma => unsafe { affine_avx2_fma(w, bias, x, stride, batch, out) },
+    }
+}
+
+/// [`affine_with`] compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn affine_avx2_fma(
+    w: &[f32],
+    bias: &[f32],
+    x: &[f32],
+    stride: usize,
+    batch: usize,
+    out: &mut [f32],
+) {
+    affine_with::<true>(w, bias, x, stride, batch, out)
+}
+
+/// [`affine`]'s loops; `FMA`: fused multiply-adds (only where the CPU has them: elsewhere
+/// `mul_add` is a slow library call).
+#[inline(always)]
+fn affine_with<const FMA: bool>(
+    w: &[f32],
+    bias: &[f32],
+    x: &[f32],
+    stride: usize,
+    batch: usize,
+    out: &mut [f32],
+) {
+    let rows = bias.len();
+    assert!(stride % LANES == 0 && w.len() == rows * stride && x.len() >= batch * stride);
+    assert_eq!(out.len(), rows * batch);
+    let mut r = 0;
+    while r + TILE_ROWS <= rows {
+        row_tile::<FMA, TILE_ROWS>(
+            &w[r * stride..(r + TILE_ROWS) * stride],
+            &bias[r..r + TILE_ROWS],
+            x,
+            stride,
+            batch,
+            &mut out[r * batch..(r + TILE_ROWS) * batch],
+        );
+        r += TILE_ROWS;
+    }
+    for r in r..rows {
+        row_tile::<FMA, 1>(
+            &w[r * stride..(r + 1) * stride],
+            &bias[r..r + 1],
+            x,
+            stride,
+            batch,
+            &mut out[r * batch..(r + 1) * batch],
+        );
+    }
+}
+
+/// `R` consecutive weight rows against every input row.
+#[inline(always)]
+fn row_tile<const FMA: bool, const R: usize>(
+    w: &[f32],
+    bias: &[f32],
+    x: &[f32],
+    stride: usize,
+    batch: usize,
+    out: &mut [f32],
+) {
+    let rows: [&[[f32; LANES]]; R] = std::array::from_fn(|i| lanes(&w[i * stride..][..stride]));
+    let input = |b: usize| lanes(&x[b * stride..][..stride]);
+    let mut b = 0;
+    while b + TILE_BATCH <= batch {
+        let dots = tile::<FMA, R, TILE_BATCH>(rows, std::array::from_fn(|c| input(b + c)));
+        for (i, d) in dots.iter().enumerate() {
+            for (c, v) in d.iter().enumerate() {
+                out[i * batch + b + c] = bias[i] + v;
+            }
+        }
+        b += TILE_BATCH;
+    }
+    for b in b..batch {
+        let dots = tile::<FMA, R, 1>(rows, [input(b)]);
+        for (i, d) in dots.iter().enumerate() {
+            out[i * batch + b] = bias[i] + d[0];
+        }
+    }
+}
+
+/// A slice of whole lanes as lane arrays.
+#[inline(always)]
+fn lanes(v: &[f32]) -> &[[f32; LANES]] {
+    v.as_chunks::<LANES>().0
+}
+
+/// The `R x C` dot products of `R` weight rows with `C` inputs, all of the same length: eight
+/// independent accumulators each (so that the compiler may vectorise without reordering a sum),
+/// reduced in a fixed order at the end.
+#[inline(always)]
+fn tile<const FMA: bool, const R: usize, const C: usize>(
+    w: [&[[f32; LANES]]; R],
+    x: [&[[f32; LANES]]; C],
+) -> [[f32; C]; R] {
+    let n = w[0].len();
+    let w: [&[[f32; LANES]]; R] = std::array::from_fn(|i| &w[i][..n]);
+    let x: [&[[f32; LANES]]; C] = std::array::from_fn(|c| &x[c][..n]);
+    let mut acc = [[[0.0f32; LANES]; C]; R];
+    for k in 0..n {
+        for i in 0..R {
+            let wk = &w[i][k];
+            for c in 0..C {
+                let xk = &x[c][k];
+                let a = &mut acc[i][c];
+                for l in 0..LANES {
+                    a[l] = if FMA {
+                        wk[l].mul_add(xk[l], a[l])
+                    } else {
+                        a[l] + wk[l] * xk[l]
+                    };
+                }
+            }
+        }
+    }
+    acc.map(|row| row.map(|a| ((a[0] + a[4]) + (a[1] + a[5])) + ((a[2] + a[6]) + (a[3] + a[7]))))
+}
+
+/// Copies `src` `[rows, batch]` into columns `offset..offset + rows` of `dst` `[batch, stride]`.
+fn scatter(src: &[f32], rows: usize, batch: usize, dst: &mut [f32], stride: usize, offset: usize) {
+    for (b, dst) in dst.chunks_exact_mut(stride).take(batch).enumerate() {
+        for (r, d) in dst[offset..offset + rows].iter_mut().enumerate() {
+            *d = src[r * batch + b];
+        }
+    }
+}
+
+/// Copies `src` `[batch, width]` into columns `offset..offset + width` of `dst` `[batch, stride]`.
+fn copy_rows(src: &[f32], width: usize, dst: &mut [f32], stride: usize, offset: usize) {
+    for (s, d) in src.chunks_exact(width).zip(dst.chunks_exact_mut(stride)) {
+        d[offset..offset + width].copy_from_slice(s);
+    }
+}
+
+/// The weights of a trained next-pose predictor as plain f32 arrays laid out for stepping.
+///
+/// A model is dense layers before the recurrence (the ERD's encoder), the LSTM stack, and dense
+/// layers after it (the read-out; the ERD's decoder; the D-AE of a DAE-LSTM).
+#[derive(Clone, Debug)]
+pub struct Engine {
+    features: usize,
+    pre: Vec<Dense>,
+    lstm: Vec<LstmLayer>,
+    post: Vec<Dense>,
+    kernel: Kernel,
+}
+
+impl Engine {
+    /// Copies the weights out of a burn model (any of the three variants of
+    /// [`SequenceModel`]: Lstm3, Erd, DaeLstm = Lstm3 followed by a Dae filter applied to each
+    /// prediction). Dropout layers are inactive at inference and have no counterpart here.
+    pub fn from_model(model: &SequenceModel) -> Engine {
+        let (pre, lstm, post) = match model {
+            SequenceModel::Lstm3(m) => (
+                vec![],
+                m.layers(),
+                vec![Dense::from_linear(m.output(), false)],
+            ),
+            SequenceModel::Erd(m) => {
+                let [hidden, output] = m.encoder();
+                let pre = vec![
+                    Dense::from_linear(hidden, true),
+                    Dense::from_linear(output, false),
+                ];
+                let mut post: Vec<Dense> = m
+                    .decoder()
+                    .iter()
+                    .map(|l| Dense::from_linear(l, true))
+                    .collect();
+                post.push(Dense::from_linear(m.output(), false));
+                (pre, m.lstm(), post)
+            }
+            SequenceModel::DaeLstm(m) => {
+                let mut post = vec![Dense::from_linear(m.lstm.output(), false)];
+                post.extend(m.dae.hidden().iter().map(|l| Dense::from_linear(l, true)));
+                post.push(Dense::from_linear(m.dae.output(), false));
+                (vec![], m.lstm.layers(), post)
+            }
+        };
+        let lstm: Vec<LstmLayer> = lstm.iter().map(LstmLayer::from_lstm).collect();
+        assert!(!lstm.is_empty(), "a sequence model has LSTM layers");
+        let features = pre.first().map_or(lstm[0].inputs, |d| d.inputs);
+        // Each layer must read what the one below writes.
+        let mut width = features;
+        for d in &pre {
+            assert_eq!(d.inputs, width, "encoder widths");
+            width = d.outputs();
+        }
+        for l in &lstm {
+            assert_eq!(l.inputs, width, "LSTM input widths");
+            width = l.hidden;
+        }
+        for d in &post {
+            assert_eq!(d.inputs, width, "read-out widths");
+            width = d.outputs();
+        }
+        assert_eq!(
+            width, features,
+            "the model predicts a pose of its input's width"
+        );
+        Engine {
+            features,
+            pre,
+            lstm,
+            post,
+            kernel: Kernel::detect(),
+        }
+    }
+
+    /// Features per pose (input and output width).
+    pub fn features(&self) -> usize {
+        self.features
+    }
+
+    /// Bytes of weights read per step (for bandwidth figures): every matrix, with its row
+    /// padding, and every bias.
+    pub fn weight_bytes(&self) -> usize {
+        let dense = |d: &Dense| d.weights.len() + d.bias.len();
+        let floats: usize = self.pre.iter().chain(&self.post).map(dense).sum::<usize>()
+            + self
+                .lstm
+                .iter()
+                .map(|l| l.weights.len() + l.bias.len())
+                .sum::<usize>();
+        floats * std::mem::size_of::<f32>()
+    }
+
+    /// Fresh zeroed recurrent state and scratch buffers for `batch` sequences.
+    pub fn state(&self, batch: usize) -> EngineState {
+        assert!(batch > 0, "a batch of at least one sequence");
+        let rows = self
+            .pre
+            .iter()
+            .chain(&self.post)
+            .map(Dense::outputs)
+            .chain(self.lstm.iter().map(|l| 4 * l.hidden))
+            .max()
+            .unwrap_or(0);
+        let hidden = self.lstm.iter().map(|l| l.hidden).max().unwrap_or(0);
+        EngineState {
+            batch,
+            pre: self
+                .pre
+                .iter()
+                .map(|d| vec![0.0; batch * d.stride])
+                .collect(),
+            xh: self
+                .lstm
+                .iter()
+                .map(|l| vec![0.0; batch * l.stride])
+                .collect(),
+            cell: self
+                .lstm
+                .iter()
+                .map(|l| vec![0.0; l.hidden * batch])
+                .collect(),
+            post: self
+                .post
+                .iter()
+                .map(|d| vec![0.0; batch * d.stride])
+                .collect(),
+            scratch: vec![0.0; rows * batch],
+            h_new: vec![0.0; hidden * batch],
+        }
+    }
+
+    /// Advances every sequence of the batch by one frame: `input` is `[batch * features]`
+    /// (row-major, one pose per sequence), `output` receives the predicted next poses (filtered by
+    /// the D-AE for a DAE-LSTM). Allocates nothing (see the module docs for rayon's part).
+    pub fn step(&self, state: &mut EngineState, input: &[f32], output: &mut [f32]) {
+        let batch = state.batch;
+        assert_eq!(
+            output.len(),
+            batch * self.features,
+            "output is [batch * features]"
+        );
+        self.observe(state, input);
+        let EngineState { post, scratch, .. } = state;
+        let last = self.post.len() - 1;
+        for (k, dense) in self.post.iter().enumerate() {
+            dense.forward(self.kernel, &post[k], batch, scratch);
+            let rows = dense.outputs();
+            if k == last {
+                scatter(scratch, rows, batch, output, rows, 0);
+            } else {
+                scatter(
+                    scratch,
+                    rows,
+                    batch,
+                    &mut post[k + 1],
+                    self.post[k + 1].stride,
+                    0,
+                );
+            }
+        }
+    }
+
+    /// Advances every sequence by one frame like [`Self::step`], without computing the prediction
+    /// (no read-out, no D-AE): the cheap way to prime the state on seed frames whose predictions
+    /// are not needed. Allocates nothing.
+    pub fn observe(&self, state: &mut EngineState, input: &[f32]) {
+        let batch = state.batch;
+        assert_eq!(
+            input.len(),
+            batch * self.features,
+            "input is [batch * features]"
+        );
+        let EngineState {
+            pre,
+            xh,
+            cell,
+            post,
+            scratch,
+            h_new,
+            ..
+        } = state;
+        let kernel = self.kernel;
+        // The encoder (ERD), its last layer writing the first LSTM layer's input.
+        if self.pre.is_empty() {
+            copy_rows(input, self.features, &mut xh[0], self.lstm[0].stride, 0);
+        } else {
+            copy_rows(input, self.features, &mut pre[0], self.pre[0].stride, 0);
+            for (k, dense) in self.pre.iter().enumerate() {
+                dense.forward(kernel, &pre[k], batch, scratch);
+                let rows = dense.outputs();
+                if k + 1 < self.pre.len() {
+                    scatter(
+                        scratch,
+                        rows,
+                        batch,
+                        &mut pre[k + 1],
+                        self.pre[k + 1].stride,
+                        0,
+                    );
+                } else {
+                    scatter(scratch, rows, batch, &mut xh[0], self.lstm[0].stride, 0);
+                }
+            }
+        }
+        // The stack: each layer's new hidden state is its own recurrent input next step and the
+        // next layer's input now (the read-out's for the top layer).
+        for (l, layer) in self.lstm.iter().enumerate() {
+            let (this, above) = xh.split_at_mut(l + 1);
+            let this = &mut this[l];
+            layer.step(kernel, this, batch, &mut cell[l], h_new, scratch);
+            let h = layer.hidden;
+            scatter(h_new, h, batch, this, layer.stride, layer.inputs);
+            match above.first_mut() {
+                Some(next) => scatter(h_new, h, batch, next, self.lstm[l + 1].stride, 0),
+                None => scatter(h_new, h, batch, &mut post[0], self.post[0].stride, 0),
+            }
+        }
+    }
+}
+
+/// Recurrent state (h, c per LSTM layer) plus preallocated scratch for one batch size.
+#[derive(Clone, Debug)]
+pub struct EngineState {
+    batch: usize,
+    /// Inputs of the encoder layers, `[batch, stride]` each.
+    pre: Vec<Vec<f32>>,
+    /// Per LSTM layer `[batch, stride]`: this step's input, then the layer's hidden state (its
+    /// output of the previous step), then zero padding.
+    xh: Vec<Vec<f32>>,
+    /// Per LSTM layer, the cell state `[hidden, batch]`.
+    cell: Vec<Vec<f32>>,
+    /// Inputs of the read-out layers, `[batch, stride]` each.
+    post: Vec<Vec<f32>>,
+    /// Layer outputs `[rows, batch]` before they are copied where they are read.
+    scratch: Vec<f32>,
+    /// A new hidden state `[hidden, batch]`.
+    h_new: Vec<f32>,
+}
+
+impl EngineState {
+    /// Sequences in the batch.
+    pub fn batch(&self) -> usize {
+        self.batch
+    }
+
+    /// Zeroes the recurrent state (and every buffer): the next step starts fresh sequences.
+    pub fn reset(&mut self) {
+        let buffers = self
+            .pre
+            .iter_mut()
+            .chain(&mut self.xh)
+            .chain(&mut self.cell)
+            .chain(&mut self.post);
+        for buffer in buffers {
+            buffer.fill(0.0);
+        }
+        self.scratch.fill(0.0);
+        self.h_new.fill(0.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::dae::DaeConfig;
+    use crate::model::dae_lstm::DaeLstmConfig;
+    use crate::model::erd::ErdConfig;
+    use crate::model::lstm::Lstm3Config;
+    use burn::tensor::Distribution;
+
+    // Sizes chosen so that rows need padding (7, 37 and 100 are no multiples of 8), tiles have
+    // remainders (7 rows, batch 3) and the larger layers take the parallel path at batch 3.
+    const FEATURES: usize = 7;
+
+    fn models(device: &Device) -> Vec<(&'static str, SequenceModel)> {
+        device.seed(21);
+        vec![
+            (
+                "LSTM-3LR",
+                SequenceModel::Lstm3(Lstm3Config::new(FEATURES).with_hidden(100).init(device)),
+            ),
+            (
+                "ERD",
+                SequenceModel::Erd(
+                    ErdConfig::new(FEATURES)
+                        .with_encoder(24)
+                        .with_lstm_hidden(37)
+                        .with_decoder(vec![30, 13])
+                        .init(device),
+                ),
+            ),
+            (
+                "DAE-LSTM",
+                SequenceModel::DaeLstm(
+                    DaeLstmConfig::new(
+                        Lstm3Config::new(FEATURES).with_hidden(100),
+                        DaeConfig::new(FEATURES).with_hidden(150),
+                    )
+                    .init(device),
+                ),
+            ),
+        ]
+    }
+
+    /// The engine stepped over `poses` (`[batch, time, features]` values): the predictions in the
+    /// same layout.
+    fn run(engine: &Engine, state: &mut EngineState, poses: &[f32], time: usize) -> Vec<f32> {
+        let (batch, f) = (state.batch(), engine.features());
+        let mut out = vec![0.0; poses.len()];
+        let (mut input, mut output) = (vec![0.0; batch * f], vec![0.0; batch * f]);
+        for t in 0..time {
+            for b in 0..batch {
+                let at = (b * time + t) * f;
+                input[b * f..(b + 1) * f].copy_from_slice(&poses[at..at + f]);
+            }
+            engine.step(state, &input, &mut output);
+            for b in 0..batch {
+                let at = (b * time + t) * f;
+                out[at..at + f].copy_from_slice(&output[b * f..(b + 1) * f]);
+            }
+        }
+        out
+    }
+
+    fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+        assert_eq!(a.len(), b.len());
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn steps_like_burn_forward() {
+        let device = Device::flex();
+        for (name, model) in models(&device) {
+            let engine = Engine::from_model(&model);
+            assert_eq!(engine.features(), FEATURES);
+            for batch in [1, 3] {
+                let time = 10;
+                let poses =
+                    Tensor::<3>::random([batch, time, FEATURES], Distribution::Default, &device);
+                let expected = values(model.forward(poses.clone()).0);
+                let mut state = engine.state(batch);
+                let got = run(&engine, &mut state, &values(poses), time);
+                let diff = max_abs_diff(&got, &expected);
+                eprintln!(
+                    "{name} batch {batch}: engine vs burn forward, largest difference {diff:e}"
+                );
+                assert!(
+                    diff < 1e-5,
+                    "{name} batch {batch}: outputs differ by {diff}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn state_carries_across_calls_and_reset_restarts() {
+        let device = Device::flex();
+        for (name, model) in models(&device) {
+            let engine = Engine::from_model(&model);
+            let (batch, time) = (3, 12);
+            let poses = values(Tensor::<3>::random(
+                [batch, time, FEATURES],
+                Distribution::Default,
+                &device,
+            ));
+            let mut state = engine.state(batch);
+            let whole = run(&engine, &mut state, &poses, time);
+            // Frames t = 6..12 of every sequence, in the same [batch, time, features] layout.
+            let half = |v: &[f32], second: bool| -> Vec<f32> {
+                v.chunks_exact(time * FEATURES)
+                    .flat_map(|s| {
+                        let (a, b) = s.split_at(time / 2 * FEATURES);
+                        if second { b } else { a }.to_vec()
+                    })
+                    .collect()
+            };
+            state.reset();
+            let first = run(&engine, &mut state, &half(&poses, false), time / 2);
+            let second = run(&engine, &mut state, &half(&poses, true), time / 2);
+            assert_eq!(
+                first,
+                half(&whole, false),
+                "{name}: after reset() the sequence starts afresh"
+            );
+            assert_eq!(
+                second,
+                half(&whole, true),
+                "{name}: the state carries from one call to the next"
+            );
+            let fresh = run(
+                &engine,
+                &mut engine.state(batch),
+                &half(&poses, true),
+                time / 2,
+            );
+            let diff = max_abs_diff(&fresh, &second);
+            assert!(
+                diff > 1e-4,
+                "{name}: the carried state must matter (differs by {diff})"
+            );
+        }
+    }
+
+    #[test]
+    fn weight_bytes_count_padded_rows() {
+        let device = Device::flex();
+        device.seed(1);
+        let model = SequenceModel::Lstm3(
+            Lstm3Config::new(FEATURES)
+                .with_hidden(10)
+                .with_layers(2)
+                .init(&device),
+        );
+        let engine = Engine::from_model(&model);
+        // Layer 1: 40 rows of 7 + 10 -> 24, layer 2: 40 rows of 20 -> 24, read-out 7 rows of 16.
+        let floats = 40 * 24 + 40 + 40 * 24 + 40 + 7 * 16 + 7;
+        assert_eq!(engine.weight_bytes(), 4 * floats);
+    }
+
+    mod allocations {
+        use std::alloc::{GlobalAlloc, Layout, System};
+        use std::cell::Cell;
+        use std::sync::atomic::{AtomicUsize, Ordering};
+
+        thread_local! {
+            /// Whether this thread's allocations are counted.
+            pub static COUNTED: Cell<bool> = const { Cell::new(false) };
+        }
+        pub static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+        /// The system allocator, counting the allocations of the threads that ask for it.
+        pub struct Counting;
+
+        // SAFETY: every call is forwarded unchanged to `System`; the counting touches only an
+        // atomic and a const-initialised thread-local without destructor (no allocation).
+        unsafe impl GlobalAlloc for Counting {
+            unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+                if COUNTED.try_with(Cell::get).unwrap_or(false) {
+                    ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+                }
+                // SAFETY: forwarded with the caller's guarantees.
+                unsafe { System.alloc(layout) }
+            }
+
+            unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+                // SAFETY: forwarded with the caller's guarantees.
+                unsafe { System.dealloc(ptr, layout) }
+            }
+
+            unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+                if COUNTED.try_with(Cell::get).unwrap_or(false) {
+                    ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+                }
+                // SAFETY: forwarded with the caller's guarantees.
+                unsafe { System.realloc(ptr, layout, new_size) }
+            }
+        }
+
+        #[global_allocator]
+        static ALLOCATOR: Counting = Counting;
+    }
+
+    #[test]
+    fn step_allocates_nothing() {
+        use allocations::{ALLOCATIONS, COUNTED};
+        use std::sync::atomic::Ordering;
+        let device = Device::flex();
+        let (_, model) = models(&device).pop().expect("the DAE-LSTM");
+        let engine = Engine::from_model(&model);
+        // Every thread of this pool is counted; no other test uses it.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .start_handler(|_| COUNTED.set(true))
+            .build()
+            .expect("a thread pool");
+        for batch in [1, 3] {
+            let allocations = pool.install(|| {
+                let mut state = engine.state(batch);
+                let input = vec![0.5; batch * FEATURES];
+                let mut output = vec![0.0; batch * FEATURES];
+                // Warm up rayon's queues, then count.
+                for _ in 0..3 {
+                    engine.step(&mut state, &input, &mut output);
+                }
+                let before = ALLOCATIONS.load(Ordering::SeqCst);
+                for _ in 0..50 {
+                    engine.step(&mut state, &input, &mut output);
+                    engine.observe(&mut state, &input);
+                }
+                ALLOCATIONS.load(Ordering::SeqCst) - before
+            });
+            eprintln!("batch {batch}: {allocations} allocations in 100 steps inside a rayon pool");
+            assert_eq!(allocations, 0, "batch {batch}");
+        }
+    }
+}

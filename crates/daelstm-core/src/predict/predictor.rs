@@ -1,0 +1,366 @@
+//! The stepwise predictor an engine embeds: load a model once, prime it with a seed, then take
+//! one pose per call. Poses come out as the model's feature vector, as the full frame of the
+//! skeleton's channels, and as per-joint local rotations plus the root position, ready to drive
+//! a skeleton. It runs on the hand-written [`Engine`], so a step allocates nothing.
+//!
+//! A batch of seeds advances together (a crowd of characters for the price of wider matrix
+//! products); each sequence keeps its own recurrent state.
+
+use std::path::Path;
+
+use glam::{Quat, Vec3};
+use ndarray::{Array2, ArrayView1, ArrayView2};
+
+use super::engine::{Engine, EngineState};
+use super::{SequenceModel, Trained};
+use crate::error::{Error, Result};
+use crate::fk::{local_rotation, local_translation};
+use crate::skeleton::Skeleton;
+use crate::train::checkpoint::RunState;
+
+/// A trained next-pose predictor, loaded once and shared by any number of [`Predictor`]s.
+pub struct Model {
+    run: RunState,
+    engine: Engine,
+}
+
+impl Model {
+    /// Loads the run folder at `path` (an `lstm3lr`, `erd` or `dae-lstm` run).
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        Ok(Self::from_trained(&Trained::load(path)?))
+    }
+
+    /// The same model as `trained`, laid out for stepping.
+    pub fn from_trained(trained: &Trained) -> Self {
+        Self::new(trained.state.clone(), &trained.model)
+    }
+
+    /// `model` (built or trained in code) for frames of `run`'s skeleton and normaliser.
+    pub fn new(run: RunState, model: &SequenceModel) -> Self {
+        Model {
+            run,
+            engine: Engine::from_model(model),
+        }
+    }
+
+    /// What the run folder records: model, configs, data, command, normaliser.
+    pub fn run(&self) -> &RunState {
+        &self.run
+    }
+
+    /// The skeleton whose frames the model reads and writes.
+    pub fn skeleton(&self) -> &Skeleton {
+        &self.run.skeleton
+    }
+
+    /// Frames per second the model was trained at: one step is one frame of this rate.
+    pub fn fps(&self) -> f64 {
+        self.run.fps
+    }
+
+    /// The weights, laid out for stepping.
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+}
+
+/// One predicted pose of one sequence, borrowed from the predictor until its next step.
+#[derive(Clone, Copy, Debug)]
+pub struct Pose<'a> {
+    /// The model's normalised feature vector.
+    pub features: &'a [f32],
+    /// The full frame: every channel of the skeleton, in file order and units.
+    pub frame: &'a [f64],
+    /// Each joint's rotation relative to its parent, in skeleton order.
+    pub rotations: &'a [Quat],
+    /// The root joint's translation (its position channels, or its offset).
+    pub root: Vec3,
+}
+
+/// Predicts, one frame per step, the motion that follows a batch of seeds.
+pub struct Predictor<'m> {
+    model: &'m Model,
+    state: EngineState,
+    /// The predicted poses not yet fed back, `[batch, features]`.
+    next: Vec<f32>,
+    /// The poses being fed back, `[batch, features]`.
+    fed: Vec<f32>,
+    frames: Vec<f64>,
+    rotations: Vec<Quat>,
+    roots: Vec<Vec3>,
+    started: bool,
+}
+
+impl<'m> Predictor<'m> {
+    /// Primes `model` with one seed `[frames, channels]` of full frames.
+    pub fn new(model: &'m Model, seed: ArrayView2<f64>) -> Result<Self> {
+        Self::batched(model, &[seed])
+    }
+
+    /// Primes `model` with several seeds of the same length, advanced together.
+    pub fn batched(model: &'m Model, seeds: &[ArrayView2<f64>]) -> Result<Self> {
+        let normalizer = &model.run.normalizer;
+        let (dim, frame_dim) = (normalizer.feature_dim(), normalizer.frame_dim());
+        let batch = seeds.len();
+        let len = seeds.first().map_or(0, |s| s.nrows());
+        if batch == 0 || len == 0 || seeds.iter().any(|s| s.nrows() != len) {
+            return Err(Error::invalid(
+                "seed",
+                "needs at least one seed, each with the same number (at least one) of frames",
+            ));
+        }
+        let features = seeds
+            .iter()
+            .map(|s| normalizer.normalize(*s))
+            .collect::<Result<Vec<_>>>()?;
+        let engine = &model.engine;
+        let mut state = engine.state(batch);
+        let (mut fed, mut next) = (vec![0.0; batch * dim], vec![0.0; batch * dim]);
+        for t in 0..len {
+            for (b, f) in features.iter().enumerate() {
+                fed[b * dim..(b + 1) * dim]
+                    .iter_mut()
+                    .zip(f.row(t))
+                    .for_each(|(x, &v)| *x = v);
+            }
+            engine.step(&mut state, &fed, &mut next);
+        }
+        let joints = model.run.skeleton.len();
+        Ok(Predictor {
+            model,
+            state,
+            next,
+            fed,
+            frames: vec![0.0; batch * frame_dim],
+            rotations: vec![Quat::IDENTITY; batch * joints],
+            roots: vec![Vec3::ZERO; batch],
+            started: false,
+        })
+    }
+
+    /// Sequences in the batch.
+    pub fn batch(&self) -> usize {
+        self.state.batch()
+    }
+
+    /// Advances every sequence by one frame; read the poses with [`Self::pose`]. The first call
+    /// gives the frame right after the seed. Allocates nothing.
+    pub fn advance(&mut self) {
+        if self.started {
+            // The prediction becomes the next input: the model rolls out on its own output.
+            std::mem::swap(&mut self.next, &mut self.fed);
+            self.model
+                .engine
+                .step(&mut self.state, &self.fed, &mut self.next);
+        }
+        self.started = true;
+        let run = &self.model.run;
+        let (dim, frame_dim) = (run.normalizer.feature_dim(), run.normalizer.frame_dim());
+        let joints = run.skeleton.len();
+        for b in 0..self.batch() {
+            let frame = &mut self.frames[b * frame_dim..(b + 1) * frame_dim];
+            run.normalizer
+                .denormalize_into(&self.next[b * dim..(b + 1) * dim], frame);
+            let view = ArrayView1::from(&*frame);
+            for j in 0..joints {
+                self.rotations[b * joints + j] = local_rotation(&run.skeleton, j, view).as_quat();
+            }
+            self.roots[b] = local_translation(&run.skeleton, 0, view).as_vec3();
+        }
+    }
+
+    /// The current pose of sequence `i` (after at least one [`Self::advance`]).
+    pub fn pose(&self, i: usize) -> Pose<'_> {
+        let run = &self.model.run;
+        let (dim, frame_dim) = (run.normalizer.feature_dim(), run.normalizer.frame_dim());
+        let joints = run.skeleton.len();
+        Pose {
+            features: &self.next[i * dim..(i + 1) * dim],
+            frame: &self.frames[i * frame_dim..(i + 1) * frame_dim],
+            rotations: &self.rotations[i * joints..(i + 1) * joints],
+            root: self.roots[i],
+        }
+    }
+
+    /// The next pose of the first (for a predictor made by [`Self::new`], the only) sequence.
+    pub fn step(&mut self) -> Pose<'_> {
+        self.advance();
+        self.pose(0)
+    }
+
+    /// The next `frames` full frames of every sequence, one array `[frames, channels]` each.
+    pub fn rollout(&mut self, frames: usize) -> Vec<Array2<f64>> {
+        let frame_dim = self.model.run.normalizer.frame_dim();
+        let mut out: Vec<Array2<f64>> = (0..self.batch())
+            .map(|_| Array2::zeros((frames, frame_dim)))
+            .collect();
+        for t in 0..frames {
+            self.advance();
+            for (b, o) in out.iter_mut().enumerate() {
+                o.row_mut(t)
+                    .iter_mut()
+                    .zip(&self.frames[b * frame_dim..(b + 1) * frame_dim])
+                    .for_each(|(o, &v)| *o = v);
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::{Normalizer, Scaling};
+    use crate::fk;
+    use crate::io::bvh::load_bvh;
+    use crate::model::dae::DaeConfig;
+    use crate::model::dae_lstm::DaeLstmConfig;
+    use crate::model::lstm::Lstm3Config;
+    use crate::model::lstm::tests::seeded;
+    use crate::train::TrainConfig;
+    use crate::train::checkpoint::FORMAT_VERSION;
+    use crate::train::schedule::Plateau;
+    use burn::prelude::Device;
+
+    /// An untrained DAE-LSTM on the CMU walk that ships as a fixture: the frames it predicts are
+    /// not motion, but every path must predict the same ones.
+    fn walk_model() -> (Motion, Trained) {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/fixtures/cmu/131_01.bvh"
+        );
+        let walk = load_bvh(path).unwrap();
+        let normalizer = Normalizer::fit(Scaling::MinMax, &[walk.frames.view()]).unwrap();
+        let dim = normalizer.feature_dim();
+        let device = Device::flex();
+        let config = DaeLstmConfig::new(
+            Lstm3Config::new(dim).with_hidden(24),
+            DaeConfig::new(dim).with_hidden(32),
+        );
+        let model = {
+            let _rng = seeded(&device, 7);
+            config.init(&device)
+        };
+        let state = RunState {
+            format_version: FORMAT_VERSION,
+            model: "dae-lstm".into(),
+            model_config: serde_json::to_value(&config).unwrap(),
+            train: TrainConfig::sequence_paper(),
+            command: vec![],
+            data: path.into(),
+            data_description: String::new(),
+            skeleton: (*walk.skeleton).clone(),
+            fps: walk.fps,
+            normalizer,
+            epoch: 1,
+            plateau: Plateau::new(1e-3, 0.0, 2),
+        };
+        let trained = Trained {
+            state,
+            model: SequenceModel::DaeLstm(model),
+            device,
+        };
+        (walk, trained)
+    }
+
+    use crate::motion::Motion;
+
+    /// Largest difference in normalised units, so that degrees and centimetres weigh alike.
+    fn feature_diff(n: &crate::features::Normalizer, a: &Array2<f64>, b: &Array2<f64>) -> f32 {
+        let (a, b) = (
+            n.normalize(a.view()).unwrap(),
+            n.normalize(b.view()).unwrap(),
+        );
+        (a - b).iter().fold(0.0f32, |m, d| m.max(d.abs()))
+    }
+
+    #[test]
+    fn stepwise_batched_and_burn_rollouts_agree() {
+        let (walk, trained) = walk_model();
+        let normalizer = &trained.state.normalizer;
+        let model = Model::from_trained(&trained);
+        let (seed, other) = (
+            walk.frames.slice(ndarray::s![0..50, ..]),
+            walk.frames.slice(ndarray::s![100..150, ..]),
+        );
+        let burn = trained.rollout(seed, 30).unwrap();
+        let rolled = Predictor::new(&model, seed).unwrap().rollout(30).remove(0);
+        let mut stepper = Predictor::new(&model, seed).unwrap();
+        let stepped = Array2::from_shape_fn((30, walk.frames.ncols()), |_| 0.0);
+        let mut stepped = stepped;
+        for t in 0..30 {
+            let pose = stepper.step();
+            stepped
+                .row_mut(t)
+                .iter_mut()
+                .zip(pose.frame)
+                .for_each(|(o, &v)| *o = v);
+        }
+        let batched = Predictor::batched(&model, &[seed, other, seed])
+            .unwrap()
+            .rollout(30);
+        let alone = Predictor::new(&model, other).unwrap().rollout(30).remove(0);
+        let diffs = [
+            feature_diff(normalizer, &burn, &rolled),
+            feature_diff(normalizer, &rolled, &stepped),
+            feature_diff(normalizer, &rolled, &batched[0]),
+            feature_diff(normalizer, &rolled, &batched[2]),
+            feature_diff(normalizer, &alone, &batched[1]),
+        ];
+        eprintln!("burn vs engine, rollout vs step, single vs batched: {diffs:?}");
+        assert!(diffs.iter().all(|&d| d < 1e-4), "{diffs:?}");
+        // The predictions move: a model that repeated one pose would make the test vacuous.
+        assert!(
+            feature_diff(
+                normalizer,
+                &rolled.slice(ndarray::s![0..1, ..]).to_owned(),
+                &rolled.slice(ndarray::s![29..30, ..]).to_owned()
+            ) > 1e-3
+        );
+    }
+
+    #[test]
+    fn rotations_and_root_drive_the_skeleton_to_the_frames_pose() {
+        let (walk, trained) = walk_model();
+        let model = Model::from_trained(&trained);
+        let mut predictor =
+            Predictor::new(&model, walk.frames.slice(ndarray::s![0..50, ..])).unwrap();
+        let skeleton = model.skeleton();
+        for _ in 0..5 {
+            let pose = predictor.step();
+            // What an engine does: compose local rotations down the hierarchy from the root.
+            let mut world: Vec<(Vec3, Quat)> = Vec::new();
+            for (j, joint) in skeleton.joints().iter().enumerate() {
+                let t = match joint.parent {
+                    None => pose.root,
+                    Some(_) => joint.offset.as_vec3(),
+                };
+                let l = pose.rotations[j];
+                world.push(match joint.parent {
+                    None => (t, l),
+                    Some(p) => (world[p].0 + world[p].1 * t, world[p].1 * l),
+                });
+            }
+            let expected = fk::pose(skeleton, ArrayView1::from(pose.frame));
+            for ((p, _), (q, _)) in world.iter().zip(&expected) {
+                assert!((p.as_dvec3() - *q).length() < 1e-2, "{p} vs {q}");
+            }
+        }
+    }
+
+    #[test]
+    fn seeds_of_unequal_length_are_refused() {
+        let (walk, trained) = walk_model();
+        let model = Model::from_trained(&trained);
+        let err = Predictor::batched(
+            &model,
+            &[
+                walk.frames.slice(ndarray::s![0..50, ..]),
+                walk.frames.slice(ndarray::s![0..40, ..]),
+            ],
+        )
+        .err()
+        .unwrap();
+        assert!(err.to_string().contains("same number"), "{err}");
+    }
+}

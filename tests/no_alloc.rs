@@ -1,0 +1,94 @@
+//! The predictor's promise to engines: once primed, a step allocates nothing. A counting global
+//! allocator sees every allocation of the process, so this file holds this one test alone.
+//!
+//! The loop runs inside a rayon pool, as an engine's frame loop should: from outside every pool,
+//! rayon hands each parallel layer to its global pool through a queue that allocates a block every
+//! 63 hand-overs (see `daelstm_core::predict::engine`).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use burn::prelude::Device;
+use daelstm_core::features::{Normalizer, Scaling};
+use daelstm_core::io::bvh::load_bvh;
+use daelstm_core::model::dae::DaeConfig;
+use daelstm_core::model::dae_lstm::DaeLstmConfig;
+use daelstm_core::model::lstm::Lstm3Config;
+use daelstm_core::predict::SequenceModel;
+use daelstm_core::predict::predictor::{Model, Predictor};
+use daelstm_core::train::TrainConfig;
+use daelstm_core::train::checkpoint::{FORMAT_VERSION, RunState};
+use daelstm_core::train::schedule::Plateau;
+
+mod common;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn steps_allocate_nothing_once_primed() {
+    let walk = load_bvh(common::fixture("cmu/131_01.bvh")).unwrap();
+    let normalizer = Normalizer::fit(Scaling::MinMax, &[walk.frames.view()]).unwrap();
+    let dim = normalizer.feature_dim();
+    let config = DaeLstmConfig::new(
+        Lstm3Config::new(dim).with_hidden(256),
+        DaeConfig::new(dim).with_hidden(512),
+    );
+    let run = RunState {
+        format_version: FORMAT_VERSION,
+        model: "dae-lstm".into(),
+        model_config: serde_json::to_value(&config).unwrap(),
+        train: TrainConfig::sequence_paper(),
+        command: vec![],
+        data: "tests/fixtures/cmu/131_01.bvh".into(),
+        data_description: String::new(),
+        skeleton: (*walk.skeleton).clone(),
+        fps: walk.fps,
+        normalizer,
+        epoch: 1,
+        plateau: Plateau::new(1e-3, 0.0, 2),
+    };
+    let model = Model::new(run, &SequenceModel::DaeLstm(config.init(&Device::flex())));
+    let seed = walk.frames.slice(ndarray::s![0..50, ..]);
+    let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
+    for batch in [1, 16] {
+        let seeds = vec![seed; batch];
+        pool.install(|| {
+            let mut predictor = Predictor::batched(&model, &seeds).unwrap();
+            // Warm-up: the first steps may start the thread pool.
+            for _ in 0..5 {
+                predictor.advance();
+            }
+            let before = ALLOCATIONS.load(Ordering::Relaxed);
+            let mut checksum = 0.0;
+            for _ in 0..100 {
+                predictor.advance();
+                checksum += predictor.pose(batch - 1).rotations[1].x;
+            }
+            let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
+            assert!(checksum.is_finite());
+            assert_eq!(
+                allocations, 0,
+                "batch {batch}: {allocations} allocations in 100 steps"
+            );
+        });
+    }
+}
