@@ -94,12 +94,13 @@ fn rollout(c: &mut Criterion) {
             unreachable!()
         };
         let mut group = c.benchmark_group(format!("rollout {name} (LSTM 3x{lstm}, D-AE 3x{dae})"));
-        // Each iteration is a whole rollout (up to tens of seconds for burn): few, flat samples.
+        // An iteration is a whole rollout, up to ~20 s for burn at the paper's sizes: criterion's
+        // least, ten flat samples of one rollout each after a one-rollout warm-up.
         group
             .sample_size(10)
             .sampling_mode(SamplingMode::Flat)
-            .warm_up_time(Duration::from_millis(500))
-            .measurement_time(Duration::from_secs(5));
+            .warm_up_time(Duration::from_millis(1))
+            .measurement_time(Duration::from_secs(1));
         for batch in [1, 16] {
             group.throughput(Throughput::Elements((batch * FRAMES) as u64));
             let values = seed_values(batch, &device);
