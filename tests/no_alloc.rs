@@ -68,7 +68,16 @@ fn steps_allocate_nothing_once_primed() {
     };
     let model = Model::new(run, &SequenceModel::DaeLstm(config.init(&Device::flex())));
     let seed = walk.frames.slice(ndarray::s![0..50, ..]);
-    let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    // A worker's first steal allocates once (crossbeam's epoch registration): make both steal
+    // before counting; the second half of a join that waits for the first runs on the other one.
+    pool.install(|| {
+        let barrier = std::sync::Barrier::new(2);
+        rayon::join(|| barrier.wait(), || barrier.wait());
+    });
     for batch in [1, 16] {
         let seeds = vec![seed; batch];
         pool.install(|| {

@@ -123,7 +123,12 @@ impl<'m> Predictor<'m> {
                     .zip(f.row(t))
                     .for_each(|(x, &v)| *x = v);
             }
-            engine.step(&mut state, &fed, &mut next);
+            // Only the last seed frame's prediction is needed; the others just advance the state.
+            if t + 1 == len {
+                engine.step(&mut state, &fed, &mut next);
+            } else {
+                engine.observe(&mut state, &fed);
+            }
         }
         let joints = model.run.skeleton.len();
         Ok(Predictor {
