@@ -1,8 +1,11 @@
 //! Rollout benchmarks: a DAE-LSTM rolled out 300 frames after a 50-frame seed, by the hand-written
 //! inference engine (`predict::engine`) and by burn's own stepping (`DaeLstm::step` on
 //! `Device::flex()`), at the `cpu` and `paper` presets' sizes with random weights, 54 features as
-//! in Human3.6M; plus the latency of one engine step at batch 1. Throughput is in predicted
-//! frames (batch x 300). Run with `cargo bench --bench rollout`.
+//! in Human3.6M; plus the latency of one engine step at batch 1. The engine with bf16 weights
+//! (`Precision::Bf16`) runs beside the f32 one at batch 1, where a step is bound by memory
+//! bandwidth ("engine-bf16", "PRESET-bf16"). Throughput is in predicted frames (batch x 300), for
+//! the step latency in weight bytes read. Run with `cargo bench --bench rollout`; the batch-1
+//! engine cases alone with `cargo bench --bench rollout -- 'engine step|/engine(-bf16)?/1$'`.
 //!
 //! Each rollout primes the state on the seed the fastest way its implementation offers: burn runs
 //! one `forward` over the seed (the D-AE filters all 50 frames in one product), the engine
@@ -20,7 +23,7 @@ use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::{DaeLstm, DaeLstmConfig};
 use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::predict::SequenceModel;
-use daelstm_core::predict::engine::{Engine, EngineState};
+use daelstm_core::predict::engine::{Engine, EngineState, Precision};
 
 /// Pose features (Human3.6M's kept dimensions).
 const FEATURES: usize = 54;
@@ -90,6 +93,7 @@ fn rollout(c: &mut Criterion) {
     for (name, lstm, dae) in PRESETS {
         let model = SequenceModel::DaeLstm(model(lstm, dae, &device));
         let engine = Engine::from_model(&model);
+        let bf16 = Engine::from_model_with(&model, Precision::Bf16);
         let SequenceModel::DaeLstm(model) = model else {
             unreachable!()
         };
@@ -121,6 +125,15 @@ fn rollout(c: &mut Criterion) {
                     black_box(&pose);
                 })
             });
+            if batch == 1 {
+                let mut state = bf16.state(batch);
+                group.bench_function(BenchmarkId::new("engine-bf16", batch), |b| {
+                    b.iter(|| {
+                        engine_rollout(&bf16, &mut state, &frames, &mut pose, &mut next);
+                        black_box(&pose);
+                    })
+                });
+            }
             let seed =
                 Tensor::<3>::from_data(TensorData::new(values, [batch, SEED, FEATURES]), &device);
             group.bench_function(BenchmarkId::new("burn", batch), |b| {
@@ -139,18 +152,25 @@ fn step_latency(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(3));
     for (name, lstm, dae) in PRESETS {
-        let engine = Engine::from_model(&SequenceModel::DaeLstm(model(lstm, dae, &device)));
-        eprintln!(
-            "{name}: {:.1} MB of weights read per step",
-            engine.weight_bytes() as f64 / 1e6
-        );
-        let mut state = engine.state(1);
-        let input = vec![0.5; FEATURES];
-        let mut output = vec![0.0; FEATURES];
-        group.throughput(Throughput::Bytes(engine.weight_bytes() as u64));
-        group.bench_function(name, |b| {
-            b.iter(|| engine.step(&mut state, black_box(&input), &mut output))
-        });
+        let model = SequenceModel::DaeLstm(model(lstm, dae, &device));
+        for precision in [Precision::F32, Precision::Bf16] {
+            let engine = Engine::from_model_with(&model, precision);
+            let id = match precision {
+                Precision::F32 => name.to_string(),
+                Precision::Bf16 => format!("{name}-bf16"),
+            };
+            eprintln!(
+                "{id}: {:.1} MB of weights read per step",
+                engine.weight_bytes() as f64 / 1e6
+            );
+            let mut state = engine.state(1);
+            let input = vec![0.5; FEATURES];
+            let mut output = vec![0.0; FEATURES];
+            group.throughput(Throughput::Bytes(engine.weight_bytes() as u64));
+            group.bench_function(id, |b| {
+                b.iter(|| engine.step(&mut state, black_box(&input), &mut output))
+            });
+        }
     }
     group.finish();
 }

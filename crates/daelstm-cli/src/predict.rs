@@ -13,7 +13,7 @@ use daelstm_core::dataset::{DataSpec, DatasetKind, SEED_FRAMES};
 use daelstm_core::io::bvh::save_bvh;
 use daelstm_core::io::expmap_text::save_expmap_text;
 use daelstm_core::io::write_atomically;
-use daelstm_core::predict::predictor::{Model, Predictor};
+use daelstm_core::predict::predictor::{Model, Precision, Predictor};
 use daelstm_core::{Channel, Motion, RotationOrder, Skeleton};
 
 use crate::data::{TextFormat, load};
@@ -47,13 +47,21 @@ pub struct PredictArgs {
     /// Put the seed in front of the prediction in the output, to watch the transition.
     #[arg(long)]
     include_seed: bool,
+    /// Weights of the inference engine: `f32`, or `bf16` (half the bytes read per frame, so
+    /// faster where memory bandwidth bounds a step; each weight rounded to 8 significant bits).
+    #[arg(long, default_value_t = Precision::F32)]
+    precision: Precision,
 }
 
 pub fn run(args: PredictArgs) -> Result<()> {
     let models = args
         .model
         .iter()
-        .map(|path| Model::load(path).with_context(|| format!("loading {}", path.display())))
+        .map(|path| {
+            Model::load(path)
+                .map(|m| m.with_precision(args.precision))
+                .with_context(|| format!("loading {}", path.display()))
+        })
         .collect::<Result<Vec<_>>>()?;
     let fps = models[0].fps();
     if let Some(other) = models.iter().position(|m| m.fps() != fps) {

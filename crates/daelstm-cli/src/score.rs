@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use daelstm_core::Skeleton;
 use daelstm_core::dataset::{DataSpec, DatasetKind, WindowCount};
 use daelstm_core::io::write_atomically;
-use daelstm_core::predict::predictor::{Model, Predictor};
+use daelstm_core::predict::predictor::{Model, Precision, Predictor};
 use daelstm_metrics::baseline::zero_velocity;
 use daelstm_metrics::h36m::Protocol;
 use daelstm_metrics::report::{EulerReport, Row};
@@ -32,6 +32,10 @@ pub struct ScoreArgs {
     /// Also write the report as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Weights of the inference engine: `f32`, or `bf16` (half the bytes read per frame; each
+    /// weight rounded to 8 significant bits).
+    #[arg(long, default_value_t = Precision::F32)]
+    precision: Precision,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -53,7 +57,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
     let protocol = Protocol::new(spec.index()?, count)?;
     let mut models = Vec::new();
     for path in &args.model {
-        let model = Model::load(path)?;
+        let model = Model::load(path)?.with_precision(args.precision);
         let run = model.run();
         if !run.skeleton.same_layout(&Skeleton::h36m()) || run.fps != 25.0 {
             bail!(

@@ -1,6 +1,6 @@
 //! A hand-written inference engine for rollouts: the weights of a trained next-pose predictor as
-//! plain `f32` arrays, stepped one frame at a time for a whole batch of sequences, without burn
-//! and without allocating.
+//! plain `f32` (or `bf16`) arrays, stepped one frame at a time for a whole batch of sequences,
+//! without burn and without allocating.
 //!
 //! burn's CPU backend allocates tensors on every step and its skinny matrix-vector path runs on one
 //! thread (docs/architecture.md, the probe notes). A game engine wants a `step()` that allocates
@@ -31,6 +31,14 @@
 //!   a `#[target_feature]` function gave 128-bit or scalar code depending on inlining, hence the
 //!   intrinsics.) `DAELSTM_ENGINE_KERNEL=portable` forces it, for comparisons.
 //!
+//! **Precision** ([`Precision`], chosen with [`Engine::from_model_with`]): the weight matrices are
+//! stored as `f32` (the default) or as bfloat16, the upper 16 bits of the f32 rounded to nearest
+//! even (8 significant bits: a relative error of at most 2^-8 per weight). Both kernels are generic
+//! over the stored element (`Weight`) and widen it to f32 as they load it (bf16: a shift left by
+//! 16), accumulating in f32; biases, state and activations stay f32. At batch 1 a step streams the
+//! weights once and is bound by memory bandwidth, so bf16's half the bytes is up to twice the
+//! frames per second; its outputs differ from f32's by 1e-4 to 2e-4 on small random models (tested).
+//!
 //! **Allocation**: [`Engine::step`] allocates nothing itself, and called from a thread of a rayon
 //! pool (e.g. inside `ThreadPool::install`) nothing under it allocates either (tested), once each
 //! of the pool's threads has stolen work once (a thread's first steal allocates about 2.3 KB,
@@ -45,6 +53,7 @@ use burn::prelude::*;
 use rayon::prelude::*;
 
 use super::SequenceModel;
+use crate::error::{Error, Result};
 
 /// Lanes of the vector accumulators; rows are padded to a multiple of this.
 const LANES: usize = 8;
@@ -70,6 +79,153 @@ fn values<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
         .into_data()
         .try_into_vec::<f32>()
         .expect("model weights are f32")
+}
+
+/// The element type the engine stores its weight matrices in (biases, state and activations are
+/// always f32). Parsed from and written as `f32` and `bf16`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Precision {
+    /// 32-bit floats: the trained weights exactly.
+    #[default]
+    F32,
+    /// bfloat16, each weight rounded to 8 significant bits (relative error at most 2^-8): half the
+    /// bytes read per step, so up to twice the frames per second where a step is bound by memory
+    /// bandwidth (batch 1).
+    Bf16,
+}
+
+impl std::fmt::Display for Precision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Precision::F32 => "f32",
+            Precision::Bf16 => "bf16",
+        })
+    }
+}
+
+impl std::str::FromStr for Precision {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Precision> {
+        match s {
+            "f32" => Ok(Precision::F32),
+            "bf16" => Ok(Precision::Bf16),
+            _ => Err(Error::invalid(
+                "precision",
+                format!("{s:?}: expected f32 or bf16"),
+            )),
+        }
+    }
+}
+
+/// A bfloat16: the upper half of an f32's bits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(transparent)]
+struct Bf16(u16);
+
+impl Bf16 {
+    /// `v` rounded to the nearest bfloat16, ties to even (NaN stays a NaN).
+    fn from_f32(v: f32) -> Bf16 {
+        let bits = v.to_bits();
+        if v.is_nan() {
+            // Truncating could clear every mantissa bit (an infinity): keep it a quiet NaN.
+            return Bf16((bits >> 16) as u16 | 0x40);
+        }
+        // Adding just under half the dropped part's unit (plus one when the kept part is odd)
+        // carries into the kept bits exactly when rounding up is nearest (or the tie's even
+        // choice); a carry out of the mantissa bumps the exponent, which is also right (up to
+        // infinity). Cannot overflow: the largest finite f32 pattern is 0xff7f_ffff.
+        let round = 0x7fff + ((bits >> 16) & 1);
+        Bf16((bits.wrapping_add(round) >> 16) as u16)
+    }
+}
+
+/// An element of the weight matrices: stored as `Self`, widened to f32 by the kernels as they
+/// read it.
+trait Weight: Copy + Send + Sync {
+    /// The weight as an f32 (exact).
+    fn widen(self) -> f32;
+
+    /// Eight weights widened into the lanes of an AVX register.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA (call it only where an [`x86::Avx2Fma`] exists).
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn load_avx2(w: &[Self; LANES]) -> std::arch::x86_64::__m256;
+}
+
+impl Weight for f32 {
+    #[inline(always)]
+    fn widen(self) -> f32 {
+        self
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn load_avx2(w: &[f32; LANES]) -> std::arch::x86_64::__m256 {
+        x86::load(w)
+    }
+}
+
+impl Weight for Bf16 {
+    #[inline(always)]
+    fn widen(self) -> f32 {
+        f32::from_bits(u32::from(self.0) << 16)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn load_avx2(w: &[Bf16; LANES]) -> std::arch::x86_64::__m256 {
+        x86::load_bf16(w)
+    }
+}
+
+/// A weight matrix's values, in the engine's precision.
+#[derive(Clone, Debug)]
+enum Weights {
+    F32(Vec<f32>),
+    Bf16(Vec<Bf16>),
+}
+
+/// Rows of a [`Weights`] matrix.
+#[derive(Clone, Copy)]
+enum Rows<'a> {
+    F32(&'a [f32]),
+    Bf16(&'a [Bf16]),
+}
+
+impl Weights {
+    /// The same matrix stored in `precision` (from bf16 to f32: the rounded values, widened).
+    fn convert(&mut self, precision: Precision) {
+        *self = match (std::mem::replace(self, Weights::F32(Vec::new())), precision) {
+            (Weights::F32(w), Precision::Bf16) => {
+                Weights::Bf16(w.into_iter().map(Bf16::from_f32).collect())
+            }
+            (Weights::Bf16(w), Precision::F32) => {
+                Weights::F32(w.into_iter().map(Bf16::widen).collect())
+            }
+            (same, _) => same,
+        };
+    }
+
+    /// Bytes of storage.
+    fn bytes(&self) -> usize {
+        match self {
+            Weights::F32(w) => size_of_val(w.as_slice()),
+            Weights::Bf16(w) => size_of_val(w.as_slice()),
+        }
+    }
+
+    /// Rows `rows` of the matrix, `stride` values each.
+    fn rows(&self, rows: std::ops::Range<usize>, stride: usize) -> Rows<'_> {
+        let range = rows.start * stride..rows.end * stride;
+        match self {
+            Weights::F32(w) => Rows::F32(&w[range]),
+            Weights::Bf16(w) => Rows::Bf16(&w[range]),
+        }
+    }
 }
 
 /// Which compilation of the kernel tiles runs.
@@ -104,7 +260,7 @@ struct Dense {
     /// Row length of `weights` (`inputs` padded).
     stride: usize,
     /// `[outputs, stride]`, row-major, zeros in the padding.
-    weights: Vec<f32>,
+    weights: Weights,
     /// `[outputs]`.
     bias: Vec<f32>,
     relu: bool,
@@ -130,7 +286,7 @@ impl Dense {
         Dense {
             inputs,
             stride,
-            weights,
+            weights: Weights::F32(weights),
             bias,
             relu,
         }
@@ -148,7 +304,7 @@ impl Dense {
         let run = |(k, out): (usize, &mut [f32])| {
             let first = k * block;
             let n = out.len() / batch;
-            let w = &self.weights[first * self.stride..(first + n) * self.stride];
+            let w = self.weights.rows(first..first + n, self.stride);
             affine(
                 kernel,
                 w,
@@ -183,7 +339,7 @@ struct LstmLayer {
     stride: usize,
     /// `[4 * hidden, stride]`: row `4j + q` is gate `q` (input, forget, output, cell) of unit `j`,
     /// columns `0..inputs` its input weights, `inputs..inputs + hidden` its recurrent weights.
-    weights: Vec<f32>,
+    weights: Weights,
     /// `[4 * hidden]`, same row order: the input and hidden transforms' biases added.
     bias: Vec<f32>,
 }
@@ -229,7 +385,7 @@ impl LstmLayer {
             inputs,
             hidden,
             stride,
-            weights,
+            weights: Weights::F32(weights),
             bias,
         }
     }
@@ -253,7 +409,7 @@ impl LstmLayer {
         let run = |(k, ((gates, cell), h_new)): UnitBlock| {
             let first = 4 * k * units;
             let rows = gates.len() / batch;
-            let w = &self.weights[first * self.stride..(first + rows) * self.stride];
+            let w = self.weights.rows(first..first + rows, self.stride);
             affine(
                 kernel,
                 w,
@@ -317,7 +473,23 @@ fn block_rows(rows: usize, multiple: usize) -> usize {
 /// inputs `x` (`[batch, stride]`), both zero-padded to `stride`, a multiple of [`LANES`].
 fn affine(
     kernel: Kernel,
-    w: &[f32],
+    w: Rows<'_>,
+    bias: &[f32],
+    x: &[f32],
+    stride: usize,
+    batch: usize,
+    out: &mut [f32],
+) {
+    match w {
+        Rows::F32(w) => affine_of(kernel, w, bias, x, stride, batch, out),
+        Rows::Bf16(w) => affine_of(kernel, w, bias, x, stride, batch, out),
+    }
+}
+
+/// [`affine`] for weights stored as `W`.
+fn affine_of<W: Weight>(
+    kernel: Kernel,
+    w: &[W],
     bias: &[f32],
     x: &[f32],
     stride: usize,
@@ -331,12 +503,12 @@ fn affine(
     }
 }
 
-/// A compilation of the kernel tile: `R x C` dot products of `R` weight rows with `C` inputs, all
-/// of the same whole number of lanes.
+/// A compilation of the kernel tile: `R x C` dot products of `R` weight rows (stored as `W`) with
+/// `C` inputs, all of the same whole number of lanes.
 trait Tiles: Copy {
-    fn tile<const R: usize, const C: usize>(
+    fn tile<W: Weight, const R: usize, const C: usize>(
         self,
-        w: [&[[f32; LANES]]; R],
+        w: [&[[W; LANES]]; R],
         x: [&[[f32; LANES]]; C],
     ) -> [[f32; C]; R];
 }
@@ -348,16 +520,16 @@ struct Portable;
 
 impl Tiles for Portable {
     #[inline(always)]
-    fn tile<const R: usize, const C: usize>(
+    fn tile<W: Weight, const R: usize, const C: usize>(
         self,
-        w: [&[[f32; LANES]]; R],
+        w: [&[[W; LANES]]; R],
         x: [&[[f32; LANES]]; C],
     ) -> [[f32; C]; R] {
         let n = w[0].len();
         let mut acc = [[[0.0f32; LANES]; C]; R];
         for k in 0..n {
             for i in 0..R {
-                let wk = &w[i][k];
+                let wk = w[i][k].map(W::widen);
                 for c in 0..C {
                     let xk = &x[c][k];
                     for l in 0..LANES {
@@ -377,7 +549,7 @@ impl Tiles for Portable {
 /// scalar code depending on how it was inlined.
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{LANES, Tiles};
+    use super::{Bf16, LANES, Tiles, Weight};
     use std::arch::x86_64::*;
 
     /// Proof that the CPU has AVX2 and FMA: made only by [`Avx2Fma::detect`].
@@ -393,9 +565,9 @@ mod x86 {
 
     impl Tiles for Avx2Fma {
         #[inline(always)]
-        fn tile<const R: usize, const C: usize>(
+        fn tile<W: Weight, const R: usize, const C: usize>(
             self,
-            w: [&[[f32; LANES]]; R],
+            w: [&[[W; LANES]]; R],
             x: [&[[f32; LANES]]; C],
         ) -> [[f32; C]; R] {
             // SAFETY: calling a `#[target_feature]` function needs the CPU to have its features;
@@ -407,8 +579,18 @@ mod x86 {
     /// Eight lanes, loaded without a raw pointer (the compiler fuses the lanes into one load).
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    fn load(a: &[f32; LANES]) -> __m256 {
+    pub(super) fn load(a: &[f32; LANES]) -> __m256 {
         _mm256_setr_ps(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7])
+    }
+
+    /// Eight bfloat16s widened to f32: zero-extended to 32 bits and shifted into the upper half.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) fn load_bf16(a: &[Bf16; LANES]) -> __m256 {
+        // SAFETY: `Bf16` is a `repr(transparent)` u16, so `a` is 16 readable bytes, and the
+        // unaligned load has no alignment requirement.
+        let halves = unsafe { _mm_loadu_si128(a.as_ptr().cast()) };
+        _mm256_castsi256_ps(_mm256_slli_epi32::<16>(_mm256_cvtepu16_epi32(halves)))
     }
 
     /// The sum of the eight lanes.
@@ -421,8 +603,8 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx2,fma")]
-    fn tile<const R: usize, const C: usize>(
-        w: [&[[f32; LANES]]; R],
+    fn tile<W: Weight, const R: usize, const C: usize>(
+        w: [&[[W; LANES]]; R],
         x: [&[[f32; LANES]]; C],
     ) -> [[f32; C]; R] {
         let n = w[0].len();
@@ -433,7 +615,8 @@ mod x86 {
                 xk[c] = load(&x[c][k]);
             }
             for i in 0..R {
-                let wk = load(&w[i][k]);
+                // SAFETY: this function runs only where the CPU has AVX2 and FMA (its features).
+                let wk = unsafe { W::load_avx2(&w[i][k]) };
                 for c in 0..C {
                     acc[i][c] = _mm256_fmadd_ps(wk, xk[c], acc[i][c]);
                 }
@@ -451,9 +634,9 @@ mod x86 {
 
 /// [`affine`]'s loops around the tiles of `tiles`.
 #[inline(always)]
-fn affine_with<T: Tiles>(
+fn affine_with<T: Tiles, W: Weight>(
     tiles: T,
-    w: &[f32],
+    w: &[W],
     bias: &[f32],
     x: &[f32],
     stride: usize,
@@ -465,7 +648,7 @@ fn affine_with<T: Tiles>(
     assert_eq!(out.len(), rows * batch);
     let mut r = 0;
     while r + TILE_ROWS <= rows {
-        row_tile::<T, TILE_ROWS>(
+        row_tile::<T, W, TILE_ROWS>(
             tiles,
             &w[r * stride..(r + TILE_ROWS) * stride],
             &bias[r..r + TILE_ROWS],
@@ -477,7 +660,7 @@ fn affine_with<T: Tiles>(
         r += TILE_ROWS;
     }
     for r in r..rows {
-        row_tile::<T, 1>(
+        row_tile::<T, W, 1>(
             tiles,
             &w[r * stride..(r + 1) * stride],
             &bias[r..r + 1],
@@ -491,20 +674,20 @@ fn affine_with<T: Tiles>(
 
 /// `R` consecutive weight rows against every input row.
 #[inline(always)]
-fn row_tile<T: Tiles, const R: usize>(
+fn row_tile<T: Tiles, W: Weight, const R: usize>(
     tiles: T,
-    w: &[f32],
+    w: &[W],
     bias: &[f32],
     x: &[f32],
     stride: usize,
     batch: usize,
     out: &mut [f32],
 ) {
-    let rows: [&[[f32; LANES]]; R] = std::array::from_fn(|i| lanes(&w[i * stride..][..stride]));
+    let rows: [&[[W; LANES]]; R] = std::array::from_fn(|i| lanes(&w[i * stride..][..stride]));
     let input = |b: usize| lanes(&x[b * stride..][..stride]);
     let mut b = 0;
     while b + TILE_BATCH <= batch {
-        let dots = tiles.tile::<R, TILE_BATCH>(rows, std::array::from_fn(|c| input(b + c)));
+        let dots = tiles.tile::<W, R, TILE_BATCH>(rows, std::array::from_fn(|c| input(b + c)));
         for (i, d) in dots.iter().enumerate() {
             for (c, v) in d.iter().enumerate() {
                 out[i * batch + b + c] = bias[i] + v;
@@ -513,7 +696,7 @@ fn row_tile<T: Tiles, const R: usize>(
         b += TILE_BATCH;
     }
     for b in b..batch {
-        let dots = tiles.tile::<R, 1>(rows, [input(b)]);
+        let dots = tiles.tile::<W, R, 1>(rows, [input(b)]);
         for (i, d) in dots.iter().enumerate() {
             out[i * batch + b] = bias[i] + d[0];
         }
@@ -522,7 +705,7 @@ fn row_tile<T: Tiles, const R: usize>(
 
 /// A slice of whole lanes as lane arrays.
 #[inline(always)]
-fn lanes(v: &[f32]) -> &[[f32; LANES]] {
+fn lanes<T>(v: &[T]) -> &[[T; LANES]] {
     v.as_chunks::<LANES>().0
 }
 
@@ -542,7 +725,8 @@ fn copy_rows(src: &[f32], width: usize, dst: &mut [f32], stride: usize, offset: 
     }
 }
 
-/// The weights of a trained next-pose predictor as plain f32 arrays laid out for stepping.
+/// The weights of a trained next-pose predictor as plain f32 (or bf16) arrays laid out for
+/// stepping.
 ///
 /// A model is dense layers before the recurrence (the ERD's encoder), the LSTM stack, and dense
 /// layers after it (the read-out; the ERD's decoder; the D-AE of a DAE-LSTM).
@@ -553,13 +737,19 @@ pub struct Engine {
     lstm: Vec<LstmLayer>,
     post: Vec<Dense>,
     kernel: Kernel,
+    precision: Precision,
 }
 
 impl Engine {
     /// Copies the weights out of a burn model (any of the three variants of
     /// [`SequenceModel`]: Lstm3, Erd, DaeLstm = Lstm3 followed by a Dae filter applied to each
-    /// prediction). Dropout layers are inactive at inference and have no counterpart here.
+    /// prediction), as f32. Dropout layers are inactive at inference and have no counterpart here.
     pub fn from_model(model: &SequenceModel) -> Engine {
+        Engine::from_model_with(model, Precision::F32)
+    }
+
+    /// [`Self::from_model`] with the weight matrices stored in `precision`.
+    pub fn from_model_with(model: &SequenceModel, precision: Precision) -> Engine {
         let (pre, lstm, post) = match model {
             SequenceModel::Lstm3(m) => (
                 vec![],
@@ -614,7 +804,30 @@ impl Engine {
             lstm,
             post,
             kernel: Kernel::detect(),
+            precision: Precision::F32,
         }
+        .with_precision(precision)
+    }
+
+    /// The same engine with its weight matrices stored in `precision`. From f32 to bf16 each
+    /// weight is rounded to nearest even (as [`Self::from_model_with`] does); from bf16 back to
+    /// f32 the rounded weights are kept, widened.
+    pub fn with_precision(mut self, precision: Precision) -> Engine {
+        let dense = self
+            .pre
+            .iter_mut()
+            .chain(&mut self.post)
+            .map(|d| &mut d.weights);
+        for weights in dense.chain(self.lstm.iter_mut().map(|l| &mut l.weights)) {
+            weights.convert(precision);
+        }
+        self.precision = precision;
+        self
+    }
+
+    /// The element type of the weight matrices.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// Features per pose (input and output width).
@@ -623,16 +836,16 @@ impl Engine {
     }
 
     /// Bytes of weights read per step (for bandwidth figures): every matrix, with its row
-    /// padding, and every bias.
+    /// padding, in the engine's [`Precision`], and every bias (f32).
     pub fn weight_bytes(&self) -> usize {
-        let dense = |d: &Dense| d.weights.len() + d.bias.len();
-        let floats: usize = self.pre.iter().chain(&self.post).map(dense).sum::<usize>()
+        let layer = |weights: &Weights, bias: &[f32]| weights.bytes() + size_of_val(bias);
+        let dense = |d: &Dense| layer(&d.weights, &d.bias);
+        self.pre.iter().chain(&self.post).map(dense).sum::<usize>()
             + self
                 .lstm
                 .iter()
-                .map(|l| l.weights.len() + l.bias.len())
-                .sum::<usize>();
-        floats * std::mem::size_of::<f32>()
+                .map(|l| layer(&l.weights, &l.bias))
+                .sum::<usize>()
     }
 
     /// Fresh zeroed recurrent state and scratch buffers for `batch` sequences.
@@ -882,14 +1095,7 @@ mod tests {
             let engine = Engine::from_model(&model);
             assert_eq!(engine.features(), FEATURES);
             // The CPU's best kernel and, where that is another, the portable one.
-            let mut kernels = vec![engine.clone()];
-            if engine.kernel != Kernel::Portable {
-                kernels.push(Engine {
-                    kernel: Kernel::Portable,
-                    ..engine.clone()
-                });
-            }
-            for engine in &kernels {
+            for engine in &kernels(&engine) {
                 for batch in [1, 3] {
                     let time = 10;
                     let poses = Tensor::<3>::random(
@@ -913,6 +1119,101 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The engine's kernels: the CPU's best and, where that is another, the portable one.
+    fn kernels(engine: &Engine) -> Vec<Engine> {
+        let mut kernels = vec![engine.clone()];
+        if engine.kernel != Kernel::Portable {
+            kernels.push(Engine {
+                kernel: Kernel::Portable,
+                ..engine.clone()
+            });
+        }
+        kernels
+    }
+
+    /// bf16 weights have 8 significant bits: each is off by at most 2^-8 of itself (round to
+    /// nearest), so a pre-activation `sum w_i x_i` is off by at most 2^-8 * sum |w_i x_i|, and
+    /// typically (independent rounding errors of either sign, about uniform over half an ulp) by
+    /// 2^-8 / sqrt(3) * sqrt(sum (w_i x_i)^2). With these models' initial weights (uniform in
+    /// +-1/sqrt(fan-in), so sum w_i^2 is about 1/3) and inputs in [0, 1) that is at most about
+    /// 7e-4 for a layer fed the poses, less for layers fed hidden states (well inside +-1), and
+    /// damped on the way out (gate slopes at most 1/4, weight matrices of norm about 1): 1e-4 to
+    /// 2e-4 measured on the outputs over ten steps. The bound, 2e-3, is ten times that, and 100
+    /// times the f32 engine's 1e-5; a kernel that read a weight wrongly (the wrong half of the
+    /// bits, a row off) is off by 0.1 or more.
+    const BF16_TOLERANCE: f32 = 2e-3;
+
+    #[test]
+    fn bf16_steps_close_to_burn_forward() {
+        let device = Device::flex();
+        for (name, model) in models(&device) {
+            let f32_engine = Engine::from_model(&model);
+            let engine = Engine::from_model_with(&model, Precision::Bf16);
+            assert_eq!(engine.precision(), Precision::Bf16);
+            for engine in &kernels(&engine) {
+                for batch in [1, 3] {
+                    let time = 10;
+                    let poses = Tensor::<3>::random(
+                        [batch, time, FEATURES],
+                        Distribution::Default,
+                        &device,
+                    );
+                    let expected = values(model.forward(poses.clone()).0);
+                    let poses = values(poses);
+                    let got = run(engine, &mut engine.state(batch), &poses, time);
+                    let exact = run(&f32_engine, &mut f32_engine.state(batch), &poses, time);
+                    let (diff, from_f32) =
+                        (max_abs_diff(&got, &expected), max_abs_diff(&got, &exact));
+                    let kernel = engine.kernel;
+                    eprintln!(
+                        "{name} batch {batch} ({kernel:?}, bf16): vs burn forward {diff:e}, \
+                         vs the f32 engine {from_f32:e}"
+                    );
+                    assert!(
+                        diff < BF16_TOLERANCE,
+                        "{name} batch {batch} ({kernel:?}, bf16): outputs differ by {diff}"
+                    );
+                    // The weights were rounded: an engine that still read f32 would pass above.
+                    assert!(from_f32 > 1e-5, "{name}: bf16 equals f32 ({from_f32})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bf16_rounds_to_nearest_even() {
+        let bf16 = |v: f32| Bf16::from_f32(v).0;
+        // 1 + 2^-8 is halfway between 1 and 1 + 2^-7: to the even 1; 1 + 3 * 2^-8 to 1 + 2^-6.
+        assert_eq!(bf16(1.0), 0x3f80);
+        assert_eq!(bf16(f32::from_bits(0x3f80_8000)), 0x3f80);
+        assert_eq!(bf16(f32::from_bits(0x3f81_8000)), 0x3f82);
+        assert_eq!(bf16(f32::from_bits(0x3f80_8001)), 0x3f81);
+        assert_eq!(bf16(f32::from_bits(0xbf80_7fff)), 0xbf80);
+        assert_eq!(bf16(-0.0), 0x8000);
+        assert_eq!(bf16(f32::MAX), 0x7f80, "rounds up to infinity");
+        assert_eq!(bf16(f32::NEG_INFINITY), 0xff80);
+        assert!(Bf16::from_f32(f32::NAN).widen().is_nan());
+        assert!(Bf16::from_f32(f32::from_bits(0x7f80_0001)).widen().is_nan());
+        // Relative error at most 2^-8 (half of the 2^-7 unit of 8 significant bits), over normal
+        // values of every exponent short of overflow.
+        let mut bits = 12345u32;
+        let mut worst = 0.0f64;
+        for _ in 0..100_000 {
+            bits = bits.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let v = f32::from_bits(bits);
+            if !v.is_normal() || v.abs() > 1e38 {
+                continue;
+            }
+            let rounded = Bf16::from_f32(v).widen();
+            worst = worst.max(((rounded as f64 - v as f64) / v as f64).abs());
+        }
+        assert!(worst <= 2f64.powi(-8), "relative error {worst}");
+        assert!(
+            worst > 2f64.powi(-9),
+            "relative error {worst}: rounding that never rounds?"
+        );
     }
 
     #[test]
@@ -980,6 +1281,34 @@ mod tests {
         assert_eq!(engine.weight_bytes(), 4 * floats);
     }
 
+    #[test]
+    fn bf16_weight_bytes_halve_the_matrices_only() {
+        let device = Device::flex();
+        device.seed(1);
+        let model = SequenceModel::Lstm3(
+            Lstm3Config::new(FEATURES)
+                .with_hidden(10)
+                .with_layers(2)
+                .init(&device),
+        );
+        let engine = Engine::from_model_with(&model, Precision::Bf16);
+        // The matrices of `weight_bytes_count_padded_rows` at 2 bytes, the biases at 4.
+        let (weights, biases) = (40 * 24 + 40 * 24 + 7 * 16, 40 + 40 + 7);
+        assert_eq!(engine.weight_bytes(), 2 * weights + 4 * biases);
+        // Back to f32: the f32 size again, and the rounded weights unchanged by the round trip.
+        let widened = engine.clone().with_precision(Precision::F32);
+        assert_eq!(widened.weight_bytes(), 4 * (weights + biases));
+        let again = widened.with_precision(Precision::Bf16);
+        let (poses, batch) = (vec![0.25; 3 * 5 * FEATURES], 3);
+        assert_eq!(
+            run(&engine, &mut engine.state(batch), &poses, 5),
+            run(&again, &mut again.state(batch), &poses, 5)
+        );
+        assert_eq!("bf16".parse::<Precision>().unwrap(), Precision::Bf16);
+        assert_eq!(Precision::default().to_string(), "f32");
+        assert!("f16".parse::<Precision>().is_err());
+    }
+
     mod allocations {
         use std::alloc::{GlobalAlloc, Layout, System};
         use std::cell::Cell;
@@ -1032,6 +1361,7 @@ mod tests {
         let device = Device::flex();
         let (_, model) = models(&device).pop().expect("the DAE-LSTM");
         let engine = Engine::from_model(&model);
+        let bf16 = Engine::from_model_with(&model, Precision::Bf16);
         // Every thread of this pool is counted; no other test uses it.
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(2)
@@ -1045,7 +1375,7 @@ mod tests {
             let barrier = std::sync::Barrier::new(2);
             rayon::join(|| barrier.wait(), || barrier.wait());
         });
-        for batch in [1, 3] {
+        for (engine, batch) in [&engine, &bf16].into_iter().flat_map(|e| [(e, 1), (e, 3)]) {
             let allocations = pool.install(|| {
                 let mut state = engine.state(batch);
                 let input = vec![0.5; batch * FEATURES];
@@ -1060,9 +1390,16 @@ mod tests {
                 }
                 ALLOCATIONS.load(Ordering::SeqCst) - before
             });
-            eprintln!("batch {batch}: {allocations} allocations in 100 steps inside a rayon pool");
+            let precision = engine.precision();
+            eprintln!(
+                "{precision} batch {batch}: {allocations} allocations in 100 steps inside a \
+                 rayon pool"
+            );
             let last = allocations::LAST.load(Ordering::SeqCst);
-            assert_eq!(allocations, 0, "batch {batch} (the last of {last} bytes)");
+            assert_eq!(
+                allocations, 0,
+                "{precision} batch {batch} (the last of {last} bytes)"
+            );
         }
         // From a thread outside every pool, the work goes through rayon's global injector queue
         // (only this thread's allocations are counted: the hand-over's blocks are made here).

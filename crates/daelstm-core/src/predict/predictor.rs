@@ -11,6 +11,7 @@ use std::path::Path;
 use glam::{Quat, Vec3};
 use ndarray::{Array2, ArrayView1, ArrayView2};
 
+pub use super::engine::Precision;
 use super::engine::{Engine, EngineState};
 use super::{SequenceModel, Trained};
 use crate::error::{Error, Result};
@@ -40,6 +41,16 @@ impl Model {
         Model {
             run,
             engine: Engine::from_model(model),
+        }
+    }
+
+    /// The same model with its weights stored in `precision` (f32 unless chosen):
+    /// `Model::load(path)?.with_precision(Precision::Bf16)` reads half the bytes per step, up to
+    /// twice the frames per second at batch 1, each weight rounded to 8 significant bits.
+    pub fn with_precision(self, precision: Precision) -> Self {
+        Model {
+            engine: self.engine.with_precision(precision),
+            ..self
         }
     }
 
@@ -322,6 +333,25 @@ mod tests {
                 &rolled.slice(ndarray::s![29..30, ..]).to_owned()
             ) > 1e-3
         );
+    }
+
+    #[test]
+    fn bf16_rollout_stays_close_to_f32() {
+        let (walk, trained) = walk_model();
+        let normalizer = &trained.state.normalizer;
+        let model = Model::from_trained(&trained);
+        let f32_bytes = model.engine().weight_bytes();
+        let seed = walk.frames.slice(ndarray::s![0..50, ..]);
+        let exact = Predictor::new(&model, seed).unwrap().rollout(30).remove(0);
+        let model = model.with_precision(Precision::Bf16);
+        assert_eq!(model.engine().precision(), Precision::Bf16);
+        assert!(model.engine().weight_bytes() < f32_bytes * 55 / 100);
+        let rounded = Predictor::new(&model, seed).unwrap().rollout(30).remove(0);
+        let diff = feature_diff(normalizer, &exact, &rounded);
+        eprintln!("bf16 vs f32 rollout of 30 frames: {diff:e} (normalised units)");
+        // 30 frames fed back on themselves, each within the engine test's bound (2e-3) of f32:
+        // measured 1.2e-4, the error does not grow on this untrained model.
+        assert!(diff < 2e-3 && diff > 0.0, "{diff}");
     }
 
     #[test]
