@@ -54,6 +54,9 @@ pub struct PredictArgs {
 }
 
 pub fn run(args: PredictArgs) -> Result<()> {
+    if args.frames == 0 || args.seed_frames == 0 {
+        bail!("--frames and --seed-frames must be at least 1");
+    }
     let models = args
         .model
         .iter()
@@ -225,6 +228,9 @@ fn output_path(out: &Path, model: &Path, by_model: bool, tag: Option<&str>) -> P
 
 /// Writes `motion` in the format `path`'s extension names.
 fn write_motion(motion: &Motion, path: &Path) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
     let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
     match ext.as_deref() {
         Some("bvh") => {
