@@ -16,9 +16,7 @@ use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::predict::SequenceModel;
 use daelstm_core::predict::predictor::{Model, Predictor};
-use daelstm_core::train::TrainConfig;
-use daelstm_core::train::checkpoint::{FORMAT_VERSION, RunState};
-use daelstm_core::train::schedule::Plateau;
+use daelstm_core::train::checkpoint::RunState;
 
 mod common;
 
@@ -52,20 +50,14 @@ fn steps_allocate_nothing_once_primed() {
         Lstm3Config::new(dim).with_hidden(256),
         DaeConfig::new(dim).with_hidden(512),
     );
-    let run = RunState {
-        format_version: FORMAT_VERSION,
-        model: "dae-lstm".into(),
-        model_config: serde_json::to_value(&config).unwrap(),
-        train: TrainConfig::sequence_paper(),
-        command: vec![],
-        data: "tests/fixtures/cmu/131_01.bvh".into(),
-        data_description: String::new(),
-        skeleton: (*walk.skeleton).clone(),
-        fps: walk.fps,
+    let run = RunState::in_code(
+        "dae-lstm",
+        serde_json::to_value(&config).unwrap(),
+        (*walk.skeleton).clone(),
+        walk.fps,
         normalizer,
-        epoch: 1,
-        plateau: Plateau::new(1e-3, 0.0, 2),
-    };
+        "tests/fixtures/cmu/131_01.bvh",
+    );
     let model = Model::new(run, &SequenceModel::DaeLstm(config.init(&Device::flex())));
     let seed = walk.frames.slice(ndarray::s![0..50, ..]);
     let pool = rayon::ThreadPoolBuilder::new()

@@ -20,9 +20,7 @@ use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::predict::SequenceModel;
 use daelstm_core::predict::predictor::{Model, Pose, Predictor};
-use daelstm_core::train::TrainConfig;
-use daelstm_core::train::checkpoint::{FORMAT_VERSION, RunState};
-use daelstm_core::train::schedule::Plateau;
+use daelstm_core::train::checkpoint::RunState;
 use daelstm_core::{Motion, Result};
 use glam::{Quat, Vec3};
 
@@ -161,19 +159,13 @@ fn untrained(walk: &Motion) -> Model {
         DaeConfig::new(dim).with_hidden(1024),
     );
     println!("no run folder given: an untrained cpu-preset DAE-LSTM on the CMU walk");
-    let run = RunState {
-        format_version: FORMAT_VERSION,
-        model: "dae-lstm".into(),
-        model_config: serde_json::to_value(&config).expect("configs serialise"),
-        train: TrainConfig::sequence_paper(),
-        command: std::env::args().collect(),
-        data: WALK.into(),
-        data_description: "untrained".into(),
-        skeleton: (*walk.skeleton).clone(),
-        fps: walk.fps,
+    let run = RunState::in_code(
+        "dae-lstm",
+        serde_json::to_value(&config).expect("configs serialise"),
+        (*walk.skeleton).clone(),
+        walk.fps,
         normalizer,
-        epoch: 0,
-        plateau: Plateau::new(0.0, 0.0, 1),
-    };
+        WALK,
+    );
     Model::new(run, &SequenceModel::DaeLstm(config.init(&Device::flex())))
 }

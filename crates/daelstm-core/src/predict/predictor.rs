@@ -233,9 +233,6 @@ mod tests {
     use crate::model::dae_lstm::DaeLstmConfig;
     use crate::model::lstm::Lstm3Config;
     use crate::model::lstm::tests::seeded;
-    use crate::train::TrainConfig;
-    use crate::train::checkpoint::FORMAT_VERSION;
-    use crate::train::schedule::Plateau;
     use burn::prelude::Device;
 
     /// An untrained DAE-LSTM on the CMU walk that ships as a fixture: the frames it predicts are
@@ -257,20 +254,9 @@ mod tests {
             let _rng = seeded(&device, 7);
             config.init(&device)
         };
-        let state = RunState {
-            format_version: FORMAT_VERSION,
-            model: "dae-lstm".into(),
-            model_config: serde_json::to_value(&config).unwrap(),
-            train: TrainConfig::sequence_paper(),
-            command: vec![],
-            data: path.into(),
-            data_description: String::new(),
-            skeleton: (*walk.skeleton).clone(),
-            fps: walk.fps,
-            normalizer,
-            epoch: 1,
-            plateau: Plateau::new(1e-3, 0.0, 2),
-        };
+        let config = serde_json::to_value(&config).unwrap();
+        let skeleton = (*walk.skeleton).clone();
+        let state = RunState::in_code("dae-lstm", config, skeleton, walk.fps, normalizer, path);
         let trained = Trained {
             state,
             model: SequenceModel::DaeLstm(model),

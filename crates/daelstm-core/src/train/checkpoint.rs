@@ -54,6 +54,35 @@ pub struct RunState {
     pub plateau: Plateau,
 }
 
+impl RunState {
+    /// The record of a model built in code rather than trained by [`super::fit::fit`] (e.g. to
+    /// drive a `Predictor` with fresh weights): `model` of `config` on frames of `skeleton` at
+    /// `fps`, described by `data`, zero epochs done.
+    pub fn in_code(
+        model: &str,
+        config: serde_json::Value,
+        skeleton: Skeleton,
+        fps: f64,
+        normalizer: Normalizer,
+        data: &str,
+    ) -> Self {
+        RunState {
+            format_version: FORMAT_VERSION,
+            model: model.into(),
+            model_config: config,
+            train: TrainConfig::sequence_paper(),
+            command: std::env::args().collect(),
+            data: data.into(),
+            data_description: "built in code".into(),
+            skeleton,
+            fps,
+            normalizer,
+            epoch: 0,
+            plateau: Plateau::new(0.0, 0.0, 1),
+        }
+    }
+}
+
 /// A run folder.
 pub struct RunDir {
     /// The folder.
