@@ -28,22 +28,7 @@ impl Motion {
                 format!("frame rate {fps} is not positive"),
             ));
         }
-        if frames.ncols() != skeleton.num_channels() {
-            return Err(Error::invalid(
-                "motion",
-                format!(
-                    "frames have {} columns but the skeleton has {} channels",
-                    frames.ncols(),
-                    skeleton.num_channels()
-                ),
-            ));
-        }
-        if let Some(((t, c), v)) = frames.indexed_iter().find(|(_, v)| !v.is_finite()) {
-            return Err(Error::invalid(
-                "motion",
-                format!("frame {t}, channel {c} is {v}"),
-            ));
-        }
+        check_frames("motion", &skeleton, frames.view())?;
         Ok(Motion {
             skeleton,
             fps,
@@ -132,6 +117,28 @@ impl Motion {
             frames,
         })
     }
+}
+
+/// Checks that `frames` are full frames of `skeleton` (one column per channel) with finite
+/// values; errors name `context`, and the frame and channel of a bad value.
+pub fn check_frames(context: &str, skeleton: &Skeleton, frames: ArrayView2<f64>) -> Result<()> {
+    if frames.ncols() != skeleton.num_channels() {
+        return Err(Error::invalid(
+            context,
+            format!(
+                "frames have {} columns but the skeleton has {} channels",
+                frames.ncols(),
+                skeleton.num_channels()
+            ),
+        ));
+    }
+    if let Some(((t, c), v)) = frames.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(Error::invalid(
+            context,
+            format!("frame {t}, channel {c} is {v}"),
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

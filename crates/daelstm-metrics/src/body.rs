@@ -6,6 +6,7 @@
 //! taken relative to the body root's position in that frame.
 
 use daelstm_core::fk::pose;
+use daelstm_core::motion::check_frames;
 use daelstm_core::{Error, Result, Skeleton};
 use ndarray::{Array3, ArrayView2};
 
@@ -133,31 +134,6 @@ pub fn default_joints(skeleton: &Skeleton) -> Vec<usize> {
         }
     }
     out
-}
-
-/// Checks that `frames` are full frames of `skeleton` with finite values.
-pub(crate) fn check_frames(
-    context: &str,
-    skeleton: &Skeleton,
-    frames: ArrayView2<f64>,
-) -> Result<()> {
-    if frames.ncols() != skeleton.num_channels() {
-        return Err(Error::invalid(
-            context,
-            format!(
-                "frames have {} columns but the skeleton has {} channels",
-                frames.ncols(),
-                skeleton.num_channels()
-            ),
-        ));
-    }
-    if let Some(((t, c), v)) = frames.indexed_iter().find(|(_, v)| !v.is_finite()) {
-        return Err(Error::invalid(
-            context,
-            format!("frame {t}, channel {c} is {v}"),
-        ));
-    }
-    Ok(())
 }
 
 /// Checks a ground truth and a prediction: full frames of `skeleton`, equally many, at least one.
