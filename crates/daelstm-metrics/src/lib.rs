@@ -18,5 +18,6 @@ pub mod euler;
 pub mod h36m;
 pub mod mpjpe;
 pub mod npss;
+pub mod plot;
 pub mod position;
 pub mod report;
