@@ -6,6 +6,7 @@
 mod data;
 mod demo;
 mod predict;
+mod render;
 mod score;
 mod train;
 
@@ -29,6 +30,9 @@ enum Command {
     Train(train::TrainArgs),
     /// Predict the motion that follows a seed, with one or more trained models.
     Predict(predict::PredictArgs),
+    /// Draw pictures: pose strips, GIFs, an HTML viewer, loss, dropout and error curves, graphs.
+    #[command(subcommand)]
+    Render(render::RenderCommand),
     /// Run the demo on the clip that ships with daelstm: load, inspect, convert, write BVH.
     Demo(demo::DemoArgs),
 }
@@ -41,6 +45,7 @@ fn main() -> std::process::ExitCode {
         Command::Demo(args) => demo::run(args),
         Command::Train(args) => train::run(args),
         Command::Predict(args) => predict::run(args),
+        Command::Render(cmd) => render::run(cmd),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

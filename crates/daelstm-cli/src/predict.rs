@@ -51,6 +51,11 @@ pub struct PredictArgs {
     /// faster where memory bandwidth bounds a step; each weight rounded to 8 significant bits).
     #[arg(long, default_value_t = Precision::F32)]
     precision: Precision,
+    /// Also draw the prediction(s), and the ground truth with `--with-ground-truth`, into this
+    /// folder: a pose strip (`strip.png`), an animation (`motion.gif`) and a 3D viewer
+    /// (`viewer.html`).
+    #[arg(long)]
+    plots: Option<PathBuf>,
 }
 
 pub fn run(args: PredictArgs) -> Result<()> {
@@ -98,6 +103,7 @@ pub fn run(args: PredictArgs) -> Result<()> {
         seed.num_frames(),
         args.seed
     );
+    let mut drawn = Vec::new();
     for (model, path) in models.iter().zip(&args.model) {
         let mut predictor = Predictor::new(model, seed.frames.view())?;
         let frames = predictor.rollout(args.frames).remove(0);
@@ -114,7 +120,9 @@ pub fn run(args: PredictArgs) -> Result<()> {
             out.display(),
             predicted.num_frames()
         );
+        drawn.push((crate::render::run_name(path), predicted));
     }
+    let mut drawn_truth = None;
     if args.with_ground_truth {
         let after = seed_start + seed.num_frames();
         let end = (after + args.frames).min(clip.num_frames());
@@ -136,6 +144,14 @@ pub fn run(args: PredictArgs) -> Result<()> {
             out.display(),
             truth.num_frames()
         );
+        drawn_truth = Some(truth);
+    }
+    if let Some(dir) = &args.plots {
+        let seed_name = Path::new(&args.seed)
+            .file_name()
+            .map_or_else(|| args.seed.clone(), |n| n.to_string_lossy().into_owned());
+        let title = format!("prediction from {seed_name}");
+        crate::render::prediction_plots(dir, &title, drawn_truth.as_ref(), &drawn)?;
     }
     Ok(())
 }
