@@ -9,8 +9,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::error::{Error, Result};
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`, so that a crash or
-/// a full disk never leaves a half-written file under the final name.
+/// Writes `bytes` to a temporary file beside `path`, flushes it to the disk, renames it over `path`
+/// and flushes the folder, so that a crash, a kill or a full disk never leaves a half-written file
+/// under the final name, and a file reported written survives a power cut. On failure the
+/// temporary file is removed and the error names `path`.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -28,7 +30,9 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, path)?;
+        // The rename lives in the folder's entries: without this a power cut can undo it.
+        std::fs::File::open(dir)?.sync_all()
     };
     write().map_err(|e| {
         let _ = std::fs::remove_file(&tmp);

@@ -9,11 +9,16 @@
 //! runs/NAME/log.jsonl           one line per epoch
 //! ```
 //! Weights of epoch E are written before `run.json` names E, and older epochs are removed after,
-//! so `run.json` always points at files that exist.
+//! so `run.json` always points at files that exist. `run.json` records the SHA-256 of each weights
+//! file it names, and [`RunDir::read`] refuses a file whose bytes no longer match (a disk error, a
+//! partial copy, an edit).
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
 use crate::features::Normalizer;
@@ -22,8 +27,8 @@ use crate::skeleton::Skeleton;
 use crate::train::TrainConfig;
 use crate::train::schedule::Plateau;
 
-/// Version of the run-folder layout; bumped when it changes incompatibly.
-pub const FORMAT_VERSION: u32 = 2;
+/// Version of the run-folder layout; bumped when it changes incompatibly (3: weight checksums).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The contents of `run.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -52,6 +57,10 @@ pub struct RunState {
     pub epoch: usize,
     /// Learning-rate schedule state.
     pub plateau: Plateau,
+    /// SHA-256 (lower-case hex) of each file of the checkpoint, by file name (`model-E.bpk`,
+    /// `optimizer-E.bpk`); filled in by [`RunDir::save`], checked by [`RunDir::read`].
+    #[serde(default)]
+    pub checksums: BTreeMap<String, String>,
 }
 
 impl RunState {
@@ -79,8 +88,100 @@ impl RunState {
             normalizer,
             epoch: 0,
             plateau: Plateau::new(0.0, 0.0, 1),
+            checksums: BTreeMap::new(),
         }
     }
+
+    /// Parses the text of a `run.json`; `path` only names it in errors. The format version is read
+    /// first, so that a run of another daelstm version is named as such rather than as a missing
+    /// field, and the parts that must agree (skeleton, frame rate, normaliser) are checked, so that
+    /// an edited or damaged file is refused here instead of failing later.
+    pub fn from_json(text: &[u8], path: &Path) -> Result<Self> {
+        let parse_error = |e: serde_json::Error| Error::Parse {
+            path: path.to_path_buf(),
+            line: e.line(),
+            column: Some(e.column()),
+            message: e.to_string(),
+        };
+        let value: serde_json::Value = serde_json::from_slice(text).map_err(parse_error)?;
+        let invalid = |message: String| Error::invalid(path.display().to_string(), message);
+        match value.get("format_version").map(serde_json::Value::as_u64) {
+            Some(Some(v)) if v == u64::from(FORMAT_VERSION) => {}
+            Some(Some(v)) => {
+                let who = if v < u64::from(FORMAT_VERSION) {
+                    "an older"
+                } else {
+                    "a newer"
+                };
+                return Err(invalid(format!(
+                    "format_version: run format {v}, written by {who} daelstm; this one reads \
+                     format {FORMAT_VERSION}: retrain into a new --out, or use the daelstm that \
+                     wrote it"
+                )));
+            }
+            _ => {
+                return Err(invalid(
+                    "format_version: missing or not a number: not a daelstm run.json".into(),
+                ));
+            }
+        }
+        let state: RunState = serde_json::from_slice(text).map_err(parse_error)?;
+        state.check().map_err(invalid)?;
+        Ok(state)
+    }
+
+    /// The consistency a loaded model relies on: the normaliser describes frames of the skeleton,
+    /// keeps increasing in-range dimensions, and scales none of them by zero or a non-number.
+    fn check(&self) -> std::result::Result<(), String> {
+        let n = &self.normalizer;
+        let width = self.skeleton.num_channels();
+        for (field, len) in [
+            ("mean", n.mean.len()),
+            ("std", n.std.len()),
+            ("min", n.min.len()),
+            ("max", n.max.len()),
+        ] {
+            if len != width {
+                return Err(format!(
+                    "normalizer.{field}: {len} values for a skeleton of {width} channels"
+                ));
+            }
+        }
+        if n.kept.is_empty()
+            || n.kept.windows(2).any(|w| w[0] >= w[1])
+            || n.kept[n.kept.len() - 1] >= width
+        {
+            return Err(format!(
+                "normalizer.kept: expected increasing channel indices below {width}, at least one"
+            ));
+        }
+        let stats = n.mean.iter().chain(&n.std).chain(&n.min).chain(&n.max);
+        if stats.clone().any(|v| !v.is_finite()) {
+            return Err("normalizer: a statistic is not a finite number".into());
+        }
+        if n.kept
+            .iter()
+            .any(|&d| n.std[d] <= 0.0 || n.max[d] <= n.min[d])
+        {
+            return Err(
+                "normalizer: a kept dimension has no spread (std or max - min <= 0)".into(),
+            );
+        }
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return Err(format!("fps: {} is not a positive frame rate", self.fps));
+        }
+        Ok(())
+    }
+}
+
+/// SHA-256 of `bytes` as lower-case hex, as [`RunState::checksums`] records it.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .fold(String::with_capacity(64), |mut hex, b| {
+            let _ = write!(hex, "{b:02x}");
+            hex
+        })
 }
 
 /// A run folder.
@@ -111,49 +212,77 @@ impl RunDir {
     /// The saved state, or `None` if the folder holds no run.
     pub fn state(&self) -> Result<Option<RunState>> {
         let path = self.file("run.json");
-        let text = match std::fs::read_to_string(&path) {
+        let text = match std::fs::read(&path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(Error::io(path, e)),
         };
-        let state: RunState = serde_json::from_str(&text).map_err(|e| Error::Parse {
-            path: path.clone(),
-            line: e.line(),
-            column: Some(e.column()),
-            message: e.to_string(),
-        })?;
-        if state.format_version != FORMAT_VERSION {
-            return Err(Error::invalid(
-                path.display().to_string(),
-                format!(
-                    "run format {} but this daelstm reads {FORMAT_VERSION}: retrain or use a matching version",
-                    state.format_version
-                ),
-            ));
-        }
-        Ok(Some(state))
+        RunState::from_json(&text, &path).map(Some)
     }
 
-    /// Saves an epoch: weights and optimizer state first, then `run.json`, then drops the previous
-    /// epoch's files.
+    /// Saves an epoch: weights and optimizer state first, then `run.json` (with their checksums),
+    /// then drops the previous epoch's files.
     pub fn save(&self, state: &RunState, model: &[u8], optimizer: &[u8]) -> Result<()> {
         self.create()?;
-        write_atomically(&self.weights("model", state.epoch), model)?;
-        write_atomically(&self.weights("optimizer", state.epoch), optimizer)?;
-        let json = serde_json::to_string_pretty(state).expect("run state serialises");
+        let mut state = state.clone();
+        state.checksums.clear();
+        for (kind, bytes) in [("model", model), ("optimizer", optimizer)] {
+            let path = self.weights(kind, state.epoch);
+            write_atomically(&path, bytes)?;
+            state.checksums.insert(file_name(&path), sha256_hex(bytes));
+        }
+        let json = serde_json::to_string_pretty(&state)
+            .map_err(|e| Error::invalid("run.json", e.to_string()))?;
         write_atomically(&self.file("run.json"), json.as_bytes())?;
         for old in 0..state.epoch {
             for kind in ["model", "optimizer"] {
                 let _ = std::fs::remove_file(self.weights(kind, old));
             }
         }
+        self.remove_stale_temporaries();
         Ok(())
     }
 
-    /// Bytes of the weights (`model`) or optimizer state (`optimizer`) saved after `epoch`.
-    pub fn read(&self, kind: &str, epoch: usize) -> Result<Vec<u8>> {
-        let path = self.weights(kind, epoch);
-        std::fs::read(&path).map_err(|e| Error::io(path, e))
+    /// Removes the temporary files (`.NAME.tmpPID-N`, see [`write_atomically`]) that a killed run
+    /// left behind; those of this process are complete by now.
+    fn remove_stale_temporaries(&self) {
+        let Ok(entries) = std::fs::read_dir(&self.path) else {
+            return;
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            if name.starts_with('.') && name.contains(".tmp") {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+
+    /// Bytes of the weights (`model`) or optimizer state (`optimizer`) of the epoch `state` names,
+    /// checked against the SHA-256 that `state` records for them.
+    pub fn read(&self, state: &RunState, kind: &str) -> Result<Vec<u8>> {
+        let path = self.weights(kind, state.epoch);
+        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        let name = file_name(&path);
+        let Some(expected) = state.checksums.get(&name) else {
+            return Err(Error::invalid(
+                path.display().to_string(),
+                format!(
+                    "run.json records no checksum for {name}: the run folder is damaged; retrain into a new --out"
+                ),
+            ));
+        };
+        let actual = sha256_hex(&bytes);
+        if &actual != expected {
+            return Err(Error::invalid(
+                path.display().to_string(),
+                format!(
+                    "corrupted: its SHA-256 is {actual}, run.json recorded {expected} when it was \
+                     written; restore the run folder from a copy or retrain into a new --out"
+                ),
+            ));
+        }
+        Ok(bytes)
     }
 
     /// The epoch log, cut back to the first `epochs` lines (lines of an epoch that crashed before
@@ -175,4 +304,9 @@ impl RunDir {
         text.push('\n');
         write_atomically(&path, text.as_bytes())
     }
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
 }

@@ -4,8 +4,9 @@
 
 use std::time::Instant;
 
+use burn::module::{ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::optim::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::{AdamConfig, GradientsParams, OptimizerRecord};
 use burn::prelude::*;
 use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, TensorData};
@@ -70,13 +71,70 @@ pub fn load_trained<M: Module>(run: &RunDir, kind: &str, data: &TrainData, model
     load_weights(run, &state, model)
 }
 
-/// The weights `run` saved after its last finished epoch, loaded into `model`.
+/// The weights `run` saved after its last finished epoch (checksum verified), loaded into `model`.
 pub fn load_weights<M: Module>(run: &RunDir, state: &RunState, model: M) -> Result<M> {
-    let weights = Bytes::from_bytes_vec(run.read("model", state.epoch)?);
-    let record = ModuleRecord::from_bytes(weights).map_err(record_error("model weights"))?;
+    let bytes = run.read(state, "model")?;
+    // A model's parameters are still lazy here: refuse a config that claims more of them than the
+    // file can hold before anything of that size is allocated.
+    let params = model.num_params();
+    if params.saturating_mul(4) > bytes.len() {
+        return Err(Error::invalid(
+            run.path.join("run.json").display().to_string(),
+            format!(
+                "model_config describes {params} parameters but the weights file holds {} bytes: \
+                 run.json does not belong to these weights",
+                bytes.len()
+            ),
+        ));
+    }
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
+        .map_err(record_error("model weights"))?;
     model
         .try_load_record(record)
         .map_err(record_error("model weights"))
+}
+
+/// Numbers the parameters 0, 1, 2, ... in module order. burn draws parameter ids at random and
+/// saves them with the weights (Adam's moments are keyed by them), so without this two runs of one
+/// seed would write different checkpoint bytes; it also keeps the ids of a model assembled from
+/// separately trained parts (the DAE-LSTM) distinct.
+struct SequentialIds(u64);
+
+impl ModuleMapper for SequentialIds {
+    fn map_float<const D: usize>(&mut self, mut param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        param.id = ParamId::from(self.0);
+        self.0 += 1;
+        param
+    }
+}
+
+/// Finds whether any parameter holds a NaN or an infinity.
+struct NonFinite(bool);
+
+impl ModuleVisitor for NonFinite {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if !self.0 {
+            self.0 = !param.val().is_finite().all().into_scalar::<bool>();
+        }
+    }
+}
+
+/// A squared error this large on features scaled to [0, 1] means the weights have diverged.
+const DIVERGED: f64 = 1e6;
+
+/// The error that stops a run whose loss is not finite or has exploded; the last checkpoint stays.
+fn diverged(run: &RunDir, what: &str, value: f64, epochs_done: usize, lr: f64) -> Error {
+    let kept = match epochs_done {
+        0 => "no epoch was saved".to_string(),
+        n => format!("the run folder keeps epoch {n}, the last good one"),
+    };
+    Error::invalid(
+        run.path.display().to_string(),
+        format!(
+            "training diverged: {what} is {value:e}; {kept}. Train into a new --out with a lower \
+             --lr than {lr:e}"
+        ),
+    )
 }
 
 /// Trains `model` (identified by `id`) for `job`, or resumes the run in `job.run`. `batch_loss` draws one batch with the generator it is given and returns its loss;
@@ -129,13 +187,8 @@ pub fn fit<M: Module + LayerDropout>(
                     "holds a run with another model or config: choose another --out to start anew",
                 ));
             }
-            let weights = Bytes::from_bytes_vec(run.read("model", s.epoch)?);
-            let record =
-                ModuleRecord::from_bytes(weights).map_err(record_error("model weights"))?;
-            model = model
-                .try_load_record(record)
-                .map_err(record_error("model weights"))?;
-            let moments = Bytes::from_bytes_vec(run.read("optimizer", s.epoch)?);
+            model = load_weights(run, &s, model)?;
+            let moments = Bytes::from_bytes_vec(run.read(&s, "optimizer")?);
             optim = optim
                 .from_bytes(moments)
                 .map_err(record_error("optimizer state"))?;
@@ -154,8 +207,12 @@ pub fn fit<M: Module + LayerDropout>(
             normalizer: data.normalizer.clone(),
             epoch: 0,
             plateau: Plateau::new(train.learning_rate, train.layer_dropout, train.patience),
+            checksums: Default::default(),
         },
     };
+    if state.epoch == 0 {
+        model = model.map(&mut SequentialIds(0));
+    }
 
     progress.model(kind, model.num_params());
     let last = stop_after.map_or(train.epochs, |n| (state.epoch + n).min(train.epochs));
@@ -173,14 +230,12 @@ pub fn fit<M: Module + LayerDropout>(
         model.set_layer_dropout(layer_dropout);
         progress.start_epoch(epoch + 1, train.epochs, batches);
         let mut total = 0.0;
-        for _ in 0..batches {
+        for b in 0..batches {
             let loss = batch_loss(&model, &mut rng, settings);
             let value = loss.clone().into_scalar::<f32>() as f64;
-            if !value.is_finite() {
-                return Err(Error::invalid(
-                    "training",
-                    format!("loss became {value} in epoch {}: lower --lr", epoch + 1),
-                ));
+            if !value.is_finite() || value > DIVERGED {
+                let what = format!("the loss of batch {} of epoch {}", b + 1, epoch + 1);
+                return Err(diverged(run, &what, value, state.epoch, lr));
             }
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             model = optim.step(lr, model, grads);
@@ -188,6 +243,14 @@ pub fn fit<M: Module + LayerDropout>(
             progress.batch(value);
         }
         let valid = valid_loss(&model.valid());
+        // The last step can break the weights after the last finite batch loss: never save them.
+        // (A NaN validation loss alone means there is no validation data.)
+        let mut broken = NonFinite(false);
+        model.visit(&mut broken);
+        if broken.0 || valid.is_infinite() || valid > DIVERGED {
+            let what = format!("the validation loss after epoch {}", epoch + 1);
+            return Err(diverged(run, &what, valid, state.epoch, lr));
+        }
         state.plateau.observe(valid);
         state.epoch += 1;
         let summary = EpochSummary {
@@ -209,8 +272,12 @@ pub fn fit<M: Module + LayerDropout>(
             .into_record()
             .into_bytes()
             .map_err(record_error("model weights"))?;
+        // burn lays Adam's per-parameter states out in hash-map order, which is random per
+        // process; read back, they come sorted by name, so the bytes saved depend on the state only.
         let moments = optim
             .into_bytes()
+            .and_then(OptimizerRecord::from_bytes)
+            .and_then(OptimizerRecord::into_bytes)
             .map_err(record_error("optimizer state"))?;
         run.save(&state, &weights, &moments)?;
         progress.end_epoch(&summary);
@@ -222,7 +289,7 @@ pub fn fit<M: Module + LayerDropout>(
 mod tests {
     use super::*;
     use crate::features::{Normalizer, Scaling};
-    use crate::model::dae::DaeConfig;
+    use crate::model::dae::{Dae, DaeConfig};
     use crate::model::lstm::tests::seeded;
     use crate::skeleton::Skeleton;
     use crate::train::TrainConfig;
@@ -259,6 +326,7 @@ mod tests {
             normalizer,
             epoch: 1,
             plateau: Plateau::new(1e-3, 0.0, 2),
+            checksums: Default::default(),
         };
         let dir = std::env::temp_dir().join(format!("daelstm-fit-{}", std::process::id()));
         let run = RunDir::new(&dir);
@@ -272,6 +340,85 @@ mod tests {
         // A run of another kind is refused by name.
         let err = load_trained(&run, "lstm3lr", &data, config.init(&device)).unwrap_err();
         assert!(err.to_string().contains("not a trained `lstm3lr`"), "{err}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    /// A loss that turns NaN in the second epoch stops training with an error naming the batch
+    /// and epoch; the run folder still holds epoch 1, loadable, and its log only epoch 1.
+    #[test]
+    fn a_nan_loss_stops_training_and_keeps_the_last_good_epoch() {
+        let frames = ndarray::Array2::from_shape_fn((8, 99), |(t, c)| ((t * 3 + c) % 7) as f64);
+        let normalizer = Normalizer::fit(Scaling::MinMax, &[frames.view()]).unwrap();
+        let features = normalizer.normalize(frames.view()).unwrap();
+        let data = TrainData {
+            skeleton: Arc::new(Skeleton::h36m()),
+            fps: 25.0,
+            train: vec![features.clone()],
+            valid: vec![features],
+            description: "constructed".into(),
+            normalizer: normalizer.clone(),
+        };
+        let dim = normalizer.feature_dim();
+        let device = Device::flex().autodiff();
+        let _rng = seeded(&device, 4);
+        let config = DaeConfig::new(dim).with_hidden(8);
+        let dir = std::env::temp_dir().join(format!("daelstm-fit-nan-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let run = RunDir::new(&dir);
+        let train = TrainConfig {
+            epochs: 3,
+            ..TrainConfig::dae_paper()
+        };
+        let job = TrainJob {
+            run: &run,
+            data: &data,
+            train: &train,
+            command: &[],
+            data_spec: "constructed",
+            device: &device,
+            stop_after: None,
+        };
+        let id = ModelId {
+            kind: "dae",
+            config: serde_json::to_value(&config).unwrap(),
+        };
+        let x = Tensor::<2>::ones([2, dim], &device).mul_scalar(0.5);
+        let mut calls = 0;
+        let batch_loss = |model: &Dae, _: &mut RandomState, _: Settings| {
+            calls += 1;
+            let loss = model.loss(x.clone(), x.clone());
+            // Batch 2 of epoch 2 (3 batches an epoch) goes wrong.
+            if calls == 5 {
+                loss.mul_scalar(f32::NAN)
+            } else {
+                loss
+            }
+        };
+        let err = fit(
+            &job,
+            id,
+            config.init(&device),
+            3,
+            batch_loss,
+            |_| 0.1,
+            &mut crate::train::Silent,
+        )
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            err,
+            format!(
+                "{}: training diverged: the loss of batch 2 of epoch 2 is NaN; the run folder \
+                 keeps epoch 1, the last good one. Train into a new --out with a lower --lr than 5e-4",
+                dir.display()
+            )
+        );
+        let state = run.state().unwrap().unwrap();
+        assert_eq!(state.epoch, 1);
+        load_weights(&run, &state, config.init(&device)).unwrap();
+        let log = std::fs::read_to_string(dir.join("log.jsonl")).unwrap();
+        assert_eq!(log.lines().count(), 1);
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
