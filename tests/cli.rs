@@ -153,8 +153,116 @@ fn score_prints_the_published_zero_velocity_table_and_json() {
     );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert_eq!(report["rows"].as_array().unwrap().len(), 4);
+    let groups = report["groups"].as_array().unwrap();
+    assert_eq!(groups.len(), 4);
+    assert_eq!(
+        groups[0]["protocol"][0]["euler"]["values"][0][1]
+            .as_f64()
+            .map(|e| (e * 100.0).round()),
+        Some(39.0)
+    );
     assert_eq!(report["files_missing"].as_array().unwrap().len(), 21);
+}
+
+/// The long-horizon measures over 12 s with a classifier trained on real windows: a frozen pose
+/// has no energy and no dependency graph, and the classifier knows held-out actions well above
+/// chance.
+#[test]
+fn score_measures_12_seconds_with_a_trained_classifier() {
+    let Some(dir) = common::data("h3.6m/dataset") else {
+        return;
+    };
+    let tmp = scratch("score-long");
+    let data = format!("h36m:{}", dir.display());
+    let classifier = tmp.join("classifier");
+    let o = train(
+        "classifier",
+        &data,
+        &classifier,
+        "--epochs 4 --batches-per-epoch 50 --hidden 64",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = stdout(&o)
+        .lines()
+        .find(|l| l.starts_with("held-out accuracy: "))
+        .map(str::to_string)
+        .unwrap_or_else(|| panic!("no accuracy in\n{}", stdout(&o)));
+    let accuracy: f64 = line["held-out accuracy: ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    // 15 actions: chance is 0.067.
+    assert!(accuracy > 0.2, "{line}");
+    let json = tmp.join("long.json");
+    let o = daelstm(&[
+        "score",
+        "--data",
+        &data,
+        "--actions",
+        "walking",
+        "--metrics",
+        "euler,mpjpe,f1,classifier,npss,energy",
+        "--horizon",
+        "12s",
+        "--classifier",
+        arg(&classifier),
+        "--json",
+        arg(&json),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("| zero-velocity | 0.39 | 0.68 |"), "{text}");
+    assert!(text.contains("held-out accuracy"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let group = &report["groups"][0];
+    assert_eq!(group["long_frames"], 300);
+    let (frozen, truth) = (&group["long"][0], &group["long"][1]);
+    assert_eq!(frozen["method"], "zero-velocity");
+    assert_eq!(truth["method"], "ground truth");
+    let energy = frozen["energy"].as_array().unwrap();
+    assert_eq!(energy.len(), 12);
+    assert!(energy.iter().all(|s| s["ratio"] == 0.0));
+    let f1: Vec<f64> = frozen["f1"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| h[1].as_f64().unwrap())
+        .collect();
+    assert_eq!(f1, [0.0; 4], "a frozen pose has no dependencies");
+    let seconds: Vec<u64> = frozen["euler"]["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| h[0].as_u64().unwrap())
+        .collect();
+    assert_eq!(seconds, [1000, 2000, 4000, 8000, 12000]);
+    assert!(frozen["npss"].as_f64().unwrap() > 0.0);
+    let p = |row: &serde_json::Value| -> Vec<f64> {
+        row["classifier"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|h| h[1].as_f64().unwrap())
+            .collect()
+    };
+    assert_eq!(p(frozen).len(), 12);
+    assert!(
+        p(frozen)
+            .iter()
+            .chain(&p(truth))
+            .all(|v| (0.0..=1.0).contains(v))
+    );
+    // Real walking looks more like walking than a frozen pose does.
+    let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(
+        mean(p(truth)) > mean(p(frozen)),
+        "{:?} vs {:?}",
+        p(truth),
+        p(frozen)
+    );
 }
 
 #[test]

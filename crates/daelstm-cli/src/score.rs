@@ -1,34 +1,59 @@
-//! `daelstm score`: the Euler-angle error of the Martinez et al. protocol.
+//! `daelstm score`: baselines and trained models on the test windows of a dataset, by the
+//! Martinez protocol's Euler-angle error and the long-horizon measures (position error, NPSS,
+//! dependency F1, action-class probability, energy), as markdown tables and JSON.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use daelstm_core::Skeleton;
-use daelstm_core::dataset::{DataSpec, DatasetKind, WindowCount};
+use daelstm_core::dataset::numpy_random::RandomState;
+use daelstm_core::dataset::{
+    DataSpec, DatasetIndex, DatasetKind, SEED_FRAMES, TARGET_FRAMES, TEST_WINDOW_SEED, WindowCount,
+};
 use daelstm_core::io::write_atomically;
 use daelstm_core::predict::predictor::{Model, Precision, Predictor};
+use daelstm_core::train::data::bvh_validation;
+use daelstm_core::{Motion, Skeleton};
 use daelstm_metrics::baseline::zero_velocity;
+use daelstm_metrics::classifier::{ActionClassifier, label_of};
+use daelstm_metrics::euler::REPORT_FRAMES;
+use daelstm_metrics::evaluation::{Evaluation, Metric, TestCase, WindowGroup};
 use daelstm_metrics::h36m::Protocol;
-use daelstm_metrics::report::{EulerReport, Row};
+use daelstm_metrics::report::{ClassifierInfo, GroupReport, ModelInfo, ScoreReport};
+use ndarray::{Array2, ArrayView2, s};
 
 #[derive(Args)]
 pub struct ScoreArgs {
-    /// The dataset: `h36m:DIR` (the folder holding S1..S11, or one above `h3.6m/dataset`).
+    /// The dataset: `h36m:DIR` (the folder holding S1..S11, or one above `h3.6m/dataset`), `cmu:DIR`
+    /// (its `test` split) or `bvh:DIR` (the files the models held out for validation).
     #[arg(long)]
     data: String,
     /// A trained run folder to score (lstm3lr, erd or dae-lstm); repeat for several.
     #[arg(long)]
     model: Vec<PathBuf>,
-    /// A baseline to score.
+    /// A baseline to score beside the models.
     #[arg(long, value_enum, default_value_t = Baseline::ZeroVelocity)]
     baseline: Baseline,
-    /// Actions to score, comma-separated (default: the paper's four).
-    #[arg(long, value_delimiter = ',', default_values_t = ["walking".to_string(), "eating".into(), "smoking".into(), "discussion".into()])]
+    /// Actions to score, comma-separated (Human3.6M default: the paper's four; otherwise every
+    /// action of the test files).
+    #[arg(long, value_delimiter = ',')]
     actions: Vec<String>,
-    /// Test windows per action: 8 (Martinez et al., the paper) or 256 (LTD / HRI).
+    /// Test windows per action (Human3.6M: 8, Martinez et al. and the paper, or 256, LTD / HRI) or
+    /// per file (CMU, BVH).
     #[arg(long, default_value_t = 8)]
     windows: usize,
+    /// What to measure, comma-separated: euler, mpjpe, f1, classifier, npss, energy.
+    #[arg(long, value_delimiter = ',', default_values_t = [Metric::Euler, Metric::Mpjpe])]
+    metrics: Vec<Metric>,
+    /// How far to predict for the long-horizon measures: `12s`, `4000ms` or frames (`300`).
+    /// Beyond the protocol's 4 s (and for f1, classifier, npss, energy), long windows of 50 seed
+    /// frames plus this many are drawn as the protocol draws its own.
+    #[arg(long, default_value = "4s")]
+    horizon: String,
+    /// The action classifier (`daelstm train --model classifier`) for `--metrics classifier`.
+    #[arg(long)]
+    classifier: Option<PathBuf>,
     /// Also write the report as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -38,69 +63,413 @@ pub struct ScoreArgs {
     precision: Precision,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Baseline {
     /// Repeat the last seed frame.
     ZeroVelocity,
+    /// Models only.
+    None,
 }
 
-pub fn run(args: ScoreArgs) -> Result<()> {
-    let spec: DataSpec = args.data.parse()?;
-    if spec.kind != DatasetKind::H36m {
-        bail!("--data {}: scoring supports h36m:DIR so far", args.data);
+/// Frames of `horizon` (`12s`, `4000ms`, `300`) at `fps`.
+fn horizon_frames(horizon: &str, fps: f64) -> Result<usize> {
+    let h = horizon.trim();
+    let frames = if let Some(ms) = h.strip_suffix("ms") {
+        ms.parse::<f64>().map(|ms| ms * fps / 1000.0)
+    } else if let Some(s) = h.strip_suffix('s') {
+        s.parse::<f64>().map(|s| s * fps)
+    } else {
+        h.parse::<f64>()
     }
+    .ok()
+    .filter(|f| f.is_finite() && *f >= 1.0)
+    .with_context(|| format!("--horizon {horizon}: give seconds (12s), milliseconds or frames"))?;
+    Ok(frames.round() as usize)
+}
+
+/// The windows and their provenance, for every action to score.
+struct TestSet {
+    skeleton: Arc<Skeleton>,
+    fps: f64,
+    /// `(protocol windows, long windows)` per action; protocol windows for Human3.6M only.
+    groups: Vec<(Option<WindowGroup>, Option<WindowGroup>, String)>,
+    data: String,
+    windows: String,
+    files_used: usize,
+    files_missing: Vec<String>,
+}
+
+fn cases(
+    id: impl Fn(usize) -> String,
+    windows: impl Iterator<Item = (Array2<f64>, Array2<f64>)>,
+) -> Vec<TestCase> {
+    windows
+        .enumerate()
+        .map(|(i, (seed, target))| TestCase {
+            id: id(i),
+            seed,
+            target,
+        })
+        .collect()
+}
+
+fn h36m_set(
+    spec: &DataSpec,
+    args: &ScoreArgs,
+    long: Option<usize>,
+    need_protocol: bool,
+) -> Result<TestSet> {
     let count = match args.windows {
         8 => WindowCount::Eight,
         256 => WindowCount::TwoFiftySix,
-        n => bail!("--windows {n}: the protocols have 8 or 256 windows"),
+        n => bail!("--windows {n}: the Human3.6M protocols have 8 or 256 windows"),
     };
     let protocol = Protocol::new(spec.index()?, count)?;
-    let mut models = Vec::new();
-    for path in &args.model {
-        let model = Model::load(path)?.with_precision(args.precision);
-        let run = model.run();
-        if !run.skeleton.same_layout(&Skeleton::h36m()) || run.fps != 25.0 {
-            bail!(
-                "{}: trained on {} at {} fps, not on Human3.6M at 25 fps",
-                path.display(),
-                run.data,
-                run.fps
-            );
-        }
-        models.push((format!("{} ({})", run.model, path.display()), model));
+    let actions = if args.actions.is_empty() {
+        ["walking", "eating", "smoking", "discussion"]
+            .map(String::from)
+            .to_vec()
+    } else {
+        args.actions.clone()
+    };
+    let mut groups = Vec::new();
+    for action in &actions {
+        let subject = protocol.test_subject(action);
+        let group = |target: usize| -> Result<WindowGroup> {
+            let windows = protocol.windows_of(action, target)?;
+            Ok(WindowGroup {
+                label: action.clone(),
+                source: subject.clone(),
+                cases: windows
+                    .into_iter()
+                    .map(|w| TestCase {
+                        id: format!(
+                            "{subject}/{}_{}@{}",
+                            action, w.window.subaction, w.window.start
+                        ),
+                        seed: w.seed,
+                        target: w.target,
+                    })
+                    .collect(),
+            })
+        };
+        let note = if subject == "S5" {
+            String::new()
+        } else {
+            format!(" (on {subject}: S5 lacks it)")
+        };
+        groups.push((
+            need_protocol.then(|| group(TARGET_FRAMES)).transpose()?,
+            long.map(group).transpose()?,
+            note,
+        ));
     }
-    let mut rows = Vec::new();
-    for action in &args.actions {
-        let score = protocol.score(action, |seed, n| Ok(zero_velocity(seed, n)))?;
-        rows.push(Row {
-            method: match args.baseline {
-                Baseline::ZeroVelocity => "zero-velocity".into(),
-            },
-            score,
-        });
-        for (name, model) in &models {
-            let score = protocol.score(action, |seed, n| {
-                Ok(Predictor::new(model, seed)?.rollout(n).remove(0))
-            })?;
-            rows.push(Row {
-                method: name.clone(),
-                score,
-            });
-        }
-    }
-    let report = EulerReport {
+    Ok(TestSet {
+        skeleton: Arc::new(Skeleton::h36m()),
+        fps: 25.0,
+        groups,
         data: format!(
             "Human3.6M exp-map at {} (25 fps; statistics from S1 S6 S7 S8 S9 S11, {} training files absent)",
             protocol.index.root.display(),
             protocol.missing_train.len()
         ),
         windows: format!(
-            "{} per action, numpy RandomState(1234567890), 50 seed + 100 target frames",
+            "{} per action, numpy RandomState({TEST_WINDOW_SEED}), {SEED_FRAMES} seed frames, \
+             drawn as Martinez et al.'s find_indices_srnn",
             count.count()
         ),
         files_used: protocol.index.clips.len(),
         files_missing: protocol.index.missing.clone(),
-        rows,
+    })
+}
+
+/// CMU's `test` split, or the BVH files the models held out, `--windows` windows from each file.
+fn file_set(
+    spec: &DataSpec,
+    args: &ScoreArgs,
+    fps: f64,
+    split_seed: u32,
+    target: usize,
+) -> Result<TestSet> {
+    let index: DatasetIndex = spec.index()?;
+    let mut motions: Vec<(String, String, Motion)> = Vec::new();
+    for clip in &index.clips {
+        if spec.kind == DatasetKind::CmuExpmap && clip.subject != "test" {
+            continue;
+        }
+        let m = index.load(clip)?.resample(fps)?;
+        let label = label_of(spec.kind, clip).unwrap_or_else(|| "all".into());
+        motions.push((label, clip.path.display().to_string(), m));
+    }
+    let Some((_, _, first)) = motions.first() else {
+        bail!("{}: no test clips", spec.dir.display());
+    };
+    let skeleton = first.skeleton.clone();
+    // The same files as training kept, so that validation files are the same ones.
+    motions.retain(|(_, _, m)| m.skeleton.same_layout(&skeleton));
+    if spec.kind == DatasetKind::Bvh {
+        let valid = bvh_validation(motions.len(), split_seed);
+        motions = motions
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| valid.contains(i))
+            .map(|(_, m)| m)
+            .collect();
+    }
+    let span = SEED_FRAMES + target;
+    let (long_enough, short): (Vec<_>, Vec<_>) = motions
+        .into_iter()
+        .partition(|(_, _, m)| m.num_frames() > span + 16);
+    let mut labels: Vec<String> = long_enough.iter().map(|(l, _, _)| l.clone()).collect();
+    labels.sort();
+    labels.dedup();
+    if !args.actions.is_empty() {
+        labels.retain(|l| args.actions.contains(l));
+    }
+    if labels.is_empty() {
+        bail!(
+            "{}: no test file has {span} frames at {fps} fps ({} too short): lower --horizon",
+            spec.dir.display(),
+            short.len()
+        );
+    }
+    let mut groups = Vec::new();
+    for label in &labels {
+        let files: Vec<_> = long_enough.iter().filter(|(l, _, _)| l == label).collect();
+        let mut windows = Vec::new();
+        let mut ids = Vec::new();
+        for (_, path, m) in &files {
+            let mut rng = RandomState::new(TEST_WINDOW_SEED);
+            for _ in 0..args.windows {
+                let start = rng.randint(16, (m.num_frames() - span) as i64) as usize;
+                windows.push((
+                    m.frames
+                        .slice(s![start..start + SEED_FRAMES, ..])
+                        .to_owned(),
+                    m.frames
+                        .slice(s![start + SEED_FRAMES..start + span, ..])
+                        .to_owned(),
+                ));
+                ids.push(format!("{path}@{start}"));
+            }
+        }
+        let source = files
+            .iter()
+            .map(|(_, p, _)| p.rsplit('/').next().unwrap_or(p).to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
+        groups.push((
+            None,
+            Some(WindowGroup {
+                label: label.clone(),
+                source: source.clone(),
+                cases: cases(|i| ids[i].clone(), windows.into_iter()),
+            }),
+            format!(" ({source})"),
+        ));
+    }
+    Ok(TestSet {
+        skeleton,
+        fps,
+        groups,
+        data: format!(
+            "{} ({:?}) at {fps} fps: {}",
+            spec.dir.display(),
+            spec.kind,
+            match spec.kind {
+                DatasetKind::Bvh =>
+                    format!("the validation files of the models' split (seed {split_seed})"),
+                _ => "the test split".into(),
+            }
+        ),
+        windows: format!(
+            "{} per file, numpy RandomState({TEST_WINDOW_SEED}) starts in [16, frames - {span}); \
+             {} files shorter than {} frames left out",
+            args.windows,
+            short.len(),
+            span + 17
+        ),
+        files_used: long_enough.len(),
+        files_missing: short.into_iter().map(|(_, p, _)| p).collect(),
+    })
+}
+
+pub fn run(args: ScoreArgs) -> Result<()> {
+    let spec: DataSpec = args.data.parse()?;
+    let mut models = Vec::new();
+    let mut infos = Vec::new();
+    for path in &args.model {
+        let model = Model::load(path)?.with_precision(args.precision);
+        let run = model.run();
+        let name = format!("{} ({})", run.model, path.display());
+        infos.push(ModelInfo {
+            name: name.clone(),
+            path: path.display().to_string(),
+            kind: run.model.clone(),
+            epochs: run.epoch,
+            data: run.data.clone(),
+            command: run.command.clone(),
+            config: serde_json::json!({ "model": run.model_config, "train": run.train }),
+        });
+        models.push((name, model));
+    }
+    let long_metrics = args
+        .metrics
+        .iter()
+        .any(|m| !matches!(m, Metric::Euler | Metric::Mpjpe));
+    let classifier = match (&args.classifier, args.metrics.contains(&Metric::Classifier)) {
+        (Some(p), _) => Some(ActionClassifier::load(p)?),
+        (None, true) => bail!(
+            "--metrics classifier needs --classifier RUN: train one with `daelstm train --model \
+             classifier --data {}`",
+            args.data
+        ),
+        (None, false) => None,
+    };
+    let set = if spec.kind == DatasetKind::H36m {
+        for (name, m) in &models {
+            if !m.skeleton().same_layout(&Skeleton::h36m()) || m.fps() != 25.0 {
+                bail!(
+                    "{name}: trained on {} at {} fps, not on Human3.6M at 25 fps",
+                    m.run().data,
+                    m.fps()
+                );
+            }
+        }
+        let h = horizon_frames(&args.horizon, 25.0)?;
+        let long = (h > TARGET_FRAMES || long_metrics).then_some(h);
+        h36m_set(&spec, &args, long, true)?
+    } else {
+        let Some((_, first)) = models.first() else {
+            bail!(
+                "--data {}: scoring CMU or BVH data needs at least one --model",
+                args.data
+            );
+        };
+        let (fps, seed) = (first.fps(), first.run().train.seed);
+        if let Some((name, _)) = models.iter().find(|(_, m)| m.fps() != fps) {
+            bail!("{name}: trained at another frame rate than {fps} fps; score it on its own");
+        }
+        let set = file_set(&spec, &args, fps, seed, horizon_frames(&args.horizon, fps)?)?;
+        for (name, m) in &models {
+            if !m.skeleton().same_layout(&set.skeleton) {
+                bail!(
+                    "{name}: trained on another skeleton than the files of {}",
+                    args.data
+                );
+            }
+        }
+        set
+    };
+    if let Some(c) = &classifier
+        && c.fps() != set.fps
+    {
+        bail!(
+            "the classifier was trained at {} fps, the test windows are at {} fps",
+            c.fps(),
+            set.fps
+        );
+    }
+    let protocol_ms: Vec<u32> = REPORT_FRAMES.iter().map(|&(_, ms)| ms).collect();
+    let short_metrics: Vec<Metric> = args
+        .metrics
+        .iter()
+        .copied()
+        .filter(|m| matches!(m, Metric::Euler | Metric::Mpjpe))
+        .collect();
+    // Long windows report at whole seconds (and, off Human3.6M, where no protocol table comes
+    // first, at the protocol's horizons too), up to their last frame.
+    let long_frames = set
+        .groups
+        .iter()
+        .find_map(|g| g.1.as_ref())
+        .map_or(0, |g| g.cases[0].target.nrows());
+    let mut long_ms: Vec<u32> = if spec.kind == DatasetKind::H36m {
+        Vec::new()
+    } else {
+        protocol_ms.clone()
+    };
+    long_ms.extend([1000, 2000, 4000, 8000, 12000, 16000, 24000]);
+    long_ms.push((long_frames as f64 * 1000.0 / set.fps).round() as u32);
+    long_ms.sort();
+    long_ms.dedup();
+    let short = Evaluation {
+        skeleton: set.skeleton.clone(),
+        fps: set.fps,
+        metrics: &short_metrics,
+        horizons_ms: protocol_ms,
+        classifier: None,
+    };
+    let long = Evaluation {
+        metrics: &args.metrics,
+        horizons_ms: long_ms,
+        classifier: classifier.as_ref(),
+        skeleton: set.skeleton.clone(),
+        fps: set.fps,
+    };
+    let mut groups = Vec::new();
+    for (protocol, long_group, note) in &set.groups {
+        let score_all = |ev: &Evaluation, g: &WindowGroup| -> Result<Vec<_>> {
+            let mut rows = Vec::new();
+            if args.baseline == Baseline::ZeroVelocity {
+                rows.push(
+                    ev.score("zero-velocity", g, |seeds: &[ArrayView2<f64>], n| {
+                        Ok(seeds.iter().map(|s| zero_velocity(*s, n)).collect())
+                    })?,
+                );
+            }
+            for (name, model) in &models {
+                rows.push(ev.score(name, g, |seeds, n| {
+                    Ok(Predictor::batched(model, seeds)?.rollout(n))
+                })?);
+            }
+            if ev.classifier.is_some() {
+                // What the classifier makes of the real continuation: the bar for every model.
+                let truth = Evaluation {
+                    metrics: &[Metric::Classifier],
+                    skeleton: ev.skeleton.clone(),
+                    horizons_ms: Vec::new(),
+                    ..*ev
+                };
+                let targets: Vec<_> = g.cases.iter().map(|c| c.target.clone()).collect();
+                rows.push(truth.score("ground truth", g, |_, _| Ok(targets))?);
+            }
+            Ok(rows)
+        };
+        let any = protocol.as_ref().or(long_group.as_ref()).expect("a group");
+        groups.push(GroupReport {
+            label: any.label.clone(),
+            source: any.source.clone(),
+            note: note.clone(),
+            protocol: match protocol {
+                Some(g) if !short_metrics.is_empty() => score_all(&short, g)?,
+                _ => Vec::new(),
+            },
+            long_frames: long_group.as_ref().map_or(0, |g| g.cases[0].target.nrows()),
+            long: match long_group {
+                Some(g) => score_all(&long, g)?,
+                None => Vec::new(),
+            },
+        });
+    }
+    let report = ScoreReport {
+        command: std::env::args().collect(),
+        data: set.data,
+        windows: set.windows,
+        files_used: set.files_used,
+        files_missing: set.files_missing,
+        models: infos,
+        classifier: classifier.as_ref().map(|c| ClassifierInfo {
+            path: args
+                .classifier
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+            accuracy: c.accuracy.as_ref().map(|a| a.accuracy),
+            chance: 1.0 / c.classes().len() as f64,
+            windows: c.accuracy.as_ref().map_or(0, |a| a.windows),
+        }),
+        groups,
     };
     print!("{}", report.to_markdown());
     if let Some(path) = args.json {

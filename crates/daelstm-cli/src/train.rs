@@ -19,6 +19,7 @@ use daelstm_core::train::data::TrainData;
 use daelstm_core::train::fit::ModelId;
 use daelstm_core::train::sequence::train_sequence;
 use daelstm_core::train::{EpochSummary, Progress, TrainConfig, TrainJob};
+use daelstm_metrics::classifier::{self, LabelledData};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
@@ -96,6 +97,9 @@ enum ModelKind {
     Erd,
     /// The Dropout-Autoencoder LSTM (section 3.3): pre-trains both parts, then fine-tunes.
     DaeLstm,
+    /// The action classifier that `daelstm score --metrics classifier` judges rollouts with
+    /// (section 4.6); reports its accuracy on held-out clips.
+    Classifier,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -180,9 +184,17 @@ pub fn run(args: TrainArgs) -> Result<()> {
     };
     let train = match args.model {
         ModelKind::Dae => apply(TrainConfig::dae_paper(), args.epochs),
+        ModelKind::Classifier => apply(classifier::recipe(), args.epochs),
         _ => apply(TrainConfig::sequence_paper(), args.epochs),
     };
-    let data = TrainData::load(&spec, args.fps, Scaling::MinMax, args.seed)?;
+    let labelled = match args.model {
+        ModelKind::Classifier => Some(LabelledData::load(&spec, args.fps)?),
+        _ => None,
+    };
+    let data = match &labelled {
+        Some(l) => l.train_data()?,
+        None => TrainData::load(&spec, args.fps, Scaling::MinMax, args.seed)?,
+    };
     println!("data: {}", data.description);
     let command: Vec<String> = std::env::args().collect();
     let device = args.backend.device()?.autodiff();
@@ -254,6 +266,23 @@ pub fn run(args: TrainArgs) -> Result<()> {
             let lstm = Lstm3Config::new(features).with_hidden(rnn_hidden);
             let dae = DaeConfig::new(features).with_hidden(args.dae_hidden.unwrap_or(dae_width));
             train_dae_lstm(&job, &recipe, &DaeLstmConfig::new(lstm, dae), bars)?;
+        }
+        ModelKind::Classifier => {
+            let labelled = labelled.as_ref().expect("loaded above");
+            device.seed(train.seed as u64);
+            let hidden = args.hidden.unwrap_or(classifier::HIDDEN);
+            let c = classifier::train_classifier(&job, labelled, hidden, bars)?;
+            let a = c.accuracy.as_ref().expect("measured after training");
+            println!(
+                "held-out accuracy: {:.3} on {} windows of {} clips (chance {:.3})",
+                a.accuracy,
+                a.windows,
+                labelled.held_out.len(),
+                a.chance
+            );
+            for (class, windows, accuracy) in &a.per_class {
+                println!("  {class}: {accuracy:.3} on {windows} windows");
+            }
         }
         ModelKind::Erd => {
             let config = ErdConfig::new(features).with_lstm_hidden(rnn_hidden);

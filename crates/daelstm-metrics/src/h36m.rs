@@ -3,7 +3,7 @@
 
 use daelstm_core::dataset::{
     DatasetIndex, H36M_TEST_SUBJECT, H36M_TRAIN_SUBJECTS, SEED_FRAMES, TARGET_FRAMES, TestWindow,
-    WindowCount, martinez_window_starts,
+    WindowCount, window_starts,
 };
 use daelstm_core::features::{Normalizer, Scaling};
 use daelstm_core::{Result, Skeleton};
@@ -24,7 +24,7 @@ pub struct Window {
     pub window: TestWindow,
     /// `SEED_FRAMES` full frames.
     pub seed: Array2<f64>,
-    /// The `TARGET_FRAMES` frames that follow.
+    /// The frames that follow (`TARGET_FRAMES` for the protocol's windows).
     pub target: Array2<f64>,
 }
 
@@ -111,8 +111,15 @@ impl Protocol {
         format!("S{subject}")
     }
 
-    /// The test windows of `action`, with their seed and ground-truth frames.
+    /// The protocol's test windows of `action`, with their seed and `TARGET_FRAMES` ground-truth
+    /// frames.
     pub fn windows(&self, action: &str) -> Result<Vec<Window>> {
+        self.windows_of(action, TARGET_FRAMES)
+    }
+
+    /// Windows of `SEED_FRAMES` plus `target` frames, drawn as the protocol draws its own
+    /// ([`window_starts`]): for long horizons, e.g. 12 s (300 frames).
+    pub fn windows_of(&self, action: &str, target: usize) -> Result<Vec<Window>> {
         let subject = self.test_subject(action);
         let load = |sub| -> Result<Array2<f64>> {
             let clip = self.index.clip(&subject, action, sub)?;
@@ -120,7 +127,7 @@ impl Protocol {
             self.normalizer.round_trip(at_25fps.frames.view())
         };
         let (one, two) = (load(1)?, load(2)?);
-        let starts = martinez_window_starts(one.nrows(), two.nrows(), self.count)?;
+        let starts = window_starts(one.nrows(), two.nrows(), self.count.count(), target)?;
         Ok(starts
             .into_iter()
             .map(|(sub, start)| {
@@ -133,9 +140,7 @@ impl Protocol {
                         start,
                     },
                     seed: frames.slice(s![start..seed_end, ..]).to_owned(),
-                    target: frames
-                        .slice(s![seed_end..seed_end + TARGET_FRAMES, ..])
-                        .to_owned(),
+                    target: frames.slice(s![seed_end..seed_end + target, ..]).to_owned(),
                 }
             })
             .collect())

@@ -12,9 +12,11 @@
 
 pub mod baseline;
 pub mod body;
+pub mod classifier;
 pub mod dependency;
 pub mod energy;
 pub mod euler;
+pub mod evaluation;
 pub mod h36m;
 pub mod mpjpe;
 pub mod npss;

@@ -1,21 +1,64 @@
-//! Report tables: the same results as markdown (for people) and JSON (for scripts).
+//! Report tables: the same results as markdown (for people) and JSON (for scripts), each stating
+//! its data, windows, files and models so that a number can be traced to what produced it.
 
 use serde::Serialize;
 
-use crate::h36m::ActionScore;
+use crate::evaluation::{AtHorizons, GroupScore};
 
-/// One method's score on one action.
+/// What a report says of one scored model.
 #[derive(Clone, Debug, Serialize)]
-pub struct Row {
-    /// The method (`zero-velocity`, a model's name ...).
-    pub method: String,
-    /// The score.
-    pub score: ActionScore,
+pub struct ModelInfo {
+    /// The name its rows carry.
+    pub name: String,
+    /// Its run folder.
+    pub path: String,
+    /// `lstm3lr`, `erd`, `dae-lstm`.
+    pub kind: String,
+    /// Epochs trained.
+    pub epochs: usize,
+    /// The data it was trained on, as named on its command line.
+    pub data: String,
+    /// The command that trained it.
+    pub command: Vec<String>,
+    /// Its hyperparameters and training recipe, as its run folder records them.
+    pub config: serde_json::Value,
 }
 
-/// A table of Euler-angle errors with everything needed to trace it back to its data.
+/// What a report says of the action classifier.
 #[derive(Clone, Debug, Serialize)]
-pub struct EulerReport {
+pub struct ClassifierInfo {
+    /// Its run folder.
+    pub path: String,
+    /// Held-out accuracy, if recorded.
+    pub accuracy: Option<f64>,
+    /// What guessing would score.
+    pub chance: f64,
+    /// Held-out windows behind the accuracy.
+    pub windows: usize,
+}
+
+/// The scores of one group (an action).
+#[derive(Clone, Debug, Serialize)]
+pub struct GroupReport {
+    /// The action.
+    pub label: String,
+    /// Where its windows come from (`S5`, or `S11` when S5 lacks the action; files for BVH).
+    pub source: String,
+    /// Appended to the group's heading, e.g. ` (on S11: S5 lacks it)`.
+    pub note: String,
+    /// Rows on the Martinez protocol's windows (50 + 100 frames), Human3.6M only.
+    pub protocol: Vec<GroupScore>,
+    /// Rows on the long-horizon windows.
+    pub long: Vec<GroupScore>,
+    /// Predicted frames of each long window.
+    pub long_frames: usize,
+}
+
+/// A whole `daelstm score` run.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScoreReport {
+    /// The command line.
+    pub command: Vec<String>,
     /// Where the data came from.
     pub data: String,
     /// How the windows were drawn.
@@ -24,16 +67,74 @@ pub struct EulerReport {
     pub files_used: usize,
     /// Expected files that were absent.
     pub files_missing: Vec<String>,
-    /// The rows, grouped by action in order of appearance.
-    pub rows: Vec<Row>,
+    /// The models scored.
+    pub models: Vec<ModelInfo>,
+    /// The classifier behind the class-probability rows.
+    pub classifier: Option<ClassifierInfo>,
+    /// One entry per group, in order.
+    pub groups: Vec<GroupReport>,
 }
 
-impl EulerReport {
-    /// A markdown table per action in the layout of the paper's Table 2 (milliseconds across).
+/// A markdown table: `title`, then a header row and one row per method.
+fn table(title: &str, columns: &[String], rows: &[(String, Vec<String>)]) -> String {
+    let mut out = format!("\n{title}\n\n| method |");
+    for c in columns {
+        out.push_str(&format!(" {c} |"));
+    }
+    out.push_str("\n|---|");
+    out.push_str(&"---:|".repeat(columns.len()));
+    for (method, cells) in rows {
+        out.push_str(&format!("\n| {method} |"));
+        for c in cells {
+            out.push_str(&format!(" {c} |"));
+        }
+    }
+    out.push('\n');
+    out
+}
+
+/// One per-frame measure of a score.
+type Part = fn(&GroupScore) -> Option<&AtHorizons>;
+
+fn euler(s: &GroupScore) -> Option<&AtHorizons> {
+    s.euler.as_ref()
+}
+
+fn position(s: &GroupScore) -> Option<&AtHorizons> {
+    s.position.as_ref()
+}
+
+fn seconds(s: f64) -> String {
+    format!("{s} s")
+}
+
+/// The rows of `scores` that have `part`, as `(method, (column, value))`.
+fn rows_of<'a>(
+    scores: &'a [GroupScore],
+    part: impl Fn(&'a GroupScore) -> Option<Vec<(String, f64)>>,
+) -> (Vec<String>, Vec<(String, Vec<String>)>) {
+    let mut columns = Vec::new();
+    let mut rows = Vec::new();
+    for s in scores {
+        if let Some(cells) = part(s) {
+            if columns.is_empty() {
+                columns = cells.iter().map(|(c, _)| c.clone()).collect();
+            }
+            rows.push((
+                s.method.clone(),
+                cells.iter().map(|(_, v)| format!("{v:.2}")).collect(),
+            ));
+        }
+    }
+    (columns, rows)
+}
+
+impl ScoreReport {
+    /// A markdown section per group in the layout of the paper's tables (horizons across).
     pub fn to_markdown(&self) -> String {
         let mut out = format!(
-            "Euler-angle error (Martinez et al. protocol)\n\n- data: {}\n- windows: {}\n- files: {} \
-             used, {} missing{}\n",
+            "Scores (`{}`)\n\n- data: {}\n- windows: {}\n- files: {} used, {} missing{}\n",
+            self.command.join(" "),
             self.data,
             self.windows,
             self.files_used,
@@ -44,34 +145,120 @@ impl EulerReport {
                 format!(" ({})", self.files_missing.join(", "))
             }
         );
-        let mut actions: Vec<&str> = self.rows.iter().map(|r| r.score.action.as_str()).collect();
-        actions.dedup();
-        for action in actions {
-            let rows: Vec<&Row> = self
-                .rows
-                .iter()
-                .filter(|r| r.score.action == action)
-                .collect();
-            let subject = &rows[0].score.subject;
-            let mark = if subject == "S5" {
-                String::new()
-            } else {
-                format!(" (on {subject}: S5 lacks it)")
+        for m in &self.models {
+            out.push_str(&format!(
+                "- model `{}`: {} run `{}`, {} epochs on `{}`\n",
+                m.name, m.kind, m.path, m.epochs, m.data
+            ));
+        }
+        if let Some(c) = &self.classifier {
+            out.push_str(&format!(
+                "- classifier `{}`: held-out accuracy {} on {} windows (chance {:.3})\n",
+                c.path,
+                c.accuracy
+                    .map_or("not recorded".into(), |a| format!("{a:.3}")),
+                c.windows,
+                c.chance
+            ));
+        }
+        for g in &self.groups {
+            out.push_str(&format!("\n### {}{}\n", g.label, g.note));
+            let ms = |part: Part| {
+                move |s: &GroupScore| {
+                    part(s).map(|a| {
+                        a.values
+                            .iter()
+                            .map(|&(ms, v)| (format!("{ms} ms"), v))
+                            .collect()
+                    })
+                }
             };
-            out.push_str(&format!("\n### {action}{mark}\n\n| method |"));
-            let horizons = rows[0].score.at_report_frames();
-            for (ms, _) in &horizons {
-                out.push_str(&format!(" {ms} ms |"));
-            }
-            out.push_str("\n|---|");
-            out.push_str(&"---:|".repeat(horizons.len()));
-            for row in rows {
-                out.push_str(&format!("\n| {} |", row.method));
-                for (_, e) in row.score.at_report_frames() {
-                    out.push_str(&format!(" {e:.2} |"));
+            let unit = |scores: &[GroupScore], part: Part| {
+                scores
+                    .iter()
+                    .find_map(part)
+                    .map(|a| a.unit.clone())
+                    .unwrap_or_default()
+            };
+            let windows = |scores: &[GroupScore]| scores.first().map_or(0, |s| s.windows);
+            for (scores, kind) in [(&g.protocol, "protocol"), (&g.long, "long")] {
+                if scores.is_empty() {
+                    continue;
+                }
+                let n = windows(scores);
+                let about = if kind == "protocol" {
+                    format!("{n} protocol windows, 50 seed + 100 frames")
+                } else {
+                    format!("{n} windows, 50 seed + {} frames", g.long_frames)
+                };
+                for (name, part) in [
+                    ("Euler-angle error", euler as Part),
+                    ("Joint-position error", position),
+                ] {
+                    let (columns, rows) = rows_of(scores, ms(part));
+                    if !rows.is_empty() {
+                        out.push_str(&table(
+                            &format!("{name} ({}), {about}", unit(scores, part)),
+                            &columns,
+                            &rows,
+                        ));
+                    }
+                }
+                if kind == "protocol" {
+                    continue;
+                }
+                let (columns, rows) =
+                    rows_of(scores, |s| s.npss.map(|v| vec![("NPSS".to_string(), v)]));
+                if !rows.is_empty() {
+                    out.push_str(&table(
+                        &format!("NPSS (lower is better), {about}"),
+                        &columns,
+                        &rows,
+                    ));
+                }
+                let (columns, rows) = rows_of(scores, |s| {
+                    s.f1.as_ref()
+                        .map(|f| f.iter().map(|&(t, v)| (seconds(t), v)).collect())
+                });
+                if !rows.is_empty() {
+                    out.push_str(&table(
+                        &format!("Dependency-graph F1 (1 = the truth's graph), {about}"),
+                        &columns,
+                        &rows,
+                    ));
+                }
+                let (columns, rows) = rows_of(scores, |s| {
+                    s.energy.as_ref().map(|e| {
+                        e.iter()
+                            .filter_map(|b| b.ratio.map(|r| (seconds(b.second as f64 + 1.0), r)))
+                            .collect()
+                    })
+                });
+                if !rows.is_empty() {
+                    out.push_str(&table(
+                        &format!(
+                            "Energy ratio per second of horizon (predicted / true joint speed; 0 = frozen), {about}"
+                        ),
+                        &columns,
+                        &rows,
+                    ));
+                }
+                let (columns, rows) = rows_of(scores, |s| {
+                    s.classifier
+                        .as_ref()
+                        .map(|c| c.iter().map(|&(t, p)| (seconds(t), p)).collect())
+                });
+                if !rows.is_empty() {
+                    out.push_str(&table(
+                        &format!(
+                            "Classifier probability of `{}` after the seed, {about}",
+                            g.label
+                        ),
+                        &columns,
+                        &rows,
+                    ));
                 }
             }
-            out.push('\n');
         }
         out
     }

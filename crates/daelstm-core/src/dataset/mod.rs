@@ -364,7 +364,19 @@ pub fn martinez_window_starts(
     len2: usize,
     count: WindowCount,
 ) -> Result<Vec<(u32, usize)>> {
-    let span = SEED_FRAMES + TARGET_FRAMES;
+    window_starts(len1, len2, count.count(), TARGET_FRAMES)
+}
+
+/// The same draws for windows of `SEED_FRAMES` plus `target` frames (`randint(16, T - 50 -
+/// target)`), so that long-horizon windows (e.g. 12 s: 300 frames) are drawn exactly as the
+/// protocol's; with `target = TARGET_FRAMES` they are the protocol's.
+pub fn window_starts(
+    len1: usize,
+    len2: usize,
+    count: usize,
+    target: usize,
+) -> Result<Vec<(u32, usize)>> {
+    let span = SEED_FRAMES + target;
     for (sub, len) in [(1, len1), (2, len2)] {
         if len <= span + 16 {
             return Err(Error::invalid(
@@ -374,7 +386,7 @@ pub fn martinez_window_starts(
         }
     }
     let mut rng = RandomState::new(TEST_WINDOW_SEED);
-    Ok((0..count.count())
+    Ok((0..count)
         .map(|i| {
             let (sub, len) = if i % 2 == 0 { (1, len1) } else { (2, len2) };
             (sub, rng.randint(16, (len - span) as i64) as usize)

@@ -14,6 +14,20 @@ use crate::skeleton::Skeleton;
 /// Share of each clip (Human3.6M, CMU) or of the files (BVH) held out for validation.
 pub const VALIDATION_SHARE: f64 = 0.1;
 
+/// Which of `files` BVH files (those sharing the first file's channel layout and rate, in path
+/// order) [`TrainData::load`] holds out for validation with `seed`: a tenth, at least one, never
+/// all. `daelstm score` tests on the same files.
+pub fn bvh_validation(files: usize, seed: u32) -> Vec<usize> {
+    let mut rng = RandomState::new(seed);
+    let n_valid = ((files as f64 * VALIDATION_SHARE).round() as usize).max(1);
+    let mut order: Vec<usize> = (0..files).collect();
+    // Fisher-Yates with our numpy-compatible generator: the split is reproducible.
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.randint(0, i as i64 + 1) as usize);
+    }
+    order[..n_valid.min(files.saturating_sub(1))].to_vec()
+}
+
 /// Normalised clips, ready for batching.
 #[derive(Clone, Debug)]
 pub struct TrainData {
@@ -72,14 +86,7 @@ impl TrainData {
 
         let (train_frames, valid_frames): (Vec<Array2<f64>>, Vec<Array2<f64>>) = match spec.kind {
             DatasetKind::Bvh => {
-                let mut rng = RandomState::new(seed);
-                let n_valid = ((motions.len() as f64 * VALIDATION_SHARE).round() as usize).max(1);
-                let mut order: Vec<usize> = (0..motions.len()).collect();
-                // Fisher-Yates with our numpy-compatible generator: the split is reproducible.
-                for i in (1..order.len()).rev() {
-                    order.swap(i, rng.randint(0, i as i64 + 1) as usize);
-                }
-                let valid: Vec<usize> = order[..n_valid.min(motions.len() - 1)].to_vec();
+                let valid = bvh_validation(motions.len(), seed);
                 let (mut t, mut v) = (Vec::new(), Vec::new());
                 for (i, m) in motions.into_iter().enumerate() {
                     if valid.contains(&i) {

@@ -1,0 +1,516 @@
+//! Every metric of `daelstm score` over one group of test windows (an action): the predictor is
+//! seeded with each window's seed frames, rolled out over the window's ground truth, and the
+//! rollouts are scored against it metric by metric, each averaged over the windows.
+
+use std::fmt;
+use std::str::FromStr;
+
+use daelstm_core::{Error, Motion, Result, Skeleton};
+use ndarray::{Array2, ArrayView2, Axis, concatenate, s};
+use serde::Serialize;
+use std::sync::Arc;
+
+use crate::classifier::ActionClassifier;
+use crate::dependency::{MainJoints, PAPER_HORIZONS_S, dependency_f1, horizon_frames};
+use crate::energy::energy;
+use crate::euler::{frame_errors, to_euler};
+use crate::mpjpe::mpjpe;
+use crate::npss::{Spectrum, euler_features, npss_batch};
+use crate::position::cm_per_joint;
+
+/// A measure `daelstm score --metrics` can report.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Metric {
+    /// Martinez et al.'s Euler-angle error (exp-map data).
+    Euler,
+    /// Joint-position error: MPJPE in the skeleton's unit (mm for Human3.6M) on exp-map data, the
+    /// paper's cm per joint at 1.7 m on BVH data.
+    Mpjpe,
+    /// The dependency-graph F1 of section 4.5 at 2, 4, 8 and 12 s.
+    F1,
+    /// The probability an action classifier gives the seed's action, second by second.
+    Classifier,
+    /// Normalised power-spectrum similarity over the whole horizon.
+    Npss,
+    /// Predicted over true motion energy, second by second (the collapse detector).
+    Energy,
+}
+
+/// Every metric, in report order.
+pub const ALL_METRICS: [Metric; 6] = [
+    Metric::Euler,
+    Metric::Mpjpe,
+    Metric::F1,
+    Metric::Classifier,
+    Metric::Npss,
+    Metric::Energy,
+];
+
+impl FromStr for Metric {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        ALL_METRICS
+            .into_iter()
+            .find(|m| m.to_string() == s)
+            .ok_or_else(|| {
+                Error::invalid(
+                    format!("metric `{s}`"),
+                    "use euler, mpjpe, f1, classifier, npss or energy",
+                )
+            })
+    }
+}
+
+impl fmt::Display for Metric {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Metric::Euler => "euler",
+            Metric::Mpjpe => "mpjpe",
+            Metric::F1 => "f1",
+            Metric::Classifier => "classifier",
+            Metric::Npss => "npss",
+            Metric::Energy => "energy",
+        })
+    }
+}
+
+/// One test window: where it is, its seed and the truth that follows.
+#[derive(Clone, Debug)]
+pub struct TestCase {
+    /// Where the window is, e.g. `S5/walking_1@1087`.
+    pub id: String,
+    /// Seed full frames.
+    pub seed: Array2<f64>,
+    /// Ground-truth full frames after the seed.
+    pub target: Array2<f64>,
+}
+
+/// The windows of one group (an action), all of one skeleton and frame rate.
+#[derive(Clone, Debug)]
+pub struct WindowGroup {
+    /// The group's label: the action, which is also the class the classifier should see.
+    pub label: String,
+    /// Where its windows come from (`S5`, a list of files ...).
+    pub source: String,
+    /// The windows.
+    pub cases: Vec<TestCase>,
+}
+
+/// How one group is scored.
+pub struct Evaluation<'a> {
+    /// The skeleton of every frame.
+    pub skeleton: Arc<Skeleton>,
+    /// Frames per second of the windows.
+    pub fps: f64,
+    /// What to measure.
+    pub metrics: &'a [Metric],
+    /// Horizons in milliseconds at which per-frame errors are reported.
+    pub horizons_ms: Vec<u32>,
+    /// For [`Metric::Classifier`].
+    pub classifier: Option<&'a ActionClassifier>,
+}
+
+/// A per-frame error reduced to its horizons.
+#[derive(Clone, Debug, Serialize)]
+pub struct AtHorizons {
+    /// The unit (`rad`, `mm`, `cm/joint` ...).
+    pub unit: String,
+    /// `(milliseconds, error)`.
+    pub values: Vec<(u32, f64)>,
+    /// The mean over the windows at every predicted frame.
+    pub per_frame: Vec<f64>,
+}
+
+/// Energy of one second of horizon, over all windows.
+#[derive(Clone, Debug, Serialize)]
+pub struct EnergySecond {
+    /// Which second, from 0.
+    pub second: usize,
+    /// Mean joint speed of the truth.
+    pub truth_speed: f64,
+    /// Mean joint speed of the prediction.
+    pub pred_speed: f64,
+    /// `pred_speed / truth_speed`: 0 for a frozen pose, 1 for motion as lively as the truth.
+    pub ratio: Option<f64>,
+}
+
+/// Everything measured of one method on one group.
+#[derive(Clone, Debug, Serialize)]
+pub struct GroupScore {
+    /// The method.
+    pub method: String,
+    /// The group's label.
+    pub group: String,
+    /// Windows scored.
+    pub windows: usize,
+    /// Euler-angle error.
+    pub euler: Option<AtHorizons>,
+    /// Joint-position error.
+    pub position: Option<AtHorizons>,
+    /// Dependency F1 (diagonal included, the paper's Table 4) `(seconds, mean F1)`.
+    pub f1: Option<Vec<(f64, f64)>>,
+    /// Mean probability of the seed's class `(seconds after the seed, probability)`.
+    pub classifier: Option<Vec<(f64, f64)>>,
+    /// NPSS over the whole horizon (lower is better; 0 for identical spectra).
+    pub npss: Option<f64>,
+    /// Energy per second.
+    pub energy: Option<Vec<EnergySecond>>,
+}
+
+impl Evaluation<'_> {
+    fn wants(&self, m: Metric) -> bool {
+        self.metrics.contains(&m)
+    }
+
+    /// Whether the Euler-angle error applies: exp-map data only (Euler channels of BVH files are
+    /// not the protocol's angles).
+    pub fn has_euler(&self) -> bool {
+        (0..self.skeleton.len()).any(|j| {
+            matches!(
+                self.skeleton.rotation(j),
+                daelstm_core::JointRotation::ExpMap(_)
+            )
+        })
+    }
+
+    /// Scores `method` on `group`. `predict(seeds, frames)` returns the predicted full frames of
+    /// every seed: all windows are rolled out as one batch.
+    pub fn score(
+        &self,
+        method: &str,
+        group: &WindowGroup,
+        predict: impl FnOnce(&[ArrayView2<f64>], usize) -> Result<Vec<Array2<f64>>>,
+    ) -> Result<GroupScore> {
+        let seeds: Vec<_> = group.cases.iter().map(|c| c.seed.view()).collect();
+        let frames = group.cases.first().map_or(0, |c| c.target.nrows());
+        let predictions = predict(&seeds, frames)?;
+        for (p, c) in predictions.iter().zip(&group.cases) {
+            if p.dim() != c.target.dim() {
+                return Err(Error::invalid(
+                    method,
+                    format!(
+                        "predicted {:?} frames for a {:?} window",
+                        p.dim(),
+                        c.target.dim()
+                    ),
+                ));
+            }
+        }
+        let pairs: Vec<(&TestCase, &Array2<f64>)> = group.cases.iter().zip(&predictions).collect();
+        if pairs.is_empty() || predictions.len() != group.cases.len() {
+            return Err(Error::invalid(
+                &group.label,
+                format!(
+                    "{} predictions for {} test windows",
+                    predictions.len(),
+                    group.cases.len()
+                ),
+            ));
+        }
+        let mean_curve = |per: Vec<Vec<f64>>| -> Vec<f64> {
+            (0..frames)
+                .map(|t| per.iter().map(|v| v[t]).sum::<f64>() / per.len() as f64)
+                .collect()
+        };
+        let at = |unit: &str, per_frame: Vec<f64>| -> Result<AtHorizons> {
+            let horizons: Vec<u32> = self
+                .horizons_ms
+                .iter()
+                .copied()
+                .filter(|&ms| (ms as f64 * self.fps / 1000.0).round() as usize <= frames)
+                .collect();
+            Ok(AtHorizons {
+                unit: unit.into(),
+                values: crate::mpjpe::at_horizons_ms(&per_frame, self.fps, &horizons)?,
+                per_frame,
+            })
+        };
+        let sk = &*self.skeleton;
+        let euler = if self.wants(Metric::Euler) && self.has_euler() {
+            let per = pairs
+                .iter()
+                .map(|(c, p)| {
+                    frame_errors(
+                        to_euler(sk, c.target.view()).view(),
+                        to_euler(sk, p.view()).view(),
+                    )
+                })
+                .collect();
+            Some(at("rad", mean_curve(per))?)
+        } else {
+            None
+        };
+        let position = if self.wants(Metric::Mpjpe) {
+            let (unit, per) = if self.has_euler() {
+                let unit = if sk.same_layout(&Skeleton::h36m()) {
+                    "mm"
+                } else {
+                    "skeleton units"
+                };
+                let per = pairs
+                    .iter()
+                    .map(|(c, p)| mpjpe(sk, c.target.view(), p.view()))
+                    .collect::<Result<_>>()?;
+                (unit, per)
+            } else {
+                let motion =
+                    |f: &Array2<f64>| Motion::new(self.skeleton.clone(), self.fps, f.clone());
+                let per = pairs
+                    .iter()
+                    .map(|(c, p)| cm_per_joint(&motion(&c.target)?, &motion(p)?))
+                    .collect::<Result<_>>()?;
+                ("cm/joint", per)
+            };
+            Some(at(unit, mean_curve(per))?)
+        } else {
+            None
+        };
+        let f1 = if self.wants(Metric::F1) {
+            let seconds: Vec<f64> = PAPER_HORIZONS_S
+                .into_iter()
+                .filter(|&s| (s * self.fps).round() as usize <= frames)
+                .collect();
+            let joints = MainJoints::for_skeleton(sk)?;
+            let horizons = horizon_frames(&seconds, self.fps);
+            let mut sums = vec![0.0; seconds.len()];
+            for (c, p) in &pairs {
+                for (sum, d) in sums.iter_mut().zip(dependency_f1(
+                    sk,
+                    &joints,
+                    c.target.view(),
+                    p.view(),
+                    &horizons,
+                )?) {
+                    *sum += d.f1;
+                }
+            }
+            Some(
+                seconds
+                    .into_iter()
+                    .zip(sums)
+                    .map(|(s, sum)| (s, sum / pairs.len() as f64))
+                    .collect(),
+            )
+        } else {
+            None
+        };
+        let classifier = match (self.wants(Metric::Classifier), self.classifier) {
+            (true, Some(c)) => Some(class_probability(c, &group.label, &pairs, self.fps)?),
+            _ => None,
+        };
+        let npss = if self.wants(Metric::Npss) {
+            let features = pairs
+                .iter()
+                .map(|(c, p)| self.npss_features(c.target.view(), p.view()))
+                .collect::<Result<Vec<_>>>()?;
+            let views: Vec<_> = features.iter().map(|(g, p)| (g.view(), p.view())).collect();
+            Some(npss_batch(&views, Spectrum::Power)?)
+        } else {
+            None
+        };
+        let energy = if self.wants(Metric::Energy) {
+            let bins = pairs
+                .iter()
+                .map(|(c, p)| energy(sk, c.target.view(), p.view(), self.fps))
+                .collect::<Result<Vec<_>>>()?;
+            Some(
+                (0..bins[0].len())
+                    .map(|i| {
+                        let mean = |f: &dyn Fn(&crate::energy::EnergyBin) -> f64| {
+                            bins.iter().map(|b| f(&b[i])).sum::<f64>() / bins.len() as f64
+                        };
+                        let (truth_speed, pred_speed) =
+                            (mean(&|b| b.truth_speed), mean(&|b| b.pred_speed));
+                        EnergySecond {
+                            second: bins[0][i].second,
+                            truth_speed,
+                            pred_speed,
+                            ratio: (truth_speed > 0.0).then(|| pred_speed / truth_speed),
+                        }
+                    })
+                    .collect(),
+            )
+        } else {
+            None
+        };
+        Ok(GroupScore {
+            method: method.into(),
+            group: group.label.clone(),
+            windows: pairs.len(),
+            euler,
+            position,
+            f1,
+            classifier,
+            npss,
+            energy,
+        })
+    }
+
+    /// NPSS compares spectra of angles on exp-map data (the reference's choice) and of
+    /// root-relative joint positions on BVH data, whose Euler channels wrap around.
+    fn npss_features(
+        &self,
+        gt: ArrayView2<f64>,
+        pred: ArrayView2<f64>,
+    ) -> Result<(Array2<f64>, Array2<f64>)> {
+        if self.has_euler() {
+            return euler_features(&self.skeleton, gt, pred);
+        }
+        let body = crate::body::Body::new(&self.skeleton);
+        let flat = |f: ArrayView2<f64>| -> Result<Array2<f64>> {
+            let p = crate::body::relative_positions(&self.skeleton, f, body.root, body.relative)?;
+            let p = p.select(Axis(1), &body.joints);
+            let n = p.len_of(Axis(0));
+            // Logical order, whatever the selection's memory layout.
+            Array2::from_shape_vec((n, body.joints.len() * 3), p.iter().copied().collect())
+                .map_err(|e| Error::invalid("npss", e.to_string()))
+        };
+        Ok((flat(gt)?, flat(pred)?))
+    }
+}
+
+/// The classifier's probability of `label` on the last window of frames (seed and prediction
+/// together) ending at each whole second of the horizon, averaged over the windows.
+fn class_probability(
+    classifier: &ActionClassifier,
+    label: &str,
+    pairs: &[(&TestCase, &Array2<f64>)],
+    fps: f64,
+) -> Result<Vec<(f64, f64)>> {
+    let class = classifier.class_index(label)?;
+    let second = fps.round() as usize;
+    let frames = pairs[0].0.target.nrows();
+    let ends: Vec<usize> = (1..=frames / second).map(|k| k * second).collect();
+    let sequences = pairs
+        .iter()
+        .map(|(case, pred)| {
+            concatenate(Axis(0), &[case.seed.view(), pred.view()])
+                .map_err(|e| Error::invalid("classifier", e.to_string()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let seed = pairs[0].0.seed.nrows();
+    // Every (window, second) at once: one batch through the network.
+    let views: Vec<_> = sequences
+        .iter()
+        .flat_map(|all| ends.iter().map(move |&end| all.slice(s![..seed + end, ..])))
+        .collect();
+    let p = classifier.probabilities(&views)?;
+    Ok(ends
+        .iter()
+        .enumerate()
+        .map(|(k, &end)| {
+            let sum: f64 = (0..sequences.len())
+                .map(|w| p[w * ends.len() + k][class])
+                .sum();
+            (end as f64 / fps, sum / sequences.len() as f64)
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::baseline::zero_velocity;
+    use daelstm_core::io::bvh::load_bvh;
+
+    /// Four windows of 50 seed + 100 frames of the CMU 131 walk, at 30 fps.
+    fn walk() -> (Arc<Skeleton>, WindowGroup) {
+        let m = load_bvh(format!(
+            "{}/../../tests/fixtures/cmu/131_01.bvh",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap()
+        .resample(30.0)
+        .unwrap();
+        let cases = (0..4)
+            .map(|i| {
+                let start = 20 + 20 * i;
+                TestCase {
+                    id: format!("131_01@{start}"),
+                    seed: m.frames.slice(s![start..start + 50, ..]).to_owned(),
+                    target: m.frames.slice(s![start + 50..start + 150, ..]).to_owned(),
+                }
+            })
+            .collect();
+        let group = WindowGroup {
+            label: "walk".into(),
+            source: "131_01".into(),
+            cases,
+        };
+        (m.skeleton.clone(), group)
+    }
+
+    fn evaluation(skeleton: Arc<Skeleton>) -> Evaluation<'static> {
+        Evaluation {
+            skeleton,
+            fps: 30.0,
+            metrics: &ALL_METRICS,
+            horizons_ms: vec![80, 1000, 3000],
+            classifier: None,
+        }
+    }
+
+    #[test]
+    fn the_truth_scores_perfectly_and_a_frozen_pose_has_no_energy() {
+        let (skeleton, group) = walk();
+        let ev = evaluation(skeleton);
+        assert!(
+            !ev.has_euler(),
+            "BVH Euler channels are not the protocol's angles"
+        );
+        let truth: Vec<Array2<f64>> = group.cases.iter().map(|c| c.target.clone()).collect();
+        let perfect = ev.score("truth", &group, |_, _| Ok(truth)).unwrap();
+        let position = perfect.position.unwrap();
+        assert_eq!(position.unit, "cm/joint");
+        let ms: Vec<u32> = position.values.iter().map(|v| v.0).collect();
+        assert_eq!(ms, [80, 1000, 3000], "every horizon within the 100 frames");
+        assert!(position.per_frame.iter().all(|&e| e == 0.0));
+        assert_eq!(perfect.npss, Some(0.0));
+        assert_eq!(
+            perfect.f1.unwrap(),
+            [(2.0, 1.0)],
+            "only 2 s fits in 100 frames at 30 fps"
+        );
+        for second in perfect.energy.unwrap() {
+            assert!((second.ratio.unwrap() - 1.0).abs() < 1e-12);
+        }
+        assert!(perfect.euler.is_none() && perfect.classifier.is_none());
+
+        let frozen = ev
+            .score("zero-velocity", &group, |seeds, n| {
+                Ok(seeds.iter().map(|s| zero_velocity(*s, n)).collect())
+            })
+            .unwrap();
+        let error = frozen.position.unwrap().per_frame;
+        assert!(
+            error[0] > 0.0 && error[99] > error[0],
+            "a walk moves away from its last pose"
+        );
+        assert!(frozen.npss.unwrap() > 0.1, "{:?}", frozen.npss);
+        for second in frozen.energy.unwrap() {
+            assert_eq!(second.pred_speed, 0.0);
+            assert_eq!(second.ratio, Some(0.0));
+        }
+    }
+
+    #[test]
+    fn a_prediction_of_the_wrong_length_is_refused() {
+        let (skeleton, group) = walk();
+        let err = evaluation(skeleton)
+            .score("short", &group, |seeds, n| {
+                Ok(seeds.iter().map(|s| zero_velocity(*s, n - 1)).collect())
+            })
+            .unwrap_err();
+        assert!(err.to_string().contains("short"), "{err}");
+    }
+
+    #[test]
+    fn metrics_parse_by_name() {
+        for m in ALL_METRICS {
+            assert_eq!(m.to_string().parse::<Metric>().unwrap(), m);
+        }
+        let err = "mpjep".parse::<Metric>().unwrap_err().to_string();
+        assert!(err.contains("mpjep") && err.contains("npss"), "{err}");
+    }
+}
