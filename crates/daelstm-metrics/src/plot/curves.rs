@@ -82,7 +82,10 @@ impl Chart {
                 ),
             ));
         }
-        let span = |values: Vec<f64>, from_zero: bool| {
+        // Room above the highest point for the legend (a line per series, upper right), so that
+        // it does not hide the curves' ends.
+        let legend = 0.08 + 0.07 * finite.len() as f64;
+        let span = |values: Vec<f64>, from_zero: bool, top: f64| {
             let mut low = values.iter().copied().fold(f64::INFINITY, f64::min);
             let mut high = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             if from_zero {
@@ -102,11 +105,11 @@ impl Chart {
                 } else {
                     low - pad
                 },
-                high + pad,
+                high + pad.max(top * (high - low)),
             )
         };
-        let x = span(all().map(|p| p.0).collect(), false);
-        let y = span(all().map(|p| p.1).collect(), self.from_zero);
+        let x = span(all().map(|p| p.0).collect(), false, 0.0);
+        let y = span(all().map(|p| p.1).collect(), self.from_zero, legend);
         let picture = Curves {
             chart: self.clone(),
             series: finite,

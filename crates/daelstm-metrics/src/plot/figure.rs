@@ -357,7 +357,7 @@ mod tests {
 
     #[test]
     fn the_h36m_skeleton_stands_up_too() {
-        // Martinez's skeleton is not Y-up: the head must still come out on top.
+        // Martinez's skeleton is not Y-up: the head must still come out above the feet.
         let s = std::sync::Arc::new(Skeleton::h36m());
         let m = Motion::new(s.clone(), 25.0, ndarray::Array2::zeros((2, 99))).unwrap();
         let scene = Scene::new(&[Sequence {
@@ -367,11 +367,13 @@ mod tests {
         .unwrap();
         let p = &scene.tracks[0].points;
         let y = |name: &str| p[[0, s.find(name).unwrap(), 1]];
+        // The rest pose lifts the arms above the head, so the head is not the top: it must be
+        // well above the body root, with the feet on the floor.
+        let root = p[[0, scene.root, 1]];
+        let (head, foot) = (y("Head"), y("LeftFoot"));
         assert!(
-            y("Head") > 1.3 && y("LeftFoot") < 0.3,
-            "{} {}",
-            y("Head"),
-            y("LeftFoot")
+            head > root + 0.3 && root > foot + 0.5 && foot < 0.1,
+            "head {head}, root {root}, foot {foot}"
         );
         assert_eq!(scene.sides[s.find("LeftHand").unwrap()], Side::Left);
         assert_eq!(scene.sides[s.find("RightToeSite").unwrap()], Side::Right);
