@@ -2,11 +2,14 @@
 //! filters it. During training both see the same windows; at rollout time the filtered pose is
 //! what gets fed back, which is what keeps long predictions on the manifold of real poses.
 
+use burn::optim::GradientsParams;
 use burn::prelude::*;
 
-use crate::model::LayerDropout;
 use crate::model::dae::{Dae, DaeConfig, corrupt};
-use crate::model::lstm::{Lstm3, Lstm3Config, Lstm3State, next_pose_loss};
+use crate::model::lstm::{
+    Lstm3, Lstm3Config, Lstm3State, add_noise, next_pose_loss, split_next_pose, squared_error,
+};
+use crate::model::{LayerDropout, bptt};
 
 /// Hyperparameters of the joined model: those of its two parts.
 #[derive(Config, Debug)]
@@ -66,24 +69,94 @@ impl DaeLstm {
     /// The fine-tuning loss: eq. 2 on the filtered predictions of the (noisy) inputs, plus eq. 1 on
     /// the window's poses with joints dropped by `mask` (`[batch * time, features]`).
     pub fn loss(&self, clean: Tensor<3>, input_noise: f64, mask: Tensor<2>) -> Tensor<1> {
-        let [batch, time, features] = clean.dims();
         let prediction = next_pose_loss(clean.clone(), |x| {
-            let noisy = if input_noise > 0.0 {
-                x.clone() + x.random_like(burn::tensor::Distribution::Normal(0.0, input_noise))
-            } else {
-                x
-            };
-            self.forward(noisy, None).0
+            self.forward(add_noise(x, input_noise), None).0
         });
+        prediction + self.reconstruction_loss(clean, mask)
+    }
+
+    /// Eq. 1 on the window's poses with joints dropped by `mask`.
+    pub(crate) fn reconstruction_loss(&self, clean: Tensor<3>, mask: Tensor<2>) -> Tensor<1> {
+        let [batch, time, features] = clean.dims();
         let poses = clean.reshape([batch * time, features]);
-        let reconstruction = self.dae.loss(poses.clone(), corrupt(poses, mask, 0.0));
-        prediction + reconstruction
+        self.dae.loss(poses.clone(), corrupt(poses, mask, 0.0))
+    }
+
+    /// [`Self::loss`] and the gradient of every parameter: the LSTM stack back-propagated by hand
+    /// ([`bptt`]), the read-out, the D-AE and both losses by burn's graph. Equal (within rounding)
+    /// to burn's `backward` on [`Self::loss`], several times faster on the CPU.
+    pub fn loss_and_grads(
+        &self,
+        clean: Tensor<3>,
+        input_noise: f64,
+        mask: Tensor<2>,
+    ) -> (Tensor<1>, GradientsParams) {
+        let (seen, target) = split_next_pose(clean.clone());
+        let seen = add_noise(seen, input_noise);
+        let layers = self.lstm.layers();
+        bptt::train_step(self, layers, self.lstm.dropout_rate(), seen, |top| {
+            let predicted = self.lstm.output().forward(top);
+            let [batch, time, features] = predicted.dims();
+            let flat = predicted.reshape([batch * time, features]);
+            let filtered = self.dae.forward(flat).reshape([batch, time, features]);
+            squared_error(filtered, target) + self.reconstruction_loss(clean, mask)
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::bptt::tests::{assert_same_gradients, linears};
+    use crate::model::bptt::{StackTape, dropout_masks, train_step_with};
+    use burn::tensor::Distribution;
+
+    /// The hand-written stack inside the fine-tuning loss (eq. 2 through the D-AE plus eq. 1)
+    /// gives burn's autodiff gradients for every parameter, LSTM, read-out and D-AE, with the same
+    /// dropout masks between the LSTM layers.
+    #[test]
+    fn finetuning_gradients_equal_burns_autodiff_graph() {
+        let device = Device::flex().autodiff();
+        let _rng = seeded(&device, 8);
+        let (features, hidden) = (6, 10);
+        let config = DaeLstmConfig::new(
+            Lstm3Config::new(features).with_hidden(hidden),
+            DaeConfig::new(features).with_hidden(14).with_layers(2),
+        );
+        let mut model = config.init(&device);
+        model.lstm.set_layer_dropout(0.5);
+        let clean = Tensor::<3>::random([4, 8, features], Distribution::Default, &device);
+        let mask = Tensor::<2>::random([32, features], Distribution::Bernoulli(0.8), &device);
+        let (seen, target) = split_next_pose(clean.clone());
+        let masks = dropout_masks(0.5, 3, [4, 7, hidden], &device.clone().inner()).unwrap();
+        let head = |top: Tensor<3>| {
+            let predicted = model.lstm.output().forward(top);
+            let filtered = model.dae.forward(predicted.reshape([28, features]));
+            squared_error(filtered.reshape([4, 7, features]), target.clone())
+                + model.reconstruction_loss(clean.clone(), mask.clone())
+        };
+        let mut x = seen.clone();
+        for (layer, m) in model.lstm.layers().iter().zip(&masks) {
+            x = layer.forward(x, None).0 * m.clone().autodiff();
+        }
+        let reference = head(x);
+        let reference_value: f32 = reference.clone().into_scalar();
+        let reference = GradientsParams::from_grads(reference.backward(), &model);
+        let tape = StackTape::forward(model.lstm.layers(), seen.inner(), Some(&masks));
+        let (loss, ours) = train_step_with(&model, model.lstm.layers(), tape, &device, head);
+        let value: f32 = loss.into_scalar();
+        assert!(((value - reference_value) / reference_value).abs() < 1e-5);
+        let mut extra = vec![("read-out", model.lstm.output())];
+        extra.extend(model.dae.hidden().iter().map(|l| ("D-AE hidden", l)));
+        extra.push(("D-AE output", model.dae.output()));
+        let worst = assert_same_gradients(
+            &linears(model.lstm.layers(), &extra),
+            &ours,
+            &reference,
+            1e-4,
+        );
+        eprintln!("DAE-LSTM fine-tuning: worst relative gradient difference {worst:e}");
+    }
     use crate::model::lstm::tests::seeded;
     use crate::model::lstm::tests::step_through;
 

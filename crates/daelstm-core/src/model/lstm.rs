@@ -10,7 +10,8 @@
 use burn::nn::{Dropout, Linear, LinearConfig, Lstm, LstmConfig, LstmState};
 use burn::prelude::*;
 
-use super::{LayerDropout, dropout};
+use super::{LayerDropout, bptt, dropout};
+use burn::optim::GradientsParams;
 
 /// Hyperparameters of the LSTM-3LR.
 #[derive(Config, Debug)]
@@ -81,6 +82,53 @@ impl Lstm3 {
     pub fn loss(&self, poses: Tensor<3>) -> Tensor<1> {
         next_pose_loss(poses, |seen| self.forward(seen, None).0)
     }
+
+    /// One training batch: eq. 2 on `poses` `[batch, time, features]` (on an autodiff device) with
+    /// Gaussian noise of standard deviation `input_noise` on the inputs, and the gradient of every
+    /// parameter, by the hand-written back-propagation of [`bptt`]. Equal (within rounding) to
+    /// the noisy [`Self::loss`] and burn's `backward` on it, several times faster on the CPU.
+    pub fn loss_and_grads(
+        &self,
+        poses: Tensor<3>,
+        input_noise: f64,
+    ) -> (Tensor<1>, GradientsParams) {
+        let (seen, target) = split_next_pose(poses);
+        let seen = add_noise(seen, input_noise);
+        bptt::train_step(self, &self.layers, self.dropout_rate(), seen, |top| {
+            squared_error(self.output.forward(top), target)
+        })
+    }
+
+    /// The rate of the dropout between layers (0 when it is off).
+    pub(crate) fn dropout_rate(&self) -> f64 {
+        if self.dropout.training.is_enabled() {
+            self.dropout.prob
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The frames a next-pose predictor sees (`0..T-1`) and those it must predict (`1..T`).
+pub(crate) fn split_next_pose(poses: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
+    let [_, time, _] = poses.dims();
+    assert!(time >= 2, "the next-pose loss needs two frames, got {time}");
+    let seen = poses.clone().slice(s![.., 0..time - 1, ..]);
+    (seen, poses.slice(s![.., 1..time, ..]))
+}
+
+/// `x` plus Gaussian noise of standard deviation `sigma` (none when it is 0).
+pub(crate) fn add_noise(x: Tensor<3>, sigma: f64) -> Tensor<3> {
+    if sigma > 0.0 {
+        x.clone() + x.random_like(burn::tensor::Distribution::Normal(0.0, sigma))
+    } else {
+        x
+    }
+}
+
+/// Eq. 2's reduction: the squared error summed over features, averaged over batch and time.
+pub(crate) fn squared_error(predicted: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
+    (predicted - target).powi_scalar(2).sum_dim(2).mean()
 }
 
 /// Read access for the hand-written inference engine ([`crate::predict::engine`]).
@@ -146,12 +194,8 @@ pub fn forward_stack(
 /// error is summed over features and averaged over batch and time, so the value does not grow
 /// with the window length or batch size. Needs `T >= 2`.
 pub fn next_pose_loss(poses: Tensor<3>, predict: impl FnOnce(Tensor<3>) -> Tensor<3>) -> Tensor<1> {
-    let [_, time, _] = poses.dims();
-    assert!(time >= 2, "the next-pose loss needs two frames, got {time}");
-    let seen = poses.clone().slice(s![.., 0..time - 1, ..]);
-    let target = poses.slice(s![.., 1..time, ..]);
-    let diff = predict(seen) - target;
-    diff.powi_scalar(2).sum_dim(2).mean()
+    let (seen, target) = split_next_pose(poses);
+    squared_error(predict(seen), target)
 }
 
 /// Helpers shared by this module's tests and [`super::erd`]'s.
@@ -312,6 +356,53 @@ pub(crate) mod tests {
         eprintln!("LSTM-3LR step vs forward: outputs {diff:e}, final state {state_diff:e}");
         assert!(diff < 1e-5, "outputs differ by {diff}");
         assert!(state_diff < 1e-5, "states differ by {state_diff}");
+    }
+
+    /// A few Adam steps by the hand-written training step and by burn's graph from the same
+    /// weights give the same losses. (Without dropout: [`super::bptt`]'s tests check the gradients
+    /// with shared masks. Adam divides each gradient by its own size, so gradient differences at the
+    /// 1e-7 level of float rounding move the weights of near-zero gradients by up to `lr / eps`
+    /// times as much: the tolerance is looser than the gradients'.)
+    #[test]
+    fn training_steps_match_the_autodiff_graph() {
+        let device = Device::flex().autodiff();
+        let _rng = seeded(&device, 17);
+        let model = Lstm3Config::new(6)
+            .with_hidden(24)
+            .with_layers(3)
+            .init(&device);
+        let lr = 1e-3;
+        let data = sinusoids(4, 20, 6, &device);
+        let run = |hand: bool| -> Vec<f32> {
+            device.seed(99);
+            let mut optim = AdamConfig::new()
+                .with_grad_clipping(Some(
+                    burn::optim::grad_clipping::GradientClippingConfig::Norm(10.0),
+                ))
+                .init();
+            let mut model = model.clone();
+            let mut losses = vec![];
+            for _ in 0..6 {
+                let (loss, grads) = if hand {
+                    model.loss_and_grads(data.clone(), 0.0)
+                } else {
+                    let loss =
+                        next_pose_loss(data.clone(), |x| model.forward(add_noise(x, 0.0), None).0);
+                    let grads = GradientsParams::from_grads(loss.backward(), &model);
+                    (loss, grads)
+                };
+                losses.push(loss.into_scalar());
+                model = optim.step(lr, model, grads);
+            }
+            losses
+        };
+        let (hand, graph) = (run(true), run(false));
+        eprintln!("hand-written {hand:?}\ngraph        {graph:?}");
+        for (a, b) in hand.iter().zip(&graph) {
+            // Measured: at most 1.2e-4 apart.
+            assert!(((a - b) / b).abs() < 1e-3, "losses {hand:?} vs {graph:?}");
+        }
+        assert!(hand[5] < hand[0], "training lowers the loss: {hand:?}");
     }
 
     #[test]

@@ -9,13 +9,14 @@ use burn::prelude::*;
 
 use crate::dataset::numpy_random::RandomState;
 use crate::error::Result;
+use crate::model::bptt;
 use crate::model::dae::DaeConfig;
 use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig};
 use crate::model::joint_dropout::JointGroups;
 use crate::model::lstm::Lstm3Config;
 use crate::train::checkpoint::RunDir;
 use crate::train::dae::train_dae;
-use crate::train::fit::{ModelId, Settings, load_trained, tensor2};
+use crate::train::fit::{BatchStep, ModelId, Settings, load_trained, tensor2};
 use crate::train::sequence::{train_sequence, train_windows};
 use crate::train::{Progress, TrainConfig, TrainJob};
 
@@ -130,7 +131,11 @@ pub fn train_dae_lstm(
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);
-        model.loss(clean, s.noise, mask)
+        if bptt::is_worthwhile(device) {
+            model.loss_and_grads(clean, s.noise, mask).into()
+        } else {
+            BatchStep::from(model.loss(clean, s.noise, mask))
+        }
     };
     let predict = |m: &DaeLstm, x: Tensor<3>| m.forward(x, None).0;
     let id = ModelId {

@@ -38,6 +38,30 @@ fn record_error(what: &str) -> impl Fn(burn::store::RecordError) -> Error + '_ {
     move |e| Error::invalid(what, e.to_string())
 }
 
+/// One batch's loss and, where the model back-propagated by hand (see [`crate::model::bptt`]),
+/// the gradients of its parameters; otherwise `fit` calls burn's `backward` on the loss.
+pub struct BatchStep {
+    /// The batch's loss.
+    pub loss: Tensor<1>,
+    /// Every parameter's gradient, if already computed.
+    pub grads: Option<GradientsParams>,
+}
+
+impl From<Tensor<1>> for BatchStep {
+    fn from(loss: Tensor<1>) -> Self {
+        BatchStep { loss, grads: None }
+    }
+}
+
+impl From<(Tensor<1>, GradientsParams)> for BatchStep {
+    fn from((loss, grads): (Tensor<1>, GradientsParams)) -> Self {
+        BatchStep {
+            loss,
+            grads: Some(grads),
+        }
+    }
+}
+
 /// What a run folder records of the model it trains.
 pub struct ModelId<'a> {
     /// `dae`, `lstm3lr`, `erd`, `dae-lstm`.
@@ -139,12 +163,12 @@ fn diverged(run: &RunDir, what: &str, value: f64, epochs_done: usize, lr: f64) -
 
 /// Trains `model` (identified by `id`) for `job`, or resumes the run in `job.run`. `batch_loss` draws one batch with the generator it is given and returns its loss;
 /// `valid_loss` scores the model (in inference mode) on fixed validation data.
-pub fn fit<M: Module + LayerDropout>(
+pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
     job: &TrainJob,
     id: ModelId,
     mut model: M,
     batches: usize,
-    mut batch_loss: impl FnMut(&M, &mut RandomState, Settings) -> Tensor<1>,
+    mut batch_loss: impl FnMut(&M, &mut RandomState, Settings) -> L,
     valid_loss: impl Fn(&M) -> f64,
     progress: &mut dyn Progress,
 ) -> Result<M> {
@@ -231,13 +255,14 @@ pub fn fit<M: Module + LayerDropout>(
         progress.start_epoch(epoch + 1, train.epochs, batches);
         let mut total = 0.0;
         for b in 0..batches {
-            let loss = batch_loss(&model, &mut rng, settings);
+            let BatchStep { loss, grads } = batch_loss(&model, &mut rng, settings).into();
             let value = loss.clone().into_scalar::<f32>() as f64;
             if !value.is_finite() || value > DIVERGED {
                 let what = format!("the loss of batch {} of epoch {}", b + 1, epoch + 1);
                 return Err(diverged(run, &what, value, state.epoch, lr));
             }
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            let grads =
+                grads.unwrap_or_else(|| GradientsParams::from_grads(loss.backward(), &model));
             model = optim.step(lr, model, grads);
             total += value;
             progress.batch(value);

@@ -2,14 +2,39 @@
 //! with eq. 2. Gaussian noise is added to the inputs, not the targets, rising over the epochs as in
 //! the S-RNN code, so that the model learns to recover from its own errors at rollout time.
 
+use burn::optim::GradientsParams;
 use burn::prelude::*;
-use burn::tensor::{Distribution, TensorData};
+use burn::tensor::TensorData;
 
 use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
 use crate::model::LayerDropout;
-use crate::model::lstm::next_pose_loss;
-use crate::train::fit::{ModelId, Settings, fit};
+use crate::model::bptt;
+use crate::model::erd::Erd;
+use crate::model::lstm::{Lstm3, add_noise, next_pose_loss};
+use crate::train::fit::{BatchStep, ModelId, Settings, fit};
+
+/// A next-pose predictor that [`train_sequence`] trains. A model may compute a batch's gradients
+/// itself (the LSTM-3LR does, with [`bptt`], on the CPU); otherwise burn's autodiff graph of its
+/// forward pass is used.
+pub trait SequenceModel: Module + LayerDropout {
+    /// Eq. 2 on `clean` windows `[batch, time, features]` with input noise `noise`, and every
+    /// parameter's gradient, when this model back-propagates by hand on this device; `None` to
+    /// use burn's graph.
+    fn loss_and_grads(&self, clean: Tensor<3>, noise: f64) -> Option<(Tensor<1>, GradientsParams)> {
+        let _ = (clean, noise);
+        None
+    }
+}
+
+impl SequenceModel for Lstm3 {
+    fn loss_and_grads(&self, clean: Tensor<3>, noise: f64) -> Option<(Tensor<1>, GradientsParams)> {
+        bptt::is_worthwhile(&clean.device()).then(|| Lstm3::loss_and_grads(self, clean, noise))
+    }
+}
+
+/// The ERD's encoder and decoder sit around its stack: it still trains by burn's graph.
+impl SequenceModel for Erd {}
 use crate::train::{Progress, TrainJob};
 
 /// `[windows, frames, features]` from `clips` at the given `(clip, start)` positions.
@@ -34,33 +59,29 @@ fn windows(
 
 /// Trains (or resumes) a next-pose predictor; `predict` maps poses `[batch, time, features]` to
 /// the predicted next poses. Its loss is eq. 2 on inputs with the epoch's noise added.
-pub fn train_sequence<M: Module + LayerDropout>(
+pub fn train_sequence<M: SequenceModel>(
     job: &TrainJob,
     id: ModelId,
     model: M,
     predict: impl Fn(&M, Tensor<3>) -> Tensor<3>,
     progress: &mut dyn Progress,
 ) -> Result<M> {
-    let loss = |model: &M, clean: Tensor<3>, _: &mut RandomState, s: Settings| {
-        next_pose_loss(clean, |x| {
-            let noisy = if s.noise > 0.0 {
-                x.clone() + x.random_like(Distribution::Normal(0.0, s.noise))
-            } else {
-                x
-            };
-            predict(model, noisy)
-        })
+    let loss = |model: &M, clean: Tensor<3>, _: &mut RandomState, s: Settings| -> BatchStep {
+        if let Some(step) = model.loss_and_grads(clean.clone(), s.noise) {
+            return step.into();
+        }
+        next_pose_loss(clean, |x| predict(model, add_noise(x, s.noise))).into()
     };
     train_windows(job, id, model, loss, &predict, progress)
 }
 
 /// Trains (or resumes) a model on random training windows with `loss`, validating eq. 2 of
 /// `predict` on fixed validation windows.
-pub fn train_windows<M: Module + LayerDropout>(
+pub fn train_windows<M: Module + LayerDropout, L: Into<BatchStep>>(
     job: &TrainJob,
     id: ModelId,
     model: M,
-    loss: impl Fn(&M, Tensor<3>, &mut RandomState, Settings) -> Tensor<1>,
+    loss: impl Fn(&M, Tensor<3>, &mut RandomState, Settings) -> L,
     predict: &dyn Fn(&M, Tensor<3>) -> Tensor<3>,
     progress: &mut dyn Progress,
 ) -> Result<M> {

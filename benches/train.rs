@@ -1,0 +1,149 @@
+//! Training-step benchmarks: one step (forward, backward, Adam with per-parameter clipping at 10,
+//! as `daelstm train` takes it) on `Device::flex().autodiff()`, random weights and inputs, 54
+//! features as in Human3.6M:
+//!
+//! - `train lstm3lr/IMPL/HIDDEN`: an LSTM-3LR of 3 layers, batch 16 windows of 101 frames (100
+//!   time steps seen), the shape of `../shared/bench/torch_reference.py train`, at hidden 256 and
+//!   1000 (the issue's) and 512 (the `cpu` preset). IMPL `hand` is the hand-written training step
+//!   of `model::bptt` that `daelstm train` uses on the CPU, `graph` burn's autodiff graph (slow:
+//!   only at 256). No dropout, like the PyTorch reference; `hand-dropout` adds the training's
+//!   0.5 between layers.
+//! - `train dae/PRESET`: a D-AE step on 64 poses (3 x 1024 or 3 x 3000), burn's graph.
+//! - `train dae-lstm finetune/IMPL/PRESET`: the DAE-LSTM fine-tuning step (eq. 2 through the D-AE
+//!   plus eq. 1), batch 16 windows of 75 frames, at the `cpu` and `paper` sizes.
+//!
+//! Throughput is in training steps. `scripts/bench-train-vs-torch` runs this beside PyTorch.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use burn::tensor::Distribution;
+use criterion::{
+    BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
+};
+use daelstm_core::model::LayerDropout;
+use daelstm_core::model::dae::{DaeConfig, corrupt};
+use daelstm_core::model::dae_lstm::DaeLstmConfig;
+use daelstm_core::model::lstm::{Lstm3Config, next_pose_loss};
+
+const FEATURES: usize = 54;
+const BATCH: usize = 16;
+
+/// Times `step` (which returns the loss and gradients of the model it is given) followed by
+/// Adam, carrying the model from one iteration to the next.
+fn bench_steps<M: Module>(
+    b: &mut criterion::Bencher,
+    model: M,
+    step: impl Fn(&M) -> (Tensor<1>, GradientsParams),
+) {
+    let mut optim = AdamConfig::new()
+        .with_grad_clipping(Some(GradientClippingConfig::Norm(10.0)))
+        .init();
+    let mut slot = Some(model);
+    b.iter(|| {
+        let model = slot.take().expect("the model");
+        let (loss, grads) = step(&model);
+        let model = optim.step(1e-4, model, grads);
+        black_box(loss.into_scalar::<f32>());
+        slot = Some(model);
+    });
+}
+
+fn lstm(c: &mut Criterion) {
+    let device = Device::flex().autodiff();
+    let mut group = c.benchmark_group("train lstm3lr");
+    group
+        .sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(8))
+        .throughput(Throughput::Elements(1));
+    for hidden in [256, 512, 1000] {
+        device.seed(3);
+        let model = Lstm3Config::new(FEATURES).with_hidden(hidden).init(&device);
+        let windows = Tensor::<3>::random([BATCH, 101, FEATURES], Distribution::Default, &device);
+        let mut impls = vec!["hand", "hand-dropout"];
+        if hidden == 256 {
+            impls.push("graph");
+        }
+        for name in impls {
+            let mut model = model.clone();
+            if name == "hand-dropout" {
+                model.set_layer_dropout(0.5);
+            }
+            group.bench_with_input(BenchmarkId::new(name, hidden), &hidden, |b, _| {
+                bench_steps(b, model.clone(), |m| {
+                    if name == "graph" {
+                        let loss = next_pose_loss(windows.clone(), |x| m.forward(x, None).0);
+                        let grads = GradientsParams::from_grads(loss.backward(), m);
+                        (loss, grads)
+                    } else {
+                        m.loss_and_grads(windows.clone(), 0.0)
+                    }
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+fn dae(c: &mut Criterion) {
+    let device = Device::flex().autodiff();
+    let mut group = c.benchmark_group("train dae");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(4))
+        .throughput(Throughput::Elements(1));
+    for (preset, hidden) in [("cpu", 1024), ("paper", 3000)] {
+        device.seed(5);
+        let model = DaeConfig::new(FEATURES).with_hidden(hidden).init(&device);
+        let poses = Tensor::<2>::random([64, FEATURES], Distribution::Default, &device);
+        let mask = Tensor::<2>::random([64, FEATURES], Distribution::Bernoulli(0.9), &device);
+        group.bench_function(preset, |b| {
+            bench_steps(b, model.clone(), |m| {
+                let loss = m.loss(poses.clone(), corrupt(poses.clone(), mask.clone(), 0.05));
+                let grads = GradientsParams::from_grads(loss.backward(), m);
+                (loss, grads)
+            })
+        });
+    }
+    group.finish();
+}
+
+fn dae_lstm(c: &mut Criterion) {
+    let device = Device::flex().autodiff();
+    let mut group = c.benchmark_group("train dae-lstm finetune");
+    group
+        .sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(8))
+        .throughput(Throughput::Elements(1));
+    for (preset, lstm, dae) in [("cpu", 512, 1024), ("paper", 1000, 3000)] {
+        device.seed(9);
+        let model = DaeLstmConfig::new(
+            Lstm3Config::new(FEATURES).with_hidden(lstm),
+            DaeConfig::new(FEATURES).with_hidden(dae),
+        )
+        .init(&device);
+        let windows = Tensor::<3>::random([BATCH, 75, FEATURES], Distribution::Default, &device);
+        let mask = Tensor::<2>::random(
+            [BATCH * 75, FEATURES],
+            Distribution::Bernoulli(0.9),
+            &device,
+        );
+        group.bench_with_input(BenchmarkId::new("hand", preset), &preset, |b, _| {
+            bench_steps(b, model.clone(), |m| {
+                m.loss_and_grads(windows.clone(), 0.03, mask.clone())
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, lstm, dae, dae_lstm);
+criterion_main!(benches);

@@ -1,0 +1,729 @@
+//! A hand-derived training step for a stack of burn `Lstm` layers: forward over the whole sequence
+//! and back-propagation through time, in plain f32 with the `gemm` crate, instead of burn's
+//! autodiff graph of small per-step ops (see `docs/performance.md`, "Training").
+//!
+//! Per layer the forward pass projects the inputs of all time steps onto the four gates in one
+//! matrix product, then runs one recurrent product `[batch, hidden] x [hidden, 4 hidden]` per step
+//! with the gate activations fused into one pass, and keeps the activations. The backward pass runs
+//! the recurrence in reverse with one fused pass and one recurrent product per step, and computes
+//! the weight gradients after the loop as one product over all time steps. Dropout between the
+//! layers uses masks drawn beforehand (kept for the backward pass).
+//!
+//! The part above the stack (the read-out, the loss, a D-AE) stays burn's: [`train_step`] hands it
+//! the stack's output as a leaf tensor, back-propagates burn's graph into that leaf and feeds the
+//! leaf's gradient into the hand-written backward pass. All gradients end up in one burn
+//! [`GradientsParams`], registered under the `Lstm` parameters' ids, so burn's optimiser, gradient
+//! clipping and checkpoints are unchanged. The result is tested equal to burn's autodiff graph.
+
+use burn::nn::activation::Activation;
+use burn::nn::{Linear, Lstm};
+use burn::optim::GradientsParams;
+use burn::prelude::*;
+use burn::tensor::{Distribution, TensorData};
+
+/// Whether [`train_step`] should be used on `device`: on burn's CPU backend it is several times
+/// faster than the autodiff graph; on a GPU the graph stays on the device and is used instead.
+/// `DAELSTM_GRAPH_BACKWARD=1` forces the graph everywhere (to compare the two).
+pub fn is_worthwhile(device: &Device) -> bool {
+    device.clone().inner() == Device::flex()
+        && std::env::var_os("DAELSTM_GRAPH_BACKWARD").is_none_or(|v| v.is_empty() || v == "0")
+}
+
+/// One LSTM layer's weights, packed for the products: the four gates side by side in the order
+/// input, forget, output, cell (each `hidden` columns wide).
+struct Packed {
+    inputs: usize,
+    hidden: usize,
+    /// `[inputs, 4 hidden]`, row-major.
+    wx: Vec<f32>,
+    /// `[hidden, 4 hidden]`, row-major.
+    wh: Vec<f32>,
+    /// `[4 hidden]`: the input and the hidden transform's biases summed.
+    bias: Vec<f32>,
+}
+
+fn values<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
+    tensor
+        .into_data()
+        .try_into_vec::<f32>()
+        .expect("f32 values")
+}
+
+fn gates(lstm: &Lstm) -> [&burn::nn::GateController; 4] {
+    assert!(
+        !lstm.input_forget && lstm.clip.is_none() && !lstm.reverse && lstm.batch_first,
+        "hand-written BPTT supports plain batch-first LSTM layers only"
+    );
+    assert!(
+        matches!(lstm.gate_activation, Activation::Sigmoid(_))
+            && matches!(lstm.cell_activation, Activation::Tanh(_))
+            && matches!(lstm.hidden_activation, Activation::Tanh(_)),
+        "hand-written BPTT expects sigmoid gates and tanh cell and hidden activations"
+    );
+    let forget = lstm.forget_gate.as_ref().expect("a forget gate");
+    [&lstm.input_gate, forget, &lstm.output_gate, &lstm.cell_gate]
+}
+
+impl Packed {
+    fn new(lstm: &Lstm) -> Packed {
+        let hidden = lstm.d_hidden;
+        let [inputs, _] = lstm.input_gate.input_transform.weight.dims();
+        let g4 = 4 * hidden;
+        let mut wx = vec![0.0; inputs * g4];
+        let mut wh = vec![0.0; hidden * g4];
+        let mut bias = vec![0.0; g4];
+        for (q, gate) in gates(lstm).into_iter().enumerate() {
+            // burn's Linear weights are `[d_input, d_output]`.
+            let w = values(gate.input_transform.weight.val());
+            for (row, src) in wx.chunks_exact_mut(g4).zip(w.chunks_exact(hidden)) {
+                row[q * hidden..(q + 1) * hidden].copy_from_slice(src);
+            }
+            let w = values(gate.hidden_transform.weight.val());
+            for (row, src) in wh.chunks_exact_mut(g4).zip(w.chunks_exact(hidden)) {
+                row[q * hidden..(q + 1) * hidden].copy_from_slice(src);
+            }
+            let b = &mut bias[q * hidden..(q + 1) * hidden];
+            for t in [&gate.input_transform, &gate.hidden_transform] {
+                if let Some(bt) = &t.bias {
+                    b.iter_mut()
+                        .zip(values(bt.val()))
+                        .for_each(|(b, v)| *b += v);
+                }
+            }
+        }
+        Packed {
+            inputs,
+            hidden,
+            wx,
+            wh,
+            bias,
+        }
+    }
+}
+
+/// `c = a * b` (or `c += a * b` when `accumulate`) for row-major `a` `[m, k]` (`a_t`: `a` is stored
+/// as `[k, m]`) and `b` `[k, n]` (`b_t`: stored as `[n, k]`), `c` `[m, n]`.
+#[allow(clippy::too_many_arguments)]
+fn matmul(
+    m: usize,
+    n: usize,
+    k: usize,
+    a: &[f32],
+    a_t: bool,
+    b: &[f32],
+    b_t: bool,
+    c: &mut [f32],
+    accumulate: bool,
+) {
+    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        if !accumulate {
+            c[..m * n].fill(0.0);
+        }
+        return;
+    }
+    // gemm's strides: (column stride, row stride) of each operand.
+    let (a_cs, a_rs) = if a_t { (m, 1) } else { (1, k) };
+    let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
+    let threads = rayon::current_num_threads();
+    let parallelism = if threads > 1 && m * n * k >= 1 << 18 {
+        gemm::Parallelism::Rayon(threads)
+    } else {
+        gemm::Parallelism::None
+    };
+    // SAFETY: the asserts above keep every index the strides produce inside the slices.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            a.as_ptr(),
+            a_cs as isize,
+            a_rs as isize,
+            b.as_ptr(),
+            b_cs as isize,
+            b_rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
+/// `exp(x)` to about 2 ulp for `x` in `[-87, 88]` (clamped outside), branch-free so that loops
+/// of it vectorise.
+#[inline(always)]
+fn exp(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    // Round to nearest by the 1.5 * 2^23 trick (no libm call).
+    const MAGIC: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 88.0);
+    let n = (x * LOG2E + MAGIC) - MAGIC;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    // Cephes expf polynomial.
+    let p = 1.987_569_1e-4_f32;
+    let p = p * r + 1.398_199_9e-3;
+    let p = p * r + 8.333_452e-3;
+    let p = p * r + 4.166_579_6e-2;
+    let p = p * r + 1.666_666_5e-1;
+    let p = p * r + 0.5;
+    let e = p * r * r + r + 1.0;
+    e * f32::from_bits(((n as i32 + 127) as u32) << 23)
+}
+
+#[inline(always)]
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + exp(-x))
+}
+
+#[inline(always)]
+fn tanh(x: f32) -> f32 {
+    // 1 - 2 / (e^2x + 1): within about 1e-7 of the true value everywhere.
+    1.0 - 2.0 / (exp(2.0 * x) + 1.0)
+}
+
+/// What one layer's forward pass keeps for the backward pass; all time-major.
+struct LayerTape {
+    /// The layer's input `[time, batch, inputs]`.
+    x: Vec<f32>,
+    /// Gate activations `[time, batch, 4 hidden]`; overwritten by the gate pre-activation
+    /// gradients in the backward pass.
+    gates: Vec<f32>,
+    /// Cell states `[time, batch, hidden]`.
+    c: Vec<f32>,
+    /// `tanh` of the cell states.
+    tc: Vec<f32>,
+    /// Hidden states `[time, batch, hidden]` before dropout.
+    h: Vec<f32>,
+    /// The dropout mask on the layer's output (kept values scaled by `1 / keep`), if any.
+    mask: Option<Vec<f32>>,
+}
+
+/// The forward pass of one layer from a zero state over `x` `[time, batch, inputs]`.
+fn layer_forward(w: &Packed, x: Vec<f32>, time: usize, batch: usize) -> LayerTape {
+    let (hid, g4) = (w.hidden, 4 * w.hidden);
+    let rows = time * batch;
+    let mut gates = vec![0.0; rows * g4];
+    matmul(
+        rows, g4, w.inputs, &x, false, &w.wx, false, &mut gates, false,
+    );
+    for row in gates.chunks_exact_mut(g4) {
+        row.iter_mut().zip(&w.bias).for_each(|(g, b)| *g += b);
+    }
+    let mut c = vec![0.0; rows * hid];
+    let mut tc = vec![0.0; rows * hid];
+    let mut h = vec![0.0; rows * hid];
+    let step = batch * hid;
+    for t in 0..time {
+        let g = &mut gates[t * batch * g4..(t + 1) * batch * g4];
+        if t > 0 {
+            let h_prev = &h[(t - 1) * step..t * step];
+            matmul(batch, g4, hid, h_prev, false, &w.wh, false, g, true);
+        }
+        let (c_done, c_now) = c.split_at_mut(t * step);
+        let c_prev = (t > 0).then(|| &c_done[(t - 1) * step..]);
+        let c_now = &mut c_now[..step];
+        let tc_now = &mut tc[t * step..(t + 1) * step];
+        let h_now = &mut h[t * step..(t + 1) * step];
+        for b in 0..batch {
+            let gr = &mut g[b * g4..(b + 1) * g4];
+            let (sig, cand) = gr.split_at_mut(3 * hid);
+            sig.iter_mut().for_each(|v| *v = sigmoid(*v));
+            cand.iter_mut().for_each(|v| *v = tanh(*v));
+            let (i, rest) = sig.split_at(hid);
+            let (f, o) = rest.split_at(hid);
+            let span = b * hid..(b + 1) * hid;
+            let (cn, tn, hn) = (
+                &mut c_now[span.clone()],
+                &mut tc_now[span.clone()],
+                &mut h_now[span.clone()],
+            );
+            match c_prev {
+                Some(cp) => {
+                    let cp = &cp[span];
+                    for j in 0..hid {
+                        cn[j] = f[j] * cp[j] + i[j] * cand[j];
+                    }
+                }
+                None => {
+                    for j in 0..hid {
+                        cn[j] = i[j] * cand[j];
+                    }
+                }
+            }
+            for j in 0..hid {
+                tn[j] = tanh(cn[j]);
+                hn[j] = o[j] * tn[j];
+            }
+        }
+    }
+    LayerTape {
+        x,
+        gates,
+        c,
+        tc,
+        h,
+        mask: None,
+    }
+}
+
+/// Gradients of one layer's packed weights.
+struct LayerGrads {
+    wx: Vec<f32>,
+    wh: Vec<f32>,
+    bias: Vec<f32>,
+}
+
+/// The backward pass of one layer: `dy` is the gradient of the loss with respect to the layer's
+/// output (after dropout), `[time, batch, hidden]`. Returns the weight gradients and, if
+/// `input_grad`, the gradient with respect to the layer's input.
+fn layer_backward(
+    w: &Packed,
+    tape: &mut LayerTape,
+    mut dy: Vec<f32>,
+    time: usize,
+    batch: usize,
+    input_grad: bool,
+) -> (LayerGrads, Option<Vec<f32>>) {
+    let (hid, g4) = (w.hidden, 4 * w.hidden);
+    let step = batch * hid;
+    if let Some(mask) = &tape.mask {
+        dy.iter_mut().zip(mask).for_each(|(d, m)| *d *= m);
+    }
+    let mut dh_next = vec![0.0; step];
+    let mut dc_next = vec![0.0; step];
+    for t in (0..time).rev() {
+        let dz = &mut tape.gates[t * batch * g4..(t + 1) * batch * g4];
+        let dy_t = &dy[t * step..(t + 1) * step];
+        let tc_t = &tape.tc[t * step..(t + 1) * step];
+        let c_prev = (t > 0).then(|| &tape.c[(t - 1) * step..t * step]);
+        for b in 0..batch {
+            let span = b * hid..(b + 1) * hid;
+            let gr = &mut dz[b * g4..(b + 1) * g4];
+            let (gi, rest) = gr.split_at_mut(hid);
+            let (gf, rest) = rest.split_at_mut(hid);
+            let (go, gg) = rest.split_at_mut(hid);
+            let (dyb, tcb) = (&dy_t[span.clone()], &tc_t[span.clone()]);
+            let dhn = &dh_next[span.clone()];
+            let dcn = &mut dc_next[span.clone()];
+            let zero = [0.0f32; 0];
+            let cp: &[f32] = c_prev.map_or(&zero, |c| &c[span.clone()]);
+            for j in 0..hid {
+                let (i, f, o, g) = (gi[j], gf[j], go[j], gg[j]);
+                let dh = dyb[j] + dhn[j];
+                let tcj = tcb[j];
+                let dc = dh * o * (1.0 - tcj * tcj) + dcn[j];
+                let cpj = if cp.is_empty() { 0.0 } else { cp[j] };
+                gi[j] = dc * g * i * (1.0 - i);
+                gf[j] = dc * cpj * f * (1.0 - f);
+                go[j] = dh * tcj * o * (1.0 - o);
+                gg[j] = dc * i * (1.0 - g * g);
+                dcn[j] = dc * f;
+            }
+        }
+        if t > 0 {
+            // dh_{t-1} = dz_t W_h^T
+            matmul(batch, hid, g4, dz, false, &w.wh, true, &mut dh_next, false);
+        }
+    }
+    let dz = &tape.gates;
+    let rows = time * batch;
+    let mut wh = vec![0.0; hid * g4];
+    if time > 1 {
+        let k = (time - 1) * batch;
+        matmul(
+            hid,
+            g4,
+            k,
+            &tape.h[..k * hid],
+            true,
+            &dz[batch * g4..],
+            false,
+            &mut wh,
+            false,
+        );
+    }
+    let mut wx = vec![0.0; w.inputs * g4];
+    matmul(w.inputs, g4, rows, &tape.x, true, dz, false, &mut wx, false);
+    let mut bias = vec![0.0; g4];
+    for row in dz.chunks_exact(g4) {
+        bias.iter_mut().zip(row).for_each(|(b, d)| *b += d);
+    }
+    let dx = input_grad.then(|| {
+        let mut dx = vec![0.0; rows * w.inputs];
+        matmul(rows, w.inputs, g4, dz, false, &w.wx, true, &mut dx, false);
+        dx
+    });
+    (LayerGrads { wx, wh, bias }, dx)
+}
+
+/// `[a, b, c]` row-major values to `[b, a, c]`.
+fn swap01(v: &[f32], a: usize, b: usize, c: usize) -> Vec<f32> {
+    let mut out = vec![0.0; v.len()];
+    for i in 0..a {
+        for j in 0..b {
+            out[(j * a + i) * c..][..c].copy_from_slice(&v[(i * b + j) * c..][..c]);
+        }
+    }
+    out
+}
+
+/// The stack's forward pass, kept for its backward pass.
+pub struct StackTape {
+    packed: Vec<Packed>,
+    tapes: Vec<LayerTape>,
+    batch: usize,
+    time: usize,
+}
+
+/// Dropout masks for the outputs of `layers` layers of `hidden` units over `[batch, time]`, drawn
+/// with burn's generator on `device` like burn's `Dropout` (kept values scaled by `1 / keep`);
+/// `None` when `rate` is 0. Batch-first, `[batch, time, hidden]` each.
+pub fn dropout_masks(
+    rate: f64,
+    layers: usize,
+    [batch, time, hidden]: [usize; 3],
+    device: &Device,
+) -> Option<Vec<Tensor<3>>> {
+    (rate > 0.0).then(|| {
+        let keep = 1.0 - rate;
+        (0..layers)
+            .map(|_| {
+                Tensor::<3>::random([batch, time, hidden], Distribution::Bernoulli(keep), device)
+                    .mul_scalar(1.0 / keep)
+            })
+            .collect()
+    })
+}
+
+impl StackTape {
+    /// Runs `x` `[batch, time, inputs]` up `layers` from zero states; `masks` (batch-first, one per
+    /// layer, from [`dropout_masks`]) multiply every layer's output.
+    pub fn forward(layers: &[Lstm], x: Tensor<3>, masks: Option<&[Tensor<3>]>) -> StackTape {
+        let [batch, time, inputs] = x.dims();
+        let mut input = swap01(&values(x), batch, time, inputs);
+        let packed: Vec<Packed> = layers.iter().map(Packed::new).collect();
+        let mut tapes: Vec<LayerTape> = Vec::with_capacity(layers.len());
+        for (l, w) in packed.iter().enumerate() {
+            let mut tape = layer_forward(w, input, time, batch);
+            let mut out = tape.h.clone();
+            if let Some(masks) = masks {
+                let mask = swap01(&values(masks[l].clone()), batch, time, w.hidden);
+                out.iter_mut().zip(&mask).for_each(|(o, m)| *o *= m);
+                tape.mask = Some(mask);
+            }
+            tapes.push(tape);
+            input = out;
+        }
+        // `input` is now the top layer's output; kept as the next layer's input would be.
+        let mut tape = StackTape {
+            packed,
+            tapes,
+            batch,
+            time,
+        };
+        tape.tapes.push(LayerTape {
+            x: input,
+            gates: vec![],
+            c: vec![],
+            tc: vec![],
+            h: vec![],
+            mask: None,
+        });
+        tape
+    }
+
+    /// The top layer's output (after its dropout), `[batch, time, hidden]`.
+    pub fn output(&self, device: &Device) -> Tensor<3> {
+        let top = self.tapes.last().expect("the output");
+        let hidden = self.packed.last().map_or(0, |p| p.hidden);
+        let values = swap01(&top.x, self.time, self.batch, hidden);
+        Tensor::from_data(
+            TensorData::new(values, [self.batch, self.time, hidden]),
+            device,
+        )
+    }
+
+    /// Back-propagates `d_output` (the gradient with respect to [`Self::output`]) through the
+    /// stack and registers every `layers` parameter's gradient in `grads` (on `device`). Returns
+    /// the gradient with respect to the stack's input when `input_grad`.
+    pub fn backward(
+        mut self,
+        layers: &[Lstm],
+        d_output: Tensor<3>,
+        grads: &mut GradientsParams,
+        device: &Device,
+        input_grad: bool,
+    ) -> Option<Tensor<3>> {
+        let (batch, time) = (self.batch, self.time);
+        let hidden = self.packed.last().map_or(0, |p| p.hidden);
+        let mut dy = swap01(&values(d_output), batch, time, hidden);
+        self.tapes.pop();
+        let last = layers.len();
+        for (l, (layer, w)) in layers.iter().zip(&self.packed).enumerate().rev() {
+            let want_dx = l > 0 || input_grad;
+            let (g, dx) = layer_backward(w, &mut self.tapes[l], dy, time, batch, want_dx);
+            self.tapes.truncate(l);
+            register(layer, w, g, grads, device);
+            match dx {
+                Some(dx) => dy = dx,
+                None => {
+                    debug_assert!(l == 0 && l < last);
+                    return None;
+                }
+            }
+        }
+        let inputs = self.packed.first().map_or(0, |p| p.inputs);
+        let values = swap01(&dy, time, batch, inputs);
+        Some(Tensor::from_data(
+            TensorData::new(values, [batch, time, inputs]),
+            device,
+        ))
+    }
+}
+
+/// Splits packed gradients back into the layer's eight `Linear`s and registers them.
+fn register(layer: &Lstm, w: &Packed, g: LayerGrads, grads: &mut GradientsParams, device: &Device) {
+    let (inputs, hid, g4) = (w.inputs, w.hidden, 4 * w.hidden);
+    let columns = |m: &[f32], rows: usize, q: usize| -> Tensor<2> {
+        let mut out = Vec::with_capacity(rows * hid);
+        for row in m.chunks_exact(g4) {
+            out.extend_from_slice(&row[q * hid..(q + 1) * hid]);
+        }
+        Tensor::from_data(TensorData::new(out, [rows, hid]), device)
+    };
+    let put = |grads: &mut GradientsParams, linear: &Linear, weight: Tensor<2>, bias: &[f32]| {
+        grads.register(linear.weight.id, weight);
+        if let Some(b) = &linear.bias {
+            let bias = Tensor::<1>::from_data(TensorData::new(bias.to_vec(), [hid]), device);
+            grads.register(b.id, bias);
+        }
+    };
+    for (q, gate) in gates(layer).into_iter().enumerate() {
+        let bias = &g.bias[q * hid..(q + 1) * hid];
+        put(
+            grads,
+            &gate.input_transform,
+            columns(&g.wx, inputs, q),
+            bias,
+        );
+        put(grads, &gate.hidden_transform, columns(&g.wh, hid, q), bias);
+    }
+}
+
+/// One training step of a model whose lower part is the LSTM stack `layers`: the stack runs by
+/// hand on `x` `[batch, time, inputs]` (the model's inputs, no gradient needed), with dropout of
+/// `dropout` between layers and on its output, and `head` maps the stack's output (a leaf tensor
+/// on `x`'s autodiff device) to the loss with burn's ops. Returns the loss and the gradients of
+/// every parameter of `model` (the stack's and those `head` used).
+pub fn train_step<M: Module>(
+    model: &M,
+    layers: &[Lstm],
+    dropout: f64,
+    x: Tensor<3>,
+    head: impl FnOnce(Tensor<3>) -> Tensor<1>,
+) -> (Tensor<1>, GradientsParams) {
+    let device = x.device();
+    let inner = device.clone().inner();
+    let [batch, time, _] = x.dims();
+    let hidden = layers.last().map_or(0, |l| l.d_hidden);
+    let masks = dropout_masks(dropout, layers.len(), [batch, time, hidden], &inner);
+    let tape = StackTape::forward(layers, x.inner(), masks.as_deref());
+    train_step_with(model, layers, tape, &device, head)
+}
+
+/// [`train_step`] after the stack's forward pass.
+pub(crate) fn train_step_with<M: Module>(
+    model: &M,
+    layers: &[Lstm],
+    tape: StackTape,
+    device: &Device,
+    head: impl FnOnce(Tensor<3>) -> Tensor<1>,
+) -> (Tensor<1>, GradientsParams) {
+    assert!(
+        device.is_autodiff(),
+        "a training step needs an autodiff device"
+    );
+    let inner = device.clone().inner();
+    let top = tape.output(device).require_grad();
+    let loss = head(top.clone());
+    let mut graph = loss.backward();
+    let d_top = top
+        .grad_remove(&mut graph)
+        .unwrap_or_else(|| Tensor::zeros(top.dims(), &inner));
+    let mut grads = GradientsParams::from_grads(graph, model);
+    tape.backward(layers, d_top, &mut grads, &inner, false);
+    (loss, grads)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::model::LayerDropout;
+    use crate::model::lstm::tests::seeded;
+    use crate::model::lstm::{Lstm3, Lstm3Config, split_next_pose, squared_error};
+    use burn::module::ParamId;
+
+    /// Every `Linear` of `layers` (then `extra`), named: `(name, weight id, bias id)`.
+    pub(crate) fn linears<'a>(
+        layers: &'a [Lstm],
+        extra: &[(&str, &'a Linear)],
+    ) -> Vec<(String, &'a Linear)> {
+        let mut all = Vec::new();
+        for (l, layer) in layers.iter().enumerate() {
+            for (q, gate) in gates(layer).into_iter().enumerate() {
+                let name = ["input", "forget", "output", "cell"][q];
+                all.push((
+                    format!("layer {l} {name} gate input"),
+                    &gate.input_transform,
+                ));
+                all.push((
+                    format!("layer {l} {name} gate hidden"),
+                    &gate.hidden_transform,
+                ));
+            }
+        }
+        all.extend(extra.iter().map(|(n, l)| (n.to_string(), *l)));
+        all
+    }
+
+    /// The largest difference between two gradients relative to the largest reference entry.
+    fn relative<const D: usize>(a: &GradientsParams, b: &GradientsParams, id: ParamId) -> f32 {
+        let (a, b) = (
+            a.get::<D>(id).expect("gradient"),
+            b.get::<D>(id).expect("reference gradient"),
+        );
+        let scale: f32 = b.clone().abs().max().into_scalar();
+        let diff: f32 = (a - b).abs().max().into_scalar();
+        diff / scale.max(1e-12)
+    }
+
+    /// Checks that `ours` holds the same gradient as `reference` for every `Linear`, within
+    /// `tolerance` relative to the reference's largest entry; returns the worst ratio.
+    pub(crate) fn assert_same_gradients(
+        linears: &[(String, &Linear)],
+        ours: &GradientsParams,
+        reference: &GradientsParams,
+        tolerance: f32,
+    ) -> f32 {
+        let mut worst = 0.0f32;
+        for (name, linear) in linears {
+            let w = relative::<2>(ours, reference, linear.weight.id);
+            assert!(w < tolerance, "{name} weight: relative difference {w:e}");
+            worst = worst.max(w);
+            if let Some(bias) = &linear.bias {
+                let b = relative::<1>(ours, reference, bias.id);
+                assert!(b < tolerance, "{name} bias: relative difference {b:e}");
+                worst = worst.max(b);
+            }
+        }
+        assert_eq!(
+            ours.len(),
+            reference.len(),
+            "the same parameters have gradients"
+        );
+        worst
+    }
+
+    /// burn's autodiff graph for `model`'s eq. 2 with the given dropout masks on every layer.
+    fn graph_loss(
+        model: &Lstm3,
+        seen: Tensor<3>,
+        target: Tensor<3>,
+        masks: &Option<Vec<Tensor<3>>>,
+    ) -> Tensor<1> {
+        let mut x = seen;
+        for (l, layer) in model.layers().iter().enumerate() {
+            x = layer.forward(x, None).0;
+            if let Some(m) = masks {
+                x = x * m[l].clone().autodiff();
+            }
+        }
+        squared_error(model.output().forward(x), target)
+    }
+
+    #[test]
+    fn gradients_equal_burns_autodiff_graph() {
+        let device = Device::flex().autodiff();
+        let _rng = seeded(&device, 21);
+        for (hidden, layers, rate, inputs) in [(12, 3, 0.5, 5), (7, 2, 0.0, 9), (33, 1, 0.25, 4)] {
+            let mut model = Lstm3Config::new(inputs)
+                .with_hidden(hidden)
+                .with_layers(layers)
+                .init(&device);
+            model.set_layer_dropout(rate);
+            // Inputs in [-1.5, 1.5]: gates saturate in places, as in training.
+            let poses =
+                Tensor::<3>::random([3, 11, inputs], Distribution::Uniform(-1.5, 1.5), &device);
+            let (seen, target) = split_next_pose(poses);
+            let masks = dropout_masks(rate, layers, [3, 10, hidden], &device.clone().inner());
+            let reference = graph_loss(&model, seen.clone(), target.clone(), &masks);
+            let reference_value: f32 = reference.clone().into_scalar();
+            let reference = GradientsParams::from_grads(reference.backward(), &model);
+            let tape = StackTape::forward(model.layers(), seen.inner(), masks.as_deref());
+            let (loss, ours) = train_step_with(&model, model.layers(), tape, &device, |top| {
+                squared_error(model.output().forward(top), target)
+            });
+            let value: f32 = loss.into_scalar();
+            assert!(
+                ((value - reference_value) / reference_value).abs() < 1e-5,
+                "loss {value} vs {reference_value}"
+            );
+            let linears = linears(model.layers(), &[("read-out", model.output())]);
+            let worst = assert_same_gradients(&linears, &ours, &reference, 1e-4);
+            eprintln!(
+                "hidden {hidden}, {layers} layers, dropout {rate}: worst relative gradient difference {worst:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn fast_activations_are_accurate() {
+        let mut worst = (0.0f32, 0.0f32, 0.0f32);
+        for k in -20_000..=20_000 {
+            let x = k as f32 * 1e-3;
+            let e = ((exp(x) as f64 - (x as f64).exp()) / (x as f64).exp()).abs() as f32;
+            let s = (sigmoid(x) as f64 - 1.0 / (1.0 + (-x as f64).exp())).abs() as f32;
+            let t = (tanh(x) as f64 - (x as f64).tanh()).abs() as f32;
+            worst = (worst.0.max(e), worst.1.max(s), worst.2.max(t));
+        }
+        eprintln!(
+            "exp rel {:e}, sigmoid abs {:e}, tanh abs {:e}",
+            worst.0, worst.1, worst.2
+        );
+        assert!(
+            worst.0 < 1e-6 && worst.1 < 1e-6 && worst.2 < 1e-6,
+            "{worst:?}"
+        );
+        assert_eq!(tanh(100.0), 1.0);
+        assert_eq!(tanh(-100.0), -1.0);
+        assert!(sigmoid(-100.0) >= 0.0 && sigmoid(100.0) == 1.0);
+    }
+
+    #[test]
+    fn matmul_transposes() {
+        // a [2,3], b [3,2]
+        let a = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let b = [1.0, 0.5, -1.0, 2.0, 0.0, 1.0];
+        let mut c = [0.0; 4];
+        matmul(2, 2, 3, &a, false, &b, false, &mut c, false);
+        assert_eq!(c, [-1.0, 7.5, -1.0, 18.0]);
+        let at = [1.0, 4.0, 2.0, 5.0, 3.0, 6.0];
+        let bt = [1.0, -1.0, 0.0, 0.5, 2.0, 1.0];
+        let mut d = [1.0; 4];
+        matmul(2, 2, 3, &at, true, &bt, true, &mut d, true);
+        assert_eq!(d, [0.0, 8.5, 0.0, 19.0]);
+    }
+}
