@@ -210,10 +210,24 @@ fn score_measures_12_seconds_with_a_trained_classifier() {
         arg(&classifier),
         "--json",
         arg(&json),
+        "--plots",
+        arg(&tmp.join("plots")),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     assert!(text.contains("| zero-velocity | 0.39 | 0.68 |"), "{text}");
+    for picture in [
+        "euler-protocol",
+        "position-protocol",
+        "euler-long",
+        "position-long",
+        "energy",
+        "classifier",
+        "dependency",
+    ] {
+        let png = std::fs::read(tmp.join(format!("plots/walking-{picture}.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG") && png.len() > 5000, "{picture}");
+    }
     assert!(text.contains("held-out accuracy"), "{text}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
@@ -534,6 +548,48 @@ fn sequence_models_train_on_real_windows() {
                 "{}",
                 stderr(&o)
             );
+        }
+        // Scored on the Bandai files it held out, in the paper's cm per joint.
+        let json = out.join("score.json");
+        let o = daelstm(&[
+            "score",
+            "--data",
+            &format!("bvh:{}", dir.display()),
+            "--model",
+            arg(&out),
+            "--metrics",
+            "mpjpe,npss,energy",
+            "--horizon",
+            "2s",
+            "--windows",
+            "1",
+            "--json",
+            arg(&json),
+        ]);
+        assert!(o.status.success(), "{model}: {}", stderr(&o));
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        assert!(
+            report["data"]
+                .as_str()
+                .unwrap()
+                .contains("validation files")
+        );
+        let groups = report["groups"].as_array().unwrap();
+        assert!(groups.len() >= 3, "{}", stdout(&o));
+        for g in groups {
+            let (frozen, rolled) = (&g["long"][0], &g["long"][1]);
+            assert_eq!(frozen["position"]["unit"], "cm/joint");
+            assert_eq!(g["long_frames"], 60, "2 s at 30 fps");
+            assert!(
+                frozen["energy"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .all(|s| s["ratio"] == 0.0)
+            );
+            let errors = rolled["position"]["per_frame"].as_array().unwrap();
+            assert!(errors.iter().all(|e| e.as_f64().unwrap().is_finite()));
         }
     }
 }

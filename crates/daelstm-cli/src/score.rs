@@ -57,6 +57,10 @@ pub struct ScoreArgs {
     /// Also write the report as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Also draw the tables as pictures (PNG) into this folder: error against horizon, energy
+    /// ratio and class probability per second, dependency graphs.
+    #[arg(long)]
+    plots: Option<PathBuf>,
     /// Weights of the inference engine: `f32`, or `bf16` (half the bytes read per frame; each
     /// weight rounded to 8 significant bits).
     #[arg(long, default_value_t = Precision::F32)]
@@ -456,6 +460,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         command: std::env::args().collect(),
         data: set.data,
         windows: set.windows,
+        fps: set.fps,
         files_used: set.files_used,
         files_missing: set.files_missing,
         models: infos,
@@ -475,6 +480,10 @@ pub fn run(args: ScoreArgs) -> Result<()> {
     if let Some(path) = args.json {
         write_atomically(&path, report.to_json().as_bytes())?;
         println!("\nwrote {}", path.display());
+    }
+    if let Some(dir) = &args.plots {
+        let files = report.plots(dir)?;
+        println!("\nwrote {} pictures in {}", files.len(), dir.display());
     }
     Ok(())
 }

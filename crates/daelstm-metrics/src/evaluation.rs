@@ -11,7 +11,7 @@ use serde::Serialize;
 use std::sync::Arc;
 
 use crate::classifier::ActionClassifier;
-use crate::dependency::{MainJoints, PAPER_HORIZONS_S, dependency_f1, horizon_frames};
+use crate::dependency::{Graph, MainJoints, PAPER_HORIZONS_S, dependency_f1, horizon_frames};
 use crate::energy::energy;
 use crate::euler::{frame_errors, to_euler};
 use crate::mpjpe::mpjpe;
@@ -150,6 +150,9 @@ pub struct GroupScore {
     pub position: Option<AtHorizons>,
     /// Dependency F1 (diagonal included, the paper's Table 4) `(seconds, mean F1)`.
     pub f1: Option<Vec<(f64, f64)>>,
+    /// The first window's graphs at the longest F1 horizon, `(truth, prediction)`: the paper's
+    /// Fig. 4 for this method.
+    pub graphs: Option<(Graph, Graph)>,
     /// Mean probability of the seed's class `(seconds after the seed, probability)`.
     pub classifier: Option<Vec<(f64, f64)>>,
     /// NPSS over the whole horizon (lower is better; 0 for identical spectra).
@@ -266,6 +269,7 @@ impl Evaluation<'_> {
         } else {
             None
         };
+        let mut graphs = None;
         let f1 = if self.wants(Metric::F1) {
             let seconds: Vec<f64> = PAPER_HORIZONS_S
                 .into_iter()
@@ -275,13 +279,11 @@ impl Evaluation<'_> {
             let horizons = horizon_frames(&seconds, self.fps);
             let mut sums = vec![0.0; seconds.len()];
             for (c, p) in &pairs {
-                for (sum, d) in sums.iter_mut().zip(dependency_f1(
-                    sk,
-                    &joints,
-                    c.target.view(),
-                    p.view(),
-                    &horizons,
-                )?) {
+                let scores = dependency_f1(sk, &joints, c.target.view(), p.view(), &horizons)?;
+                if let (None, Some(last)) = (&graphs, scores.last()) {
+                    graphs = Some((last.truth.clone(), last.pred.clone()));
+                }
+                for (sum, d) in sums.iter_mut().zip(scores) {
                     *sum += d.f1;
                 }
             }
@@ -341,6 +343,7 @@ impl Evaluation<'_> {
             euler,
             position,
             f1,
+            graphs,
             classifier,
             npss,
             energy,

@@ -1,7 +1,12 @@
 //! Report tables: the same results as markdown (for people) and JSON (for scripts), each stating
 //! its data, windows, files and models so that a number can be traced to what produced it.
 
+use std::path::{Path, PathBuf};
+
+use daelstm_core::{Error, Result};
 use serde::Serialize;
+
+use crate::plot::{GraphPanel, Series, curves, dependency_graphs};
 
 use crate::evaluation::{AtHorizons, GroupScore};
 
@@ -63,6 +68,8 @@ pub struct ScoreReport {
     pub data: String,
     /// How the windows were drawn.
     pub windows: String,
+    /// Frames per second of the windows.
+    pub fps: f64,
     /// Number of files in the dataset index.
     pub files_used: usize,
     /// Expected files that were absent.
@@ -261,6 +268,112 @@ impl ScoreReport {
             }
         }
         out
+    }
+
+    /// Pictures of every group into `dir` (PNG): error against horizon for each per-frame
+    /// measure, energy ratio and class probability per second, and the dependency graphs of the
+    /// truth and each method (the paper's Fig. 4-6). Returns the files written.
+    pub fn plots(&self, dir: &Path) -> Result<Vec<PathBuf>> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let mut written = Vec::new();
+        for g in &self.groups {
+            let name = |what: &str| dir.join(format!("{}-{what}.png", g.label));
+            for (scores, kind) in [(&g.protocol, "protocol"), (&g.long, "long")] {
+                for (what, part) in [("euler", euler as Part), ("position", position)] {
+                    let series: Vec<Series> = scores
+                        .iter()
+                        .filter_map(|s| {
+                            let a = part(s)?;
+                            // Predicted frame k is k + 1 frames after the seed.
+                            let at = |(k, &e): (usize, &f64)| ((k + 1) as f64 / self.fps, e);
+                            Some(Series::new(
+                                &s.method,
+                                a.per_frame.iter().enumerate().map(at).collect(),
+                            ))
+                        })
+                        .collect();
+                    if series.is_empty() {
+                        continue;
+                    }
+                    let unit = scores
+                        .iter()
+                        .find_map(part)
+                        .map(|a| a.unit.clone())
+                        .unwrap_or_default();
+                    let out = name(&format!("{what}-{kind}"));
+                    curves(
+                        &format!("{}: {what} error, {kind} windows", g.label),
+                        "seconds after the seed",
+                        &unit,
+                        &series,
+                        &out,
+                    )?;
+                    written.push(out);
+                }
+            }
+            let energy: Vec<Series> = g
+                .long
+                .iter()
+                .filter_map(|s| {
+                    let e = s.energy.as_ref()?;
+                    let ratios = e
+                        .iter()
+                        .filter_map(|b| Some((b.second as f64 + 1.0, b.ratio?)));
+                    Some(Series::new(&s.method, ratios.collect()))
+                })
+                .collect();
+            let class: Vec<Series> = g
+                .long
+                .iter()
+                .filter_map(|s| Some(Series::new(&s.method, s.classifier.clone()?)))
+                .collect();
+            for (series, what, title, y) in [
+                (energy, "energy", "energy ratio (predicted / true)", "ratio"),
+                (
+                    class,
+                    "classifier",
+                    "classifier probability of the seed's action",
+                    "probability",
+                ),
+            ] {
+                if series.is_empty() {
+                    continue;
+                }
+                let out = name(what);
+                curves(
+                    &format!("{}: {title}", g.label),
+                    "seconds after the seed",
+                    y,
+                    &series,
+                    &out,
+                )?;
+                written.push(out);
+            }
+            let mut panels = Vec::new();
+            for s in &g.long {
+                if let Some((truth, pred)) = &s.graphs {
+                    if panels.is_empty() {
+                        panels.push(GraphPanel::from_graph("ground truth", truth)?);
+                    }
+                    panels.push(GraphPanel::from_graph(&s.method, pred)?);
+                }
+            }
+            if let Some(names) = g
+                .long
+                .iter()
+                .find_map(|s| s.graphs.as_ref().map(|(t, _)| t.names.clone()))
+            {
+                let out = name("dependency");
+                dependency_graphs(
+                    &format!("{}: dependency graphs of the first window", g.label),
+                    &names,
+                    &panels,
+                    &out,
+                )?;
+                written.push(out);
+            }
+        }
+        Ok(written)
     }
 
     /// The report as pretty-printed JSON.
