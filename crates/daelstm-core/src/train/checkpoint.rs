@@ -310,3 +310,51 @@ fn file_name(path: &Path) -> String {
     path.file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
 }
+
+/// Every input the fuzz targets (`fuzz/`) crashed on, replayed the way its target feeds it, from
+/// `tests/fixtures/fuzz-regressions/TARGET/`: each must now load or fail with an error.
+#[cfg(test)]
+mod fuzz_regressions {
+    use super::*;
+
+    fn inputs(target: &str) -> Vec<Vec<u8>> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../tests/fixtures/fuzz-regressions")
+            .join(target);
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .map(|d| d.map(|e| e.unwrap().path()).collect())
+            .unwrap_or_default();
+        files.sort();
+        files.iter().map(|f| std::fs::read(f).unwrap()).collect()
+    }
+
+    /// `fuzz/fuzz_targets/model_file.rs`: run.json, NUL, weights; the checksum set to the weights'.
+    #[test]
+    fn model_file_inputs_load_or_fail_with_an_error() {
+        let found = inputs("model_file");
+        assert!(
+            !found.is_empty(),
+            "the int-dtype-weights regression is missing"
+        );
+        let dir = std::env::temp_dir().join(format!("daelstm-fuzz-regr-{}", std::process::id()));
+        for data in found {
+            let split = data.iter().position(|&b| b == 0).unwrap_or(data.len());
+            let (json, weights) = (&data[..split], data.get(split + 1..).unwrap_or_default());
+            let mut v: serde_json::Value = serde_json::from_slice(json).unwrap();
+            let epoch = v["epoch"].as_u64().unwrap_or(1);
+            v["checksums"] =
+                serde_json::json!({ format!("model-{epoch}.bpk"): sha256_hex(weights) });
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(dir.join("run.json"), serde_json::to_vec(&v).unwrap()).unwrap();
+            std::fs::write(dir.join(format!("model-{epoch}.bpk")), weights).unwrap();
+            if let Ok(model) = crate::predict::predictor::Model::load(&dir) {
+                let seed = ndarray::Array2::<f64>::zeros((3, model.skeleton().num_channels()));
+                if let Ok(mut p) = crate::predict::predictor::Predictor::new(&model, seed.view()) {
+                    p.rollout(2);
+                }
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

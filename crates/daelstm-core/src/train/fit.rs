@@ -111,8 +111,11 @@ pub fn load_weights<M: Module>(run: &RunDir, state: &RunState, model: M) -> Resu
             ),
         ));
     }
+    // Cast to the module's float type: a tensor stored as another type (an edited or foreign file)
+    // would otherwise make burn panic while loading it (found by fuzz/model_file).
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
-        .map_err(record_error("model weights"))?;
+        .map_err(record_error("model weights"))?
+        .cast_to_module_dtype();
     model
         .try_load_record(record)
         .map_err(record_error("model weights"))
