@@ -6,36 +6,14 @@
 
 mod common;
 
+use common::{arg, daelstm, scratch, stderr};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 /// The CMU fixture: `Frames:` is line 186, the first frame line 188, 994 frames of 96 values.
 const CMU: &str = "cmu/131_01.bvh";
 const CMU_FRAMES_LINE: usize = 186;
 const CMU_FIRST_FRAME_LINE: usize = 188;
-
-fn daelstm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_daelstm"))
-        .args(args)
-        .output()
-        .expect("the daelstm binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn arg(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-/// A fresh scratch folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("daelstm-bad-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// The lines of `text` with line `n` (1-based) replaced by `edit` of it.
 fn edit_line(text: &str, n: usize, edit: impl Fn(&str) -> String) -> String {

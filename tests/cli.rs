@@ -2,29 +2,16 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use common::{arg, daelstm, scratch, stderr, stdout};
+
+use std::path::Path;
+use std::process::Output;
 
 use daelstm_core::fk::positions;
 use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::io::expmap_text::load_h36m;
 use daelstm_core::predict::Trained;
 use ndarray::s;
-
-fn daelstm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_daelstm"))
-        .args(args)
-        .output()
-        .expect("the daelstm binary runs")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// `daelstm train --model MODEL --data DATA --out OUT` plus `options` (whitespace-separated).
 fn train(model: &str, data: &str, out: &Path, options: &str) -> Output {
@@ -53,18 +40,6 @@ fn check_bvh(path: &Path, frames: usize, like: &daelstm_core::Skeleton) {
         path.display()
     );
     assert!(m.frames.iter().all(|v| v.is_finite()));
-}
-
-/// A fresh scratch folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("daelstm-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn arg(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]

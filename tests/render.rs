@@ -4,8 +4,10 @@
 
 mod common;
 
+use common::{arg, daelstm, scratch};
+
 use std::collections::HashSet;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use daelstm_core::Motion;
@@ -17,13 +19,6 @@ use daelstm_metrics::plot::viewer::viewer;
 use daelstm_metrics::plot::{GraphPanel, Sequence, Series, curves, dependency_graphs};
 use ndarray::s;
 
-fn daelstm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_daelstm"))
-        .args(args)
-        .output()
-        .expect("the daelstm binary runs")
-}
-
 fn ok(o: &Output) -> String {
     assert!(
         o.status.success(),
@@ -32,17 +27,6 @@ fn ok(o: &Output) -> String {
         String::from_utf8_lossy(&o.stderr)
     );
     String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("daelstm-render-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn arg(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// A decoded RGB picture.

@@ -1,9 +1,42 @@
-//! Where the tests find data: the fixtures in the repository, and the shared archives unpacked by
-//! `scripts/fetch-data.sh` into `$DAELSTM_DATA` (default: `data/` at the workspace root).
+//! What the test suites share: where they find data (the fixtures in the repository, and the shared
+//! archives unpacked by `scripts/fetch-data.sh` into `$DAELSTM_DATA`, default `data/` at the
+//! workspace root), scratch folders, and the `daelstm` binary run as a user runs it.
 
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Runs the `daelstm` binary with `args` and waits for it.
+pub fn daelstm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_daelstm"))
+        .args(args)
+        .output()
+        .expect("the daelstm binary runs")
+}
+
+/// What a run printed on stdout.
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// What a run printed on stderr.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A path as a command-line argument.
+pub fn arg(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A fresh, empty scratch folder for one test of this test binary.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("daelstm-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
 
 /// The workspace root.
 pub fn root() -> PathBuf {
