@@ -21,7 +21,7 @@ use daelstm_metrics::euler::REPORT_FRAMES;
 use daelstm_metrics::evaluation::{Evaluation, Metric, TestCase, WindowGroup};
 use daelstm_metrics::h36m::Protocol;
 use daelstm_metrics::report::{ClassifierInfo, GroupReport, ModelInfo, ScoreReport};
-use ndarray::{Array2, ArrayView2, s};
+use ndarray::{ArrayView2, s};
 
 #[derive(Args)]
 pub struct ScoreArgs {
@@ -101,20 +101,6 @@ struct TestSet {
     windows: String,
     files_used: usize,
     files_missing: Vec<String>,
-}
-
-fn cases(
-    id: impl Fn(usize) -> String,
-    windows: impl Iterator<Item = (Array2<f64>, Array2<f64>)>,
-) -> Vec<TestCase> {
-    windows
-        .enumerate()
-        .map(|(i, (seed, target))| TestCase {
-            id: id(i),
-            seed,
-            target,
-        })
-        .collect()
 }
 
 fn h36m_set(
@@ -240,21 +226,17 @@ fn file_set(
     let mut groups = Vec::new();
     for label in &labels {
         let files: Vec<_> = long_enough.iter().filter(|(l, _, _)| l == label).collect();
-        let mut windows = Vec::new();
-        let mut ids = Vec::new();
+        let mut cases = Vec::new();
         for (_, path, m) in &files {
             let mut rng = RandomState::new(TEST_WINDOW_SEED);
             for _ in 0..args.windows {
                 let start = rng.randint(16, (m.num_frames() - span) as i64) as usize;
-                windows.push((
-                    m.frames
-                        .slice(s![start..start + SEED_FRAMES, ..])
-                        .to_owned(),
-                    m.frames
-                        .slice(s![start + SEED_FRAMES..start + span, ..])
-                        .to_owned(),
-                ));
-                ids.push(format!("{path}@{start}"));
+                let seed_end = start + SEED_FRAMES;
+                cases.push(TestCase {
+                    id: format!("{path}@{start}"),
+                    seed: m.frames.slice(s![start..seed_end, ..]).to_owned(),
+                    target: m.frames.slice(s![seed_end..start + span, ..]).to_owned(),
+                });
             }
         }
         let source = files
@@ -267,7 +249,7 @@ fn file_set(
             Some(WindowGroup {
                 label: label.clone(),
                 source: source.clone(),
-                cases: cases(|i| ids[i].clone(), windows.into_iter()),
+                cases,
             }),
             format!(" ({source})"),
         ));
