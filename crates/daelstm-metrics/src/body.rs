@@ -199,16 +199,9 @@ pub fn relative_positions(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use daelstm_core::io::bvh::load_bvh;
     use ndarray::{Array2, s};
 
-    fn fixture(path: &str) -> daelstm_core::Motion {
-        load_bvh(format!(
-            "{}/../../tests/fixtures/{path}",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap()
-    }
+    use crate::fixture;
 
     #[test]
     fn body_root_skips_a_ground_joint_above_the_hips() {

@@ -624,16 +624,11 @@ impl ActionClassifier {
 mod tests {
     use super::*;
     use daelstm_core::dataset::Clip;
-    use daelstm_core::io::bvh::load_bvh;
     use std::path::PathBuf;
 
     #[test]
     fn features_ignore_where_the_take_was_recorded() {
-        let m = load_bvh(format!(
-            "{}/../../tests/fixtures/cmu/131_01.bvh",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap();
+        let m = crate::fixture("cmu/131_01.bvh");
         let frames = m.frames.slice(s![..60, ..]);
         let f = motion_features(&m.skeleton, frames, m.fps).unwrap();
         assert_eq!(f.ncols(), default_joints(&m.skeleton).len() * 6 + 3);

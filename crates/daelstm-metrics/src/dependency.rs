@@ -501,7 +501,6 @@ pub fn dependency_f1(
 mod tests {
     use super::*;
     use crate::baseline::zero_velocity;
-    use daelstm_core::io::bvh::load_bvh;
 
     fn names(n: usize) -> Vec<String> {
         (0..n).map(|i| format!("J{i}")).collect()
@@ -588,11 +587,7 @@ mod tests {
         assert_eq!(h36m.names(), MAIN_JOINT_NAMES);
         assert_eq!(h36m.groups[0].1, [1, 2, 3, 4]);
         let names = |path: &str| {
-            let m = load_bvh(format!(
-                "{}/../../tests/fixtures/{path}",
-                env!("CARGO_MANIFEST_DIR")
-            ))
-            .unwrap();
+            let m = crate::fixture(path);
             let j = MainJoints::for_skeleton(&m.skeleton).unwrap();
             j.groups
                 .iter()
@@ -646,13 +641,7 @@ mod tests {
 
     #[test]
     fn cmu_truth_scores_one_and_a_frozen_pose_zero() {
-        let m = load_bvh(format!(
-            "{}/../../tests/fixtures/cmu/131_01.bvh",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap()
-        .resample(30.0)
-        .unwrap();
+        let m = crate::fixture("cmu/131_01.bvh").resample(30.0).unwrap();
         let joints = MainJoints::for_skeleton(&m.skeleton).unwrap();
         // 120 -> 30 fps (25 does not divide 120): 248 frames, 6 s of truth and lags up to 2 s.
         let len = 180;

@@ -119,7 +119,6 @@ pub fn step_speeds(positions: ArrayView3<f64>, joints: &[usize], fps: f64) -> Ve
 mod tests {
     use super::*;
     use crate::baseline::zero_velocity;
-    use daelstm_core::io::bvh::load_bvh;
     use ndarray::Array2;
 
     #[test]
@@ -163,11 +162,7 @@ mod tests {
 
     #[test]
     fn cmu_truth_scores_one_zero_velocity_zero_and_double_speed_two() {
-        let m = load_bvh(format!(
-            "{}/../../tests/fixtures/cmu/131_01.bvh",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap();
+        let m = crate::fixture("cmu/131_01.bvh");
         // 3 s from frame 150 (994 frames in all).
         let (start, len) = (150, 360);
         let gt = m.frames.slice(s![start..start + len, ..]);

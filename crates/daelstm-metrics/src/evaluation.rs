@@ -415,17 +415,10 @@ fn class_probability(
 mod tests {
     use super::*;
     use crate::baseline::zero_velocity;
-    use daelstm_core::io::bvh::load_bvh;
 
     /// Four windows of 50 seed + 100 frames of the CMU 131 walk, at 30 fps.
     fn walk() -> (Arc<Skeleton>, WindowGroup) {
-        let m = load_bvh(format!(
-            "{}/../../tests/fixtures/cmu/131_01.bvh",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap()
-        .resample(30.0)
-        .unwrap();
+        let m = crate::fixture("cmu/131_01.bvh").resample(30.0).unwrap();
         let cases = (0..4)
             .map(|i| {
                 let start = 20 + 20 * i;

@@ -23,3 +23,13 @@ pub mod npss;
 pub mod plot;
 pub mod position;
 pub mod report;
+
+/// A BVH file of the repository's `tests/fixtures/`, for the unit tests.
+#[cfg(test)]
+fn fixture(path: &str) -> daelstm_core::Motion {
+    daelstm_core::io::bvh::load_bvh(format!(
+        "{}/../../tests/fixtures/{path}",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+}

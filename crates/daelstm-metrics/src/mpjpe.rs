@@ -97,7 +97,6 @@ pub fn at_report_frames(per_frame: &[f64]) -> Result<Vec<(u32, f64)>> {
 mod tests {
     use super::*;
     use crate::body::Relative;
-    use daelstm_core::io::bvh::load_bvh;
     use ndarray::Array2;
 
     #[test]
@@ -159,11 +158,7 @@ mod tests {
 
     #[test]
     fn cmu_clip_error_grows_with_a_time_shift() {
-        let m = load_bvh(format!(
-            "{}/../../tests/fixtures/cmu/131_01.bvh",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap();
+        let m = crate::fixture("cmu/131_01.bvh");
         let f = m.frames.view();
         let n = m.num_frames();
         assert!(mpjpe(&m.skeleton, f, f).unwrap().iter().all(|&e| e == 0.0));

@@ -147,7 +147,6 @@ fn check(i: usize, gt: &ArrayView2<f64>, pred: &ArrayView2<f64>, width: usize) -
 mod tests {
     use super::*;
     use crate::baseline::zero_velocity;
-    use daelstm_core::io::bvh::load_bvh;
     use ndarray::{Array2, array, s};
 
     #[test]
@@ -225,11 +224,7 @@ mod tests {
 
     #[test]
     fn cmu_a_walk_out_of_phase_scores_better_than_a_frozen_pose() {
-        let m = load_bvh(format!(
-            "{}/../../tests/fixtures/cmu/131_01.bvh",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap();
+        let m = crate::fixture("cmu/131_01.bvh");
         // The protocol's features: for BVH data the Euler channels (degrees) that move. NPSS is
         // indifferent to the unit: each spectrum is normalised, and the weights all scale alike.
         let (start, len) = (300, 360);

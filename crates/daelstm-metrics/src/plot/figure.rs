@@ -314,15 +314,8 @@ fn view_angle(sides: &[Side], track: &Array3<f64>) -> f64 {
 mod tests {
     use super::*;
     use daelstm_core::Motion;
-    use daelstm_core::io::bvh::load_bvh;
 
-    fn fixture(path: &str) -> Motion {
-        load_bvh(format!(
-            "{}/../../tests/fixtures/{path}",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap()
-    }
+    use crate::fixture;
 
     #[test]
     fn limbs_get_sides_and_the_body_stands_up() {
