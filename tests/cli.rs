@@ -254,16 +254,87 @@ fn score_measures_12_seconds_with_a_trained_classifier() {
     );
 }
 
+/// The main job on a fresh clone: the shipped model predicts 12 s from the CMU take it held out,
+/// beats the frozen pose at 2 s, moves in the first second, and everything it writes loads back.
 #[test]
-fn demo_writes_bvh_files_that_load_back() {
+fn demo_predicts_with_the_shipped_model() {
     let tmp = scratch("demo");
     let o = daelstm(&["demo", "--out", arg(&tmp)]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stdout(&o).contains("cm per joint"), "{}", stdout(&o));
-    for name in ["seed_then_zero_velocity.bvh", "seed_then_ground_truth.bvh"] {
-        let m = load_bvh(tmp.join(name)).unwrap();
-        assert_eq!((m.skeleton.len(), m.fps), (31, 30.0));
+    let out = stdout(&o);
+    assert!(out.contains("models/cmu131-dae-lstm (shipped)"), "{out}");
+    // `| model | 0.5 s | 1 s | 2 s | ...` rows of the error table, then of the energy table.
+    let rows = |name: &str| -> Vec<Vec<f64>> {
+        out.lines()
+            .filter(|l| l.starts_with(&format!("| {name} |")))
+            .map(|l| {
+                l.split('|')
+                    .skip(2)
+                    .filter_map(|c| c.trim().parse().ok())
+                    .collect()
+            })
+            .collect()
+    };
+    let (model, frozen) = (rows("DAE-LSTM"), rows("zero-velocity"));
+    assert_eq!((model.len(), frozen.len()), (2, 2), "{out}");
+    assert!(model[0][2] < frozen[0][2], "error at 2 s: {out}");
+    assert!(model[1][0] > 0.2 && frozen[1][0] == 0.0, "energy: {out}");
+    let skeleton = load_bvh(common::fixture("cmu/131_01.bvh"))
+        .unwrap()
+        .skeleton;
+    for (name, frames) in [
+        ("prediction.bvh", 50 + 360),
+        ("zero_velocity.bvh", 50 + 360),
+        ("ground_truth.bvh", 50 + 159),
+    ] {
+        check_bvh(&tmp.join(name), frames, &skeleton);
     }
+    for name in [
+        "strip.png",
+        "motion.gif",
+        "viewer.html",
+        "error.png",
+        "energy.png",
+    ] {
+        let len = std::fs::metadata(tmp.join("pictures").join(name)).map_or(0, |m| m.len());
+        assert!(len > 1000, "{name}: {len} bytes");
+    }
+}
+
+/// `export` halves the weights, the export predicts what its run does to within f16 rounding, and
+/// it refuses to be resumed.
+#[test]
+fn export_writes_a_half_size_run_that_predicts_alike() {
+    let tmp = scratch("export");
+    let run = tmp.join("run");
+    let data = format!("bvh:{}", arg(&common::fixture("cmu")));
+    let options = "--epochs 1 --batches-per-epoch 3 --hidden 32 --window 30 --fps 30";
+    let o = train("lstm3lr", &data, &run, options);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let half = tmp.join("half");
+    let o = daelstm(&["export", "--model", arg(&run), "--out", arg(&half)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let size = |dir: &Path| std::fs::metadata(dir.join("model-1.bpk")).unwrap().len() as f64;
+    let ratio = size(&half) / size(&run);
+    assert!((0.45..0.55).contains(&ratio), "{ratio}");
+    assert!(!half.join("optimizer-1.bpk").exists());
+    let seed = common::fixture("cmu/131_02.bvh");
+    let frames = |model: &Path| {
+        let out = tmp.join(format!(
+            "{}.bvh",
+            model.file_name().unwrap().to_string_lossy()
+        ));
+        let o = predict(&[model], arg(&seed), &out, "--frames 10");
+        assert!(o.status.success(), "{}", stderr(&o));
+        load_bvh(&out).unwrap().frames
+    };
+    let worst = (&frames(&run) - &frames(&half))
+        .iter()
+        .fold(0.0f64, |m, d| m.max(d.abs()));
+    assert!(worst < 0.5, "f16 moves a channel by {worst}");
+    let o = train("lstm3lr", &data, &half, &format!("{options} --resume"));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("is an export of"), "{}", stderr(&o));
 }
 
 /// Each bad input gives a non-zero exit and an error naming the file and, where there is one, the

@@ -5,6 +5,7 @@
 
 mod data;
 mod demo;
+mod export;
 mod predict;
 mod render;
 mod score;
@@ -33,7 +34,10 @@ enum Command {
     /// Draw pictures: pose strips, GIFs, an HTML viewer, loss, dropout and error curves, graphs.
     #[command(subcommand)]
     Render(render::RenderCommand),
-    /// Run the demo on the clip that ships with daelstm: load, inspect, convert, write BVH.
+    /// Write a trained run's weights (f16 by default) and config to a folder that only predicts.
+    Export(export::ExportArgs),
+    /// The main job, with nothing to download: predict 12 s from a real CMU seed with the shipped
+    /// DAE-LSTM, score it against the truth and the zero-velocity baseline, write BVH and pictures.
     Demo(demo::DemoArgs),
 }
 
@@ -43,6 +47,7 @@ fn main() -> std::process::ExitCode {
         Command::Data(cmd) => data::run(cmd),
         Command::Score(args) => score::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Export(args) => export::run(args),
         Command::Train(args) => train::run(args),
         Command::Predict(args) => predict::run(args),
         Command::Render(cmd) => render::run(cmd),

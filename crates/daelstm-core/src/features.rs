@@ -3,11 +3,16 @@
 //! Per-dimension statistics come from the training clips. Dimensions whose standard deviation is
 //! below [`CONSTANT_STD`] carry no motion (end sites, fixed finger joints, the root's unused
 //! rotation ...) and are dropped from the model's input, then restored to their training mean.
+//!
+//! Before that, [`RootMotion`] may turn the root's horizontal position into its step from the
+//! previous frame, so that a model of BVH takes does not depend on where in the room each was
+//! recorded; [`RootTrack`] integrates the steps of a rollout back into positions.
 
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::skeleton::Skeleton;
 
 /// Standard deviation below which a dimension counts as constant (Martinez et al.).
 pub const CONSTANT_STD: f64 = 1e-4;
@@ -164,10 +169,111 @@ impl Normalizer {
     }
 }
 
+/// How the root's horizontal position (x and z; y is up) reaches the model.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RootMotion {
+    /// As recorded. Human3.6M's protocol trains so (its takes share one capture volume) and its
+    /// metrics ignore the root.
+    #[default]
+    Absolute,
+    /// As the step from the previous frame. A take recorded elsewhere in the room is then no
+    /// extrapolation for the model, and a rollout walks on from wherever its seed ends.
+    Velocity,
+}
+
+impl RootMotion {
+    /// The columns of `skeleton`'s frames this changes: the root's x and z position channels.
+    pub fn columns(self, skeleton: &Skeleton) -> Vec<usize> {
+        match self {
+            RootMotion::Absolute => Vec::new(),
+            RootMotion::Velocity => {
+                let [x, _, z] = skeleton.position_columns(0);
+                [x, z].into_iter().flatten().collect()
+            }
+        }
+    }
+
+    /// Recorded `frames` of `skeleton` as the model's data. The first frame, having no
+    /// predecessor, repeats the second one's step.
+    pub fn encode(self, skeleton: &Skeleton, frames: ArrayView2<f64>) -> Array2<f64> {
+        let mut out = frames.to_owned();
+        let n = frames.nrows();
+        for c in self.columns(skeleton) {
+            for t in 1..n {
+                out[[t, c]] = frames[[t, c]] - frames[[t - 1, c]];
+            }
+            out[[0, c]] = if n > 1 { out[[1, c]] } else { 0.0 };
+        }
+        out
+    }
+}
+
+/// Where the root of one predicted sequence is: turns the frames a model predicts (encoded by a
+/// [`RootMotion`]) back into recorded ones, one at a time and without allocating.
+#[derive(Clone, Debug)]
+pub struct RootTrack {
+    columns: Vec<usize>,
+    at: Vec<f64>,
+}
+
+impl RootTrack {
+    /// A track that continues from the last of the recorded `frames` (the seed).
+    pub fn after(root: RootMotion, skeleton: &Skeleton, frames: ArrayView2<f64>) -> Self {
+        let columns = root.columns(skeleton);
+        let last = frames.nrows().checked_sub(1);
+        let at = columns
+            .iter()
+            .map(|&c| last.map_or(0.0, |t| frames[[t, c]]))
+            .collect();
+        RootTrack { columns, at }
+    }
+
+    /// Rewrites the predicted `frame` as a recorded one, and moves the track on to it.
+    pub fn decode(&mut self, frame: &mut [f64]) {
+        for (&c, at) in self.columns.iter().zip(&mut self.at) {
+            *at += frame[c];
+            frame[c] = *at;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ndarray::array;
+    use ndarray::{array, s};
+
+    /// The CMU walk: encoded as steps and integrated back from its first frame, every frame comes
+    /// back; only the root's x and z change, and a step is far smaller than the distance walked.
+    #[test]
+    fn root_velocity_round_trips_a_real_walk() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/fixtures/cmu/131_01.bvh"
+        );
+        let walk = crate::io::bvh::load_bvh(path).unwrap();
+        let (sk, frames) = (&walk.skeleton, walk.frames.view());
+        assert_eq!(RootMotion::Absolute.encode(sk, frames), frames);
+        let columns = RootMotion::Velocity.columns(sk);
+        assert_eq!(columns, vec![0, 2]);
+        let encoded = RootMotion::Velocity.encode(sk, frames);
+        let mut track = RootTrack::after(RootMotion::Velocity, sk, frames.slice(s![..1, ..]));
+        let mut worst: f64 = 0.0;
+        for t in 1..walk.num_frames() {
+            let mut frame = encoded.row(t).to_vec();
+            track.decode(&mut frame);
+            for (c, (&a, &b)) in frame.iter().zip(frames.row(t)).enumerate() {
+                if !columns.contains(&c) {
+                    assert_eq!(a, b, "channel {c} changed");
+                }
+                worst = worst.max((a - b).abs());
+            }
+        }
+        assert!(worst < 1e-9, "integrated root drifts by {worst}");
+        let travel = frames[[walk.num_frames() - 1, 2]] - frames[[0, 2]];
+        let step = encoded.column(2).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(step * 20.0 < travel.abs(), "step {step}, travel {travel}");
+    }
 
     #[test]
     fn drops_constant_dims_and_restores_them() {

@@ -17,7 +17,7 @@ use burn::tensor::TensorData;
 use burn::tensor::activation::softmax;
 use daelstm_core::dataset::numpy_random::RandomState;
 use daelstm_core::dataset::{DataSpec, DatasetKind, H36M_TEST_SUBJECT, H36M_TRAIN_SUBJECTS};
-use daelstm_core::features::{Normalizer, Scaling};
+use daelstm_core::features::{Normalizer, RootMotion, Scaling};
 use daelstm_core::fk::pose;
 use daelstm_core::io::write_atomically;
 use daelstm_core::model::LayerDropout;
@@ -462,6 +462,8 @@ impl LabelledData {
         Ok(TrainData {
             skeleton: self.skeleton.clone(),
             fps: self.fps,
+            // The classifier's own features place the body in its root's frame already.
+            root: RootMotion::Absolute,
             normalizer: self.frame_normalizer.clone(),
             train,
             valid,

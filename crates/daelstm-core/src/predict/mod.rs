@@ -12,11 +12,12 @@ use burn::tensor::TensorData;
 use ndarray::{Array2, ArrayView2};
 
 use crate::error::{Error, Result};
+use crate::features::RootTrack;
 use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig};
 use crate::model::erd::{Erd, ErdConfig};
 use crate::model::lstm::{Lstm3, Lstm3Config, StackState};
-use crate::train::checkpoint::{RunDir, RunState};
-use crate::train::fit::load_weights;
+use crate::train::checkpoint::{RunDir, RunState, sha256_hex};
+use crate::train::fit::weights_from_bytes;
 
 /// A trained next-pose predictor.
 #[derive(Debug)]
@@ -66,34 +67,54 @@ impl Trained {
     /// Loads the run folder at `path` onto `device`.
     pub fn load_on(path: impl AsRef<Path>, device: &Device) -> Result<Self> {
         let run = RunDir::new(path.as_ref());
-        let context = || path.as_ref().display().to_string();
+        let context = path.as_ref().display().to_string();
         let state = run.state()?.ok_or_else(|| {
-            Error::invalid(context(), "holds no run (no run.json): train one first")
+            Error::invalid(&context, "holds no run (no run.json): train one first")
         })?;
         if state.epoch == 0 {
-            return Err(Error::invalid(context(), "has no finished epoch yet"));
+            return Err(Error::invalid(&context, "has no finished epoch yet"));
+        }
+        let weights = run.read(&state, "model")?;
+        Self::from_parts(state, weights, &context, device)
+    }
+
+    /// The model of `state` (a parsed `run.json`) with the burnpack `weights` it names, for a
+    /// run folder embedded in a program rather than read from disk; `context` names it in errors.
+    /// The weights must have the SHA-256 that `state` records for them.
+    pub fn from_parts(
+        state: RunState,
+        weights: Vec<u8>,
+        context: &str,
+        device: &Device,
+    ) -> Result<Self> {
+        let name = format!("model-{}.bpk", state.epoch);
+        if state.checksums.get(&name) != Some(&sha256_hex(&weights)) {
+            return Err(Error::invalid(
+                context,
+                format!("the weights are not the {name} that run.json records the SHA-256 of"),
+            ));
         }
         let device = device.clone();
-        let config = |e: serde_json::Error| Error::invalid(context(), format!("model_config: {e}"));
+        let config = |e: serde_json::Error| Error::invalid(context, format!("model_config: {e}"));
         let model = match state.model.as_str() {
             "lstm3lr" => {
                 let c: Lstm3Config =
                     serde_json::from_value(state.model_config.clone()).map_err(config)?;
-                SequenceModel::Lstm3(load_weights(&run, &state, c.init(&device))?)
+                SequenceModel::Lstm3(weights_from_bytes(weights, context, c.init(&device))?)
             }
             "erd" => {
                 let c: ErdConfig =
                     serde_json::from_value(state.model_config.clone()).map_err(config)?;
-                SequenceModel::Erd(load_weights(&run, &state, c.init(&device))?)
+                SequenceModel::Erd(weights_from_bytes(weights, context, c.init(&device))?)
             }
             "dae-lstm" => {
                 let c: DaeLstmConfig =
                     serde_json::from_value(state.model_config.clone()).map_err(config)?;
-                SequenceModel::DaeLstm(load_weights(&run, &state, c.init(&device))?)
+                SequenceModel::DaeLstm(weights_from_bytes(weights, context, c.init(&device))?)
             }
             other => {
                 return Err(Error::invalid(
-                    context(),
+                    context,
                     format!(
                         "holds a `{other}` model, which does not predict motion (use an lstm3lr, erd or dae-lstm run)"
                     ),
@@ -110,8 +131,9 @@ impl Trained {
     /// The `frames` full frames that follow the full-frame `seed` (at the model's frame rate, with
     /// its skeleton's channels).
     pub fn rollout(&self, seed: ArrayView2<f64>, frames: usize) -> Result<Array2<f64>> {
-        let normalizer = &self.state.normalizer;
-        let features = normalizer.normalize(seed)?;
+        let (normalizer, root) = (&self.state.normalizer, self.state.root);
+        let mut track = RootTrack::after(root, &self.state.skeleton, seed);
+        let features = normalizer.normalize(root.encode(&self.state.skeleton, seed).view())?;
         let (t, dim) = features.dim();
         if t == 0 {
             return Err(Error::invalid("seed", "has no frames"));
@@ -133,6 +155,10 @@ impl Trained {
         }
         let predicted = Array2::from_shape_vec((frames, dim), predicted)
             .map_err(|e| Error::invalid("rollout", e.to_string()))?;
-        normalizer.denormalize(predicted.view())
+        let mut frames = normalizer.denormalize(predicted.view())?;
+        for mut frame in frames.outer_iter_mut() {
+            track.decode(frame.as_slice_mut().expect("a fresh array is contiguous"));
+        }
+        Ok(frames)
     }
 }

@@ -15,6 +15,7 @@ pub use super::engine::Precision;
 use super::engine::{Engine, EngineState};
 use super::{SequenceModel, Trained};
 use crate::error::{Error, Result};
+use crate::features::RootTrack;
 use crate::fk::{local_rotation, local_translation};
 use crate::skeleton::Skeleton;
 use crate::train::checkpoint::RunState;
@@ -97,6 +98,8 @@ pub struct Predictor<'m> {
     /// The poses being fed back, `[batch, features]`.
     fed: Vec<f32>,
     frames: Vec<f64>,
+    /// Each sequence's root, integrated from the seed on (see [`crate::features::RootMotion`]).
+    tracks: Vec<RootTrack>,
     rotations: Vec<Quat>,
     roots: Vec<Vec3>,
     started: bool,
@@ -120,10 +123,15 @@ impl<'m> Predictor<'m> {
                 "needs at least one seed, each with the same number (at least one) of frames",
             ));
         }
+        let (root, skeleton) = (model.run.root, &model.run.skeleton);
         let features = seeds
             .iter()
-            .map(|s| normalizer.normalize(*s))
+            .map(|s| normalizer.normalize(root.encode(skeleton, *s).view()))
             .collect::<Result<Vec<_>>>()?;
+        let tracks = seeds
+            .iter()
+            .map(|s| RootTrack::after(root, skeleton, *s))
+            .collect();
         let engine = &model.engine;
         let mut state = engine.state(batch);
         let (mut fed, mut next) = (vec![0.0; batch * dim], vec![0.0; batch * dim]);
@@ -148,6 +156,7 @@ impl<'m> Predictor<'m> {
             next,
             fed,
             frames: vec![0.0; batch * frame_dim],
+            tracks,
             rotations: vec![Quat::IDENTITY; batch * joints],
             roots: vec![Vec3::ZERO; batch],
             started: false,
@@ -177,6 +186,7 @@ impl<'m> Predictor<'m> {
             let frame = &mut self.frames[b * frame_dim..(b + 1) * frame_dim];
             run.normalizer
                 .denormalize_into(&self.next[b * dim..(b + 1) * dim], frame);
+            self.tracks[b].decode(frame);
             let view = ArrayView1::from(&*frame);
             for j in 0..joints {
                 self.rotations[b * joints + j] = local_rotation(&run.skeleton, j, view).as_quat();
@@ -226,7 +236,7 @@ impl<'m> Predictor<'m> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::features::{Normalizer, Scaling};
+    use crate::features::{Normalizer, RootMotion, Scaling};
     use crate::fk;
     use crate::io::bvh::load_bvh;
     use crate::model::dae::DaeConfig;
@@ -243,7 +253,9 @@ mod tests {
             "/../../tests/fixtures/cmu/131_01.bvh"
         );
         let walk = load_bvh(path).unwrap();
-        let normalizer = Normalizer::fit(Scaling::MinMax, &[walk.frames.view()]).unwrap();
+        // As `daelstm train` prepares BVH takes: the root's x and z as steps.
+        let encoded = RootMotion::Velocity.encode(&walk.skeleton, walk.frames.view());
+        let normalizer = Normalizer::fit(Scaling::MinMax, &[encoded.view()]).unwrap();
         let dim = normalizer.feature_dim();
         let device = Device::flex();
         let config = DaeLstmConfig::new(
@@ -256,7 +268,8 @@ mod tests {
         };
         let config = serde_json::to_value(&config).unwrap();
         let skeleton = (*walk.skeleton).clone();
-        let state = RunState::in_code("dae-lstm", config, skeleton, walk.fps, normalizer, path);
+        let mut state = RunState::in_code("dae-lstm", config, skeleton, walk.fps, normalizer, path);
+        state.root = RootMotion::Velocity;
         let trained = Trained {
             state,
             model: SequenceModel::DaeLstm(model),

@@ -8,6 +8,8 @@
 //! runs/NAME/optimizer-E.bpk     Adam's moments after epoch E, for an exact resume
 //! runs/NAME/log.jsonl           one line per epoch
 //! ```
+//! [`RunDir::export`] writes the part that prediction needs (`run.json` and the weights, f16 if
+//! asked) to a folder of its own: what ships with a game or with daelstm's demo.
 //! Weights of epoch E are written before `run.json` names E, and older epochs are removed after,
 //! so `run.json` always points at files that exist. `run.json` records the SHA-256 of each weights
 //! file it names, and [`RunDir::read`] refuses a file whose bytes no longer match (a disk error, a
@@ -17,11 +19,12 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use burn::tensor::{Bytes, DType};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
-use crate::features::Normalizer;
+use crate::features::{Normalizer, RootMotion};
 use crate::io::write_atomically;
 use crate::skeleton::Skeleton;
 use crate::train::TrainConfig;
@@ -51,6 +54,9 @@ pub struct RunState {
     pub skeleton: Skeleton,
     /// Frame rate the model was trained at.
     pub fps: f64,
+    /// How the root's horizontal position reaches the model (absent before: as recorded).
+    #[serde(default)]
+    pub root: RootMotion,
     /// Feature statistics.
     pub normalizer: Normalizer,
     /// Epochs completed.
@@ -61,6 +67,10 @@ pub struct RunState {
     /// `optimizer-E.bpk`); filled in by [`RunDir::save`], checked by [`RunDir::read`].
     #[serde(default)]
     pub checksums: BTreeMap<String, String>,
+    /// Set by [`RunDir::export`]: the run folder this one was exported from, and how. An export
+    /// holds no optimizer state, so it predicts but does not resume.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exported_from: Option<String>,
 }
 
 impl RunState {
@@ -85,10 +95,12 @@ impl RunState {
             data_description: "built in code".into(),
             skeleton,
             fps,
+            root: RootMotion::Absolute,
             normalizer,
             epoch: 0,
             plateau: Plateau::new(0.0, 0.0, 1),
             checksums: BTreeMap::new(),
+            exported_from: None,
         }
     }
 
@@ -285,6 +297,42 @@ impl RunDir {
         Ok(bytes)
     }
 
+    /// Writes the last epoch of this run to `to` as a folder that only predicts: `run.json` and
+    /// the weights, stored as f16 when `half` (half the bytes; each weight keeps 11 significant
+    /// bits, which moves a rollout far less than the model's own error), and no optimizer state.
+    pub fn export(&self, to: &RunDir, half: bool) -> Result<RunState> {
+        let context = || self.path.display().to_string();
+        let state = self
+            .state()?
+            .ok_or_else(|| Error::invalid(context(), "holds no run (no run.json)"))?;
+        if state.epoch == 0 {
+            return Err(Error::invalid(context(), "has no finished epoch yet"));
+        }
+        let mut weights = self.read(&state, "model")?;
+        if half {
+            weights = weights_to_f16(weights)?;
+        }
+        to.create()?;
+        let mut out = state;
+        out.checksums.clear();
+        out.exported_from = Some(format!(
+            "{} ({})",
+            self.path.display(),
+            if half {
+                "weights as f16"
+            } else {
+                "weights as saved"
+            }
+        ));
+        let path = to.weights("model", out.epoch);
+        write_atomically(&path, &weights)?;
+        out.checksums.insert(file_name(&path), sha256_hex(&weights));
+        let json = serde_json::to_string_pretty(&out)
+            .map_err(|e| Error::invalid("run.json", e.to_string()))?;
+        write_atomically(&to.file("run.json"), json.as_bytes())?;
+        Ok(out)
+    }
+
     /// The epoch log, cut back to the first `epochs` lines (lines of an epoch that crashed before
     /// its checkpoint are dropped on resume), then `line` appended.
     pub fn log(&self, epochs: usize, line: &serde_json::Value) -> Result<()> {
@@ -304,6 +352,33 @@ impl RunDir {
         text.push('\n');
         write_atomically(&path, text.as_bytes())
     }
+}
+
+/// Burnpack weights with every f32 tensor stored as f16 (loading casts them back, see
+/// [`crate::train::fit::weights_from_bytes`]).
+fn weights_to_f16(bytes: Vec<u8>) -> Result<Vec<u8>> {
+    let bad = |e: burn_pack::Error| Error::invalid("model weights", e.to_string());
+    let tensors = burn_pack::Reader::from_bytes(Bytes::from_bytes_vec(bytes))
+        .and_then(burn_pack::Reader::into_tensors)
+        .map_err(bad)?;
+    let mut halved = Vec::with_capacity(tensors.len());
+    for tensor in tensors {
+        let (name, dtype, shape, id, data) = tensor.into_parts().map_err(bad)?;
+        let tensor = if dtype == DType::F32 {
+            let half: Vec<u8> = data
+                .chunks_exact(4)
+                .flat_map(|b| {
+                    half::f16::from_f32(f32::from_le_bytes([b[0], b[1], b[2], b[3]])).to_le_bytes()
+                })
+                .collect();
+            burn_pack::Tensor::new(name, DType::F16, shape, id, Bytes::from_bytes_vec(half))
+        } else {
+            burn_pack::Tensor::new(name, dtype, shape, id, data)
+        };
+        halved.push(tensor);
+    }
+    let bytes = burn_pack::Writer::new(halved).into_bytes().map_err(bad)?;
+    Ok(bytes.to_vec())
 }
 
 fn file_name(path: &Path) -> String {

@@ -8,7 +8,7 @@ use ndarray::{Array2, s};
 use crate::dataset::numpy_random::RandomState;
 use crate::dataset::{DataSpec, DatasetKind, H36M_TRAIN_SUBJECTS};
 use crate::error::{Error, Result};
-use crate::features::{Normalizer, Scaling};
+use crate::features::{Normalizer, RootMotion, Scaling};
 use crate::skeleton::Skeleton;
 
 /// Share of each clip (Human3.6M, CMU) or of the files (BVH) held out for validation.
@@ -35,7 +35,11 @@ pub struct TrainData {
     pub skeleton: Arc<Skeleton>,
     /// Frame rate after resampling.
     pub fps: f64,
-    /// Statistics of the training frames.
+    /// How the root's horizontal position is given to the model: as steps for BVH takes, which
+    /// each start somewhere else in the room; as recorded for the exp-map datasets (their
+    /// protocols do so).
+    pub root: RootMotion,
+    /// Statistics of the training frames (encoded by `root`).
     pub normalizer: Normalizer,
     /// Training clips, `[frames, features]`.
     pub train: Vec<Array2<f32>>,
@@ -84,15 +88,20 @@ impl TrainData {
         let skipped = motions.iter().filter(|m| !fits(m)).count();
         motions.retain(fits);
 
+        let root = match spec.kind {
+            DatasetKind::Bvh => RootMotion::Velocity,
+            _ => RootMotion::Absolute,
+        };
         let (train_frames, valid_frames): (Vec<Array2<f64>>, Vec<Array2<f64>>) = match spec.kind {
             DatasetKind::Bvh => {
                 let valid = bvh_validation(motions.len(), seed);
                 let (mut t, mut v) = (Vec::new(), Vec::new());
                 for (i, m) in motions.into_iter().enumerate() {
+                    let frames = root.encode(&m.skeleton, m.frames.view());
                     if valid.contains(&i) {
-                        v.push(m.frames)
+                        v.push(frames)
                     } else {
-                        t.push(m.frames)
+                        t.push(frames)
                     }
                 }
                 (t, v)
@@ -118,13 +127,18 @@ impl TrainData {
         };
         let (train, valid) = (features(&train_frames)?, features(&valid_frames)?);
         let description = format!(
-            "{} ({:?}), {} training and {} validation clips at {rate} fps, {} features of {}{}",
+            "{} ({:?}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}",
             spec.dir.display(),
             spec.kind,
             train.len(),
             valid.len(),
             normalizer.feature_dim(),
             normalizer.frame_dim(),
+            if root == RootMotion::Velocity {
+                ", root x/z as steps"
+            } else {
+                ""
+            },
             if skipped > 0 {
                 format!("; {skipped} clips with another channel layout or rate skipped")
             } else {
@@ -134,6 +148,7 @@ impl TrainData {
         Ok(TrainData {
             skeleton,
             fps: rate,
+            root,
             normalizer,
             train,
             valid,

@@ -76,7 +76,9 @@ pub fn load_trained<M: Module>(run: &RunDir, kind: &str, data: &TrainData, model
     let state = run.state()?.ok_or_else(|| {
         Error::invalid(run.path.display().to_string(), "holds no run (no run.json)")
     })?;
-    if !state.skeleton.same_layout(&data.skeleton) || state.normalizer.kept != data.normalizer.kept
+    if !state.skeleton.same_layout(&data.skeleton)
+        || state.normalizer.kept != data.normalizer.kept
+        || state.root != data.root
     {
         return Err(Error::invalid(
             run.path.display().to_string(),
@@ -98,12 +100,22 @@ pub fn load_trained<M: Module>(run: &RunDir, kind: &str, data: &TrainData, model
 /// The weights `run` saved after its last finished epoch (checksum verified), loaded into `model`.
 pub fn load_weights<M: Module>(run: &RunDir, state: &RunState, model: M) -> Result<M> {
     let bytes = run.read(state, "model")?;
+    weights_from_bytes(
+        bytes,
+        &run.path.join("run.json").display().to_string(),
+        model,
+    )
+}
+
+/// Loads burnpack weights `bytes`, f32 or f16 ([`crate::train::checkpoint::RunDir::export`]),
+/// into `model`; `context` names their `run.json` in errors.
+pub fn weights_from_bytes<M: Module>(bytes: Vec<u8>, context: &str, model: M) -> Result<M> {
     // A model's parameters are still lazy here: refuse a config that claims more of them than the
-    // file can hold before anything of that size is allocated.
+    // file can hold, even at two bytes each, before anything of that size is allocated.
     let params = model.num_params();
-    if params.saturating_mul(4) > bytes.len() {
+    if params.saturating_mul(2) > bytes.len() {
         return Err(Error::invalid(
-            run.path.join("run.json").display().to_string(),
+            context,
             format!(
                 "model_config describes {params} parameters but the weights file holds {} bytes: \
                  run.json does not belong to these weights",
@@ -111,8 +123,9 @@ pub fn load_weights<M: Module>(run: &RunDir, state: &RunState, model: M) -> Resu
             ),
         ));
     }
-    // Cast to the module's float type: a tensor stored as another type (an edited or foreign file)
-    // would otherwise make burn panic while loading it (found by fuzz/model_file).
+    // Cast to the module's float type: f16 weights of an exported run load as f32, and a tensor
+    // stored as another type (an edited or foreign file) would otherwise make burn panic while
+    // loading it (found by fuzz/model_file).
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
         .map_err(record_error("model weights"))?
         .cast_to_module_dtype();
@@ -194,7 +207,9 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
     let mut state = match run.state()? {
         Some(s) => {
             // A model only understands frames laid out like those it was trained on.
-            if !s.skeleton.same_layout(&data.skeleton) || s.normalizer.kept != data.normalizer.kept
+            if !s.skeleton.same_layout(&data.skeleton)
+                || s.normalizer.kept != data.normalizer.kept
+                || s.root != data.root
             {
                 return Err(Error::invalid(
                     run.path.display().to_string(),
@@ -214,6 +229,15 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
                     "holds a run with another model or config: choose another --out to start anew",
                 ));
             }
+            if let Some(from) = &s.exported_from {
+                return Err(Error::invalid(
+                    run.path.display().to_string(),
+                    format!(
+                        "is an export of {from} for prediction, without optimizer state: resume \
+                         the run it was exported from, or choose another --out"
+                    ),
+                ));
+            }
             model = load_weights(run, &s, model)?;
             let moments = Bytes::from_bytes_vec(run.read(&s, "optimizer")?);
             optim = optim
@@ -231,10 +255,12 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
             data_description: data.description.clone(),
             skeleton: (*data.skeleton).clone(),
             fps: data.fps,
+            root: data.root,
             normalizer: data.normalizer.clone(),
             epoch: 0,
             plateau: Plateau::new(train.learning_rate, train.layer_dropout, train.patience),
             checksums: Default::default(),
+            exported_from: None,
         },
     };
     if state.epoch == 0 {
@@ -316,7 +342,7 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::features::{Normalizer, Scaling};
+    use crate::features::{Normalizer, RootMotion, Scaling};
     use crate::model::dae::{Dae, DaeConfig};
     use crate::model::lstm::tests::seeded;
     use crate::skeleton::Skeleton;
@@ -334,6 +360,7 @@ mod tests {
             train: vec![],
             valid: vec![],
             description: "constructed".into(),
+            root: RootMotion::Absolute,
             normalizer: normalizer.clone(),
         };
         let dim = normalizer.feature_dim();
@@ -351,10 +378,12 @@ mod tests {
             data_description: String::new(),
             skeleton: Skeleton::h36m(),
             fps: 25.0,
+            root: RootMotion::Absolute,
             normalizer,
             epoch: 1,
             plateau: Plateau::new(1e-3, 0.0, 2),
             checksums: Default::default(),
+            exported_from: None,
         };
         let dir = std::env::temp_dir().join(format!("daelstm-fit-{}", std::process::id()));
         let run = RunDir::new(&dir);
@@ -384,6 +413,7 @@ mod tests {
             train: vec![features.clone()],
             valid: vec![features],
             description: "constructed".into(),
+            root: RootMotion::Absolute,
             normalizer: normalizer.clone(),
         };
         let dim = normalizer.feature_dim();
