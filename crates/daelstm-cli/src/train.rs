@@ -76,6 +76,11 @@ pub struct TrainArgs {
     /// DAE-LSTM: take the LSTM from this finished `--model lstm3lr` run.
     #[arg(long)]
     from_lstm: Option<PathBuf>,
+    /// LSTM-3LR / DAE-LSTM: predict each pose as a change of the one before (Martinez et al.'s
+    /// residual connection; not in the paper). The untrained model is then zero velocity, which
+    /// short trainings on a CPU would otherwise not reach.
+    #[arg(long)]
+    residual: bool,
     /// Frames per training window of LSTM-3LR / ERD.
     #[arg(long)]
     window: Option<usize>,
@@ -168,6 +173,9 @@ impl Progress for Bars {
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
+    if args.residual && !matches!(args.model, ModelKind::Lstm3lr | ModelKind::DaeLstm) {
+        bail!("--residual applies to --model lstm3lr and dae-lstm");
+    }
     let spec: DataSpec = args.data.parse()?;
     // Command-line overrides apply to every recipe a model uses.
     let apply = |mut t: TrainConfig, epochs: Option<usize>| {
@@ -240,7 +248,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
             train_dae(&job, &DaeConfig::new(features).with_hidden(hidden), bars)?;
         }
         ModelKind::Lstm3lr => {
-            let config = Lstm3Config::new(features).with_hidden(rnn_hidden);
+            let config = Lstm3Config::new(features)
+                .with_hidden(rnn_hidden)
+                .with_residual(args.residual);
             device.seed(train.seed as u64);
             let id = ModelId {
                 kind: "lstm3lr",
@@ -263,7 +273,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 from_dae: args.from_dae.clone(),
                 from_lstm: args.from_lstm.clone(),
             };
-            let lstm = Lstm3Config::new(features).with_hidden(rnn_hidden);
+            let lstm = Lstm3Config::new(features)
+                .with_hidden(rnn_hidden)
+                .with_residual(args.residual);
             let dae = DaeConfig::new(features).with_hidden(args.dae_hidden.unwrap_or(dae_width));
             train_dae_lstm(&job, &recipe, &DaeLstmConfig::new(lstm, dae), bars)?;
         }

@@ -93,9 +93,10 @@ impl DaeLstm {
     ) -> (Tensor<1>, GradientsParams) {
         let (seen, target) = split_next_pose(clean.clone());
         let seen = add_noise(seen, input_noise);
+        let fed = seen.clone();
         let layers = self.lstm.layers();
         bptt::train_step(self, layers, self.lstm.dropout_rate(), seen, |top| {
-            let predicted = self.lstm.output().forward(top);
+            let predicted = self.lstm.read_out(top, fed);
             let [batch, time, features] = predicted.dims();
             let flat = predicted.reshape([batch * time, features]);
             let filtered = self.dae.forward(flat).reshape([batch, time, features]);

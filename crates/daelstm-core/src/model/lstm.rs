@@ -24,6 +24,12 @@ pub struct Lstm3Config {
     /// Stacked LSTM layers (the paper: 3).
     #[config(default = 3)]
     pub layers: usize,
+    /// Predict the change from the input pose instead of the pose itself: Martinez et al.'s
+    /// residual connection, with the read-out starting at zero, so that the untrained model
+    /// repeats its input (zero velocity) and a short training starts from the baseline instead of
+    /// far below it. Not in the paper.
+    #[config(default = false)]
+    pub residual: bool,
 }
 
 impl Lstm3Config {
@@ -31,8 +37,16 @@ impl Lstm3Config {
     pub fn init(&self, device: &Device) -> Lstm3 {
         Lstm3 {
             layers: stacked_lstm(self.features, self.hidden, self.layers, device),
-            output: LinearConfig::new(self.hidden, self.features).init(device),
+            // A residual model starts as zero velocity exactly: its read-out starts at zero.
+            output: if self.residual {
+                LinearConfig::new(self.hidden, self.features)
+                    .with_initializer(burn::nn::Initializer::Zeros)
+                    .init(device)
+            } else {
+                LinearConfig::new(self.hidden, self.features).init(device)
+            },
             dropout: dropout(0.0),
+            residual: self.residual,
         }
     }
 }
@@ -53,6 +67,8 @@ pub struct Lstm3 {
     output: Linear,
     /// On every layer's output, in training only.
     dropout: Dropout,
+    /// See [`Lstm3Config::residual`].
+    residual: bool,
 }
 
 impl LayerDropout for Lstm3 {
@@ -66,8 +82,23 @@ impl Lstm3 {
     /// `None`). Output `[batch, time, features]`: the prediction at `t` is for frame `t + 1`. Also
     /// returns the state after the last frame.
     pub fn forward(&self, poses: Tensor<3>, state: Option<Lstm3State>) -> (Tensor<3>, Lstm3State) {
-        let (hidden, state) = forward_stack(&self.layers, &self.dropout, poses, state);
-        (self.output.forward(hidden), state)
+        let (hidden, state) = forward_stack(&self.layers, &self.dropout, poses.clone(), state);
+        (self.read_out(hidden, poses), state)
+    }
+
+    /// The predicted next poses from the top layer's hidden states and the poses that were fed in.
+    pub(crate) fn read_out(&self, top: Tensor<3>, poses: Tensor<3>) -> Tensor<3> {
+        let change = self.output.forward(top);
+        if self.residual {
+            change + poses
+        } else {
+            change
+        }
+    }
+
+    /// Whether the model predicts changes of the input pose ([`Lstm3Config::residual`]).
+    pub fn residual(&self) -> bool {
+        self.residual
     }
 
     /// One frame `[batch, features]`: predicts the next one and returns the updated state. A
@@ -94,8 +125,9 @@ impl Lstm3 {
     ) -> (Tensor<1>, GradientsParams) {
         let (seen, target) = split_next_pose(poses);
         let seen = add_noise(seen, input_noise);
+        let fed = seen.clone();
         bptt::train_step(self, &self.layers, self.dropout_rate(), seen, |top| {
-            squared_error(self.output.forward(top), target)
+            squared_error(self.read_out(top, fed), target)
         })
     }
 
@@ -365,11 +397,18 @@ pub(crate) mod tests {
     /// times as much: the tolerance is looser than the gradients'.)
     #[test]
     fn training_steps_match_the_autodiff_graph() {
+        for residual in [false, true] {
+            training_steps_match(residual);
+        }
+    }
+
+    fn training_steps_match(residual: bool) {
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 17);
         let model = Lstm3Config::new(6)
             .with_hidden(24)
             .with_layers(3)
+            .with_residual(residual)
             .init(&device);
         let lr = 1e-3;
         let data = sinusoids(4, 20, 6, &device);
@@ -397,12 +436,34 @@ pub(crate) mod tests {
             losses
         };
         let (hand, graph) = (run(true), run(false));
-        eprintln!("hand-written {hand:?}\ngraph        {graph:?}");
+        eprintln!("residual {residual}: hand-written {hand:?}\ngraph        {graph:?}");
         for (a, b) in hand.iter().zip(&graph) {
             // Measured: at most 1.2e-4 apart.
             assert!(((a - b) / b).abs() < 1e-3, "losses {hand:?} vs {graph:?}");
         }
         assert!(hand[5] < hand[0], "training lowers the loss: {hand:?}");
+    }
+
+    /// Untrained, the residual model repeats its input (zero velocity); the plain one does not.
+    #[test]
+    fn a_residual_model_starts_near_zero_velocity() {
+        let device = Device::flex();
+        let _rng = seeded(&device, 11);
+        let data = sinusoids(8, 30, 6, &device);
+        let zero_velocity = zero_velocity_loss(data.clone());
+        let loss = |residual: bool| -> f32 {
+            let model = Lstm3Config::new(6)
+                .with_hidden(32)
+                .with_residual(residual)
+                .init(&device);
+            model.loss(data.clone()).into_scalar()
+        };
+        let (plain, residual) = (loss(false), loss(true));
+        eprintln!(
+            "untrained: plain {plain:.4}, residual {residual:.4}, zero-velocity {zero_velocity:.4}"
+        );
+        assert!((residual - zero_velocity).abs() < 1e-6 * zero_velocity.max(1.0));
+        assert!(plain > 2.0 * zero_velocity, "{plain} vs {zero_velocity}");
     }
 
     #[test]

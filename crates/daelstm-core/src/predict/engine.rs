@@ -736,6 +736,8 @@ pub struct Engine {
     pre: Vec<Dense>,
     lstm: Vec<LstmLayer>,
     post: Vec<Dense>,
+    /// Whether the first read-out layer's output is added to the input pose.
+    residual: bool,
     kernel: Kernel,
     precision: Precision,
 }
@@ -750,6 +752,11 @@ impl Engine {
 
     /// [`Self::from_model`] with the weight matrices stored in `precision`.
     pub fn from_model_with(model: &SequenceModel, precision: Precision) -> Engine {
+        let residual = match model {
+            SequenceModel::Lstm3(m) => m.residual(),
+            SequenceModel::DaeLstm(m) => m.lstm.residual(),
+            SequenceModel::Erd(_) => false,
+        };
         let (pre, lstm, post) = match model {
             SequenceModel::Lstm3(m) => (
                 vec![],
@@ -803,6 +810,7 @@ impl Engine {
             pre,
             lstm,
             post,
+            residual,
             kernel: Kernel::detect(),
             precision: Precision::F32,
         }
@@ -903,6 +911,14 @@ impl Engine {
         for (k, dense) in self.post.iter().enumerate() {
             dense.forward(self.kernel, &post[k], batch, scratch);
             let rows = dense.outputs();
+            if k == 0 && self.residual {
+                // The read-out predicts the change from the input pose (`Lstm3Config::residual`).
+                for (b, pose) in input.chunks_exact(self.features).enumerate() {
+                    for (o, &x) in pose.iter().enumerate() {
+                        scratch[o * batch + b] += x;
+                    }
+                }
+            }
             if k == last {
                 scatter(scratch, rows, batch, output, rows, 0);
             } else {
@@ -1057,7 +1073,27 @@ mod tests {
                     .init(device),
                 ),
             ),
+            (
+                "residual DAE-LSTM",
+                SequenceModel::DaeLstm(residual_dae_lstm(device)),
+            ),
         ]
+    }
+
+    /// A residual DAE-LSTM with random weights everywhere: its read-out, which starts at zero
+    /// (`Lstm3Config::residual`), taken from a plain one.
+    fn residual_dae_lstm(device: &Device) -> crate::model::dae_lstm::DaeLstm {
+        let config = |residual| {
+            DaeLstmConfig::new(
+                Lstm3Config::new(FEATURES)
+                    .with_hidden(100)
+                    .with_residual(residual),
+                DaeConfig::new(FEATURES).with_hidden(150),
+            )
+        };
+        config(true)
+            .init(device)
+            .load_record(config(false).init(device).into_record())
     }
 
     /// The engine stepped over `poses` (`[batch, time, features]` values): the predictions in the
