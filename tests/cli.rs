@@ -299,6 +299,32 @@ fn demo_predicts_with_the_shipped_model() {
         let len = std::fs::metadata(tmp.join("pictures").join(name)).map_or(0, |m| m.len());
         assert!(len > 1000, "{name}: {len} bytes");
     }
+    // Table 1 on the shipped model, on the clips the demo wrote: the D-AE filter lowers the error.
+    let model = common::root().join("models/cmu131-dae-lstm");
+    let data = format!("bvh:{}", arg(&tmp.join("data")));
+    let o = daelstm(&[
+        "score",
+        "--data",
+        &data,
+        "--model",
+        arg(&model),
+        "--without-filter",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let mean = |prefix: &str| -> f64 {
+        let row = text
+            .lines()
+            .find(|l| l.starts_with(prefix))
+            .unwrap_or_else(|| panic!("no `{prefix}` row in\n{text}"));
+        let v: Vec<f64> = row
+            .split('|')
+            .filter_map(|c| c.trim().parse().ok())
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let (filtered, unfiltered) = (mean("| dae-lstm ("), mean("| dae-lstm without filter ("));
+    assert!(filtered < unfiltered, "{filtered} vs {unfiltered}: {text}");
 }
 
 /// `export` halves the weights, the export predicts what its run does to within f16 rounding, and

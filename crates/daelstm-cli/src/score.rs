@@ -13,6 +13,7 @@ use daelstm_core::dataset::{
 };
 use daelstm_core::io::write_atomically;
 use daelstm_core::predict::predictor::{Model, Precision, Predictor};
+use daelstm_core::predict::{SequenceModel, Trained};
 use daelstm_core::train::data::bvh_validation;
 use daelstm_core::{Motion, Skeleton};
 use daelstm_metrics::baseline::zero_velocity;
@@ -32,6 +33,10 @@ pub struct ScoreArgs {
     /// A trained run folder to score (lstm3lr, erd or dae-lstm); repeat for several.
     #[arg(long)]
     model: Vec<PathBuf>,
+    /// Also score each DAE-LSTM with its D-AE filter off: the same LSTM, its predictions fed
+    /// back unfiltered (the paper's Table 1).
+    #[arg(long)]
+    without_filter: bool,
     /// A baseline to score beside the models.
     #[arg(long, value_enum, default_value_t = Baseline::ZeroVelocity)]
     baseline: Baseline,
@@ -285,19 +290,33 @@ pub fn run(args: ScoreArgs) -> Result<()> {
     let mut models = Vec::new();
     let mut infos = Vec::new();
     for path in &args.model {
-        let model = Model::load(path)?.with_precision(args.precision);
-        let run = model.run();
-        let name = format!("{} ({})", run.model, path.display());
-        infos.push(ModelInfo {
-            name: name.clone(),
-            path: path.display().to_string(),
-            kind: run.model.clone(),
-            epochs: run.epoch,
-            data: run.data.clone(),
-            command: run.command.clone(),
-            config: serde_json::json!({ "model": run.model_config, "train": run.train }),
-        });
-        models.push((name, model));
+        let trained = Trained::load(path)?;
+        let mut variants = vec![(
+            format!("{} ({})", trained.state.model, path.display()),
+            Model::from_trained(&trained),
+        )];
+        if let (true, SequenceModel::DaeLstm(m)) = (args.without_filter, &trained.model) {
+            // Table 1: the same LSTM, its predictions fed back without the D-AE.
+            let lstm = SequenceModel::Lstm3(m.lstm.clone());
+            variants.push((
+                format!("dae-lstm without filter ({})", path.display()),
+                Model::new(trained.state.clone(), &lstm),
+            ));
+        }
+        for (name, model) in variants {
+            let model = model.with_precision(args.precision);
+            let run = model.run();
+            infos.push(ModelInfo {
+                name: name.clone(),
+                path: path.display().to_string(),
+                kind: run.model.clone(),
+                epochs: run.epoch,
+                data: run.data.clone(),
+                command: run.command.clone(),
+                config: serde_json::json!({ "model": run.model_config, "train": run.train }),
+            });
+            models.push((name, model));
+        }
     }
     let long_metrics = args
         .metrics

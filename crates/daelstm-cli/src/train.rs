@@ -250,7 +250,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         ModelKind::Lstm3lr => {
             let config = Lstm3Config::new(features)
                 .with_hidden(rnn_hidden)
-                .with_residual(args.residual);
+                .with_residual(args.residual.then_some(true));
             device.seed(train.seed as u64);
             let id = ModelId {
                 kind: "lstm3lr",
@@ -275,7 +275,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             };
             let lstm = Lstm3Config::new(features)
                 .with_hidden(rnn_hidden)
-                .with_residual(args.residual);
+                .with_residual(args.residual.then_some(true));
             let dae = DaeConfig::new(features).with_hidden(args.dae_hidden.unwrap_or(dae_width));
             train_dae_lstm(&job, &recipe, &DaeLstmConfig::new(lstm, dae), bars)?;
         }

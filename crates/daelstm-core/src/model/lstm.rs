@@ -27,18 +27,19 @@ pub struct Lstm3Config {
     /// Predict the change from the input pose instead of the pose itself: Martinez et al.'s
     /// residual connection, with the read-out starting at zero, so that the untrained model
     /// repeats its input (zero velocity) and a short training starts from the baseline instead of
-    /// far below it. Not in the paper.
-    #[config(default = false)]
-    pub residual: bool,
+    /// far below it. Not in the paper. An `Option` so that configs saved before it existed load
+    /// (as `None`: not residual).
+    pub residual: Option<bool>,
 }
 
 impl Lstm3Config {
     /// An LSTM-3LR with fresh weights on `device`.
     pub fn init(&self, device: &Device) -> Lstm3 {
+        let residual = self.residual == Some(true);
         Lstm3 {
             layers: stacked_lstm(self.features, self.hidden, self.layers, device),
             // A residual model starts as zero velocity exactly: its read-out starts at zero.
-            output: if self.residual {
+            output: if residual {
                 LinearConfig::new(self.hidden, self.features)
                     .with_initializer(burn::nn::Initializer::Zeros)
                     .init(device)
@@ -46,7 +47,7 @@ impl Lstm3Config {
                 LinearConfig::new(self.hidden, self.features).init(device)
             },
             dropout: dropout(0.0),
-            residual: self.residual,
+            residual,
         }
     }
 }
@@ -408,7 +409,7 @@ pub(crate) mod tests {
         let model = Lstm3Config::new(6)
             .with_hidden(24)
             .with_layers(3)
-            .with_residual(residual)
+            .with_residual(Some(residual))
             .init(&device);
         let lr = 1e-3;
         let data = sinusoids(4, 20, 6, &device);
@@ -454,7 +455,7 @@ pub(crate) mod tests {
         let loss = |residual: bool| -> f32 {
             let model = Lstm3Config::new(6)
                 .with_hidden(32)
-                .with_residual(residual)
+                .with_residual(Some(residual))
                 .init(&device);
             model.loss(data.clone()).into_scalar()
         };

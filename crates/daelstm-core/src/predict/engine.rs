@@ -1087,7 +1087,7 @@ mod tests {
             DaeLstmConfig::new(
                 Lstm3Config::new(FEATURES)
                     .with_hidden(100)
-                    .with_residual(residual),
+                    .with_residual(Some(residual)),
                 DaeConfig::new(FEATURES).with_hidden(150),
             )
         };
