@@ -84,6 +84,16 @@ pub struct TrainArgs {
     /// Frames per training window of LSTM-3LR / ERD.
     #[arg(long)]
     window: Option<usize>,
+    /// Noise curriculum, comma-separated standard deviations in equal shares of the epochs: the
+    /// D-AE's (default 0.01,0.05,0.1; a DAE-LSTM's pre-trained D-AE too) or an LSTM-3LR / ERD's
+    /// input noise (default 0,0.005,0.01,0.02,0.03). `0` for none. Fig. 2 compares D-AEs trained
+    /// without noise, with noise only, and with noise and joint dropout.
+    #[arg(long, value_delimiter = ',')]
+    noise: Option<Vec<f64>>,
+    /// D-AE joint-dropout curriculum, comma-separated rates (default: 0.01,0.02,0.04,0.08,0.1;
+    /// `0` for none).
+    #[arg(long, value_delimiter = ',')]
+    joint_dropout: Option<Vec<f64>>,
     /// Initial rate of the dropout between layers (the paper: 0.5), halved on plateaus.
     #[arg(long)]
     layer_dropout: Option<f64>,
@@ -190,10 +200,23 @@ pub fn run(args: TrainArgs) -> Result<()> {
         t.layer_dropout = args.layer_dropout.unwrap_or(t.layer_dropout);
         t
     };
+    // A D-AE's curricula (a DAE-LSTM's pre-training D-AE's too), or an LSTM-3LR / ERD's input
+    // noise.
+    let curricula = |mut t: TrainConfig| {
+        t.noise = args.noise.clone().unwrap_or(t.noise);
+        t.dropout = args.joint_dropout.clone().unwrap_or(t.dropout);
+        t
+    };
+    if args.joint_dropout.is_some() && !matches!(args.model, ModelKind::Dae | ModelKind::DaeLstm) {
+        bail!("--joint-dropout applies to --model dae and dae-lstm");
+    }
     let train = match args.model {
-        ModelKind::Dae => apply(TrainConfig::dae_paper(), args.epochs),
+        ModelKind::Dae => curricula(apply(TrainConfig::dae_paper(), args.epochs)),
         ModelKind::Classifier => apply(classifier::recipe(), args.epochs),
-        _ => apply(TrainConfig::sequence_paper(), args.epochs),
+        ModelKind::Lstm3lr | ModelKind::Erd => {
+            curricula(apply(TrainConfig::sequence_paper(), args.epochs))
+        }
+        ModelKind::DaeLstm => apply(TrainConfig::sequence_paper(), args.epochs),
     };
     let labelled = match args.model {
         ModelKind::Classifier => Some(LabelledData::load(&spec, args.fps)?),
@@ -262,7 +285,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         ModelKind::DaeLstm => {
             let paper_recipe = DaeLstmRecipe::paper();
             let recipe = DaeLstmRecipe {
-                dae: apply(paper_recipe.dae, args.epochs),
+                dae: curricula(apply(paper_recipe.dae, args.epochs)),
                 lstm: apply(paper_recipe.lstm, args.epochs),
                 // Fine-tuning keeps the paper's own rate and no layer dropout.
                 finetune: TrainConfig {
