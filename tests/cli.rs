@@ -30,6 +30,14 @@ fn predict(models: &[&Path], seed: &str, out: &Path, options: &str) -> Output {
     daelstm(&args)
 }
 
+/// The numbers of every markdown table row of `text` that starts with `prefix`, row by row.
+fn table_rows(text: &str, prefix: &str) -> Vec<Vec<f64>> {
+    text.lines()
+        .filter(|l| l.starts_with(prefix))
+        .map(|l| l.split('|').filter_map(|c| c.trim().parse().ok()).collect())
+        .collect()
+}
+
 /// Loads a BVH file this project wrote and checks its length and skeleton against `like`'s.
 fn check_bvh(path: &Path, frames: usize, like: &daelstm_core::Skeleton) {
     let m = load_bvh(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -264,18 +272,10 @@ fn demo_predicts_with_the_shipped_model() {
     let out = stdout(&o);
     assert!(out.contains("models/cmu131-dae-lstm (shipped)"), "{out}");
     // `| model | 0.5 s | 1 s | 2 s | ...` rows of the error table, then of the energy table.
-    let rows = |name: &str| -> Vec<Vec<f64>> {
-        out.lines()
-            .filter(|l| l.starts_with(&format!("| {name} |")))
-            .map(|l| {
-                l.split('|')
-                    .skip(2)
-                    .filter_map(|c| c.trim().parse().ok())
-                    .collect()
-            })
-            .collect()
-    };
-    let (model, frozen) = (rows("DAE-LSTM"), rows("zero-velocity"));
+    let (model, frozen) = (
+        table_rows(&out, "| DAE-LSTM |"),
+        table_rows(&out, "| zero-velocity |"),
+    );
     assert_eq!((model.len(), frozen.len()), (2, 2), "{out}");
     assert!(model[0][2] < frozen[0][2], "error at 2 s: {out}");
     assert!(model[1][0] > 0.2 && frozen[1][0] == 0.0, "energy: {out}");
@@ -313,14 +313,10 @@ fn demo_predicts_with_the_shipped_model() {
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     let mean = |prefix: &str| -> f64 {
-        let row = text
-            .lines()
-            .find(|l| l.starts_with(prefix))
+        let rows = table_rows(&text, prefix);
+        let v = rows
+            .first()
             .unwrap_or_else(|| panic!("no `{prefix}` row in\n{text}"));
-        let v: Vec<f64> = row
-            .split('|')
-            .filter_map(|c| c.trim().parse().ok())
-            .collect();
         v.iter().sum::<f64>() / v.len() as f64
     };
     let (filtered, unfiltered) = (mean("| dae-lstm ("), mean("| dae-lstm without filter ("));
@@ -693,16 +689,15 @@ fn score_rolls_out_a_trained_model() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
-    let row = text
-        .lines()
-        .find(|l| l.starts_with("| lstm3lr ("))
+    let rows = table_rows(&text, "| lstm3lr (");
+    let numbers = rows
+        .first()
         .unwrap_or_else(|| panic!("no model row in\n{text}"));
-    let numbers: Vec<f64> = row
-        .split('|')
-        .filter_map(|c| c.trim().parse().ok())
-        .collect();
-    assert_eq!(numbers.len(), 6, "{row}");
-    assert!(numbers.iter().all(|v| v.is_finite() && *v > 0.0), "{row}");
+    assert_eq!(numbers.len(), 6, "{numbers:?}");
+    assert!(
+        numbers.iter().all(|v| v.is_finite() && *v > 0.0),
+        "{numbers:?}"
+    );
     assert!(text.contains("| zero-velocity | 0.39 | 0.68 |"), "{text}");
 
     // A Human3.6M test window, predicted into BVH (Euler, for Blender), exp-map text and CSV.
