@@ -21,6 +21,8 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::{Distribution, TensorData};
 
+use super::panels::Panels;
+
 /// Whether [`train_step`] should be used on `device`: on burn's CPU backend it is several times
 /// faster than the autodiff graph; on a GPU the graph stays on the device and is used instead.
 /// `DAELSTM_GRAPH_BACKWARD=1` forces the graph everywhere (to compare the two).
@@ -40,6 +42,8 @@ struct Packed {
     wh: Vec<f32>,
     /// `[4 hidden]`: the input and the hidden transform's biases summed.
     bias: Vec<f32>,
+    /// `wh` and its transpose packed for the per-step products (on CPUs with AVX-512).
+    recurrent: Option<(Panels, Panels)>,
 }
 
 fn values<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
@@ -91,12 +95,14 @@ impl Packed {
                 }
             }
         }
+        let recurrent = Panels::new(&wh, hidden, g4, false).zip(Panels::new(&wh, g4, hidden, true));
         Packed {
             inputs,
             hidden,
             wx,
             wh,
             bias,
+            recurrent,
         }
     }
 }
@@ -230,7 +236,10 @@ fn layer_forward(w: &Packed, x: Vec<f32>, time: usize, batch: usize) -> LayerTap
         let g = &mut gates[t * batch * g4..(t + 1) * batch * g4];
         if t > 0 {
             let h_prev = &h[(t - 1) * step..t * step];
-            matmul(batch, g4, hid, h_prev, false, &w.wh, false, g, true);
+            match &w.recurrent {
+                Some((wh, _)) => wh.mul(batch, h_prev, g, true),
+                None => matmul(batch, g4, hid, h_prev, false, &w.wh, false, g, true),
+            }
         }
         let (c_done, c_now) = c.split_at_mut(t * step);
         let c_prev = (t > 0).then(|| &c_done[(t - 1) * step..]);
@@ -335,7 +344,10 @@ fn layer_backward(
         }
         if t > 0 {
             // dh_{t-1} = dz_t W_h^T
-            matmul(batch, hid, g4, dz, false, &w.wh, true, &mut dh_next, false);
+            match &w.recurrent {
+                Some((_, wh_t)) => wh_t.mul(batch, dz, &mut dh_next, false),
+                None => matmul(batch, hid, g4, dz, false, &w.wh, true, &mut dh_next, false),
+            }
         }
     }
     let dz = &tape.gates;
