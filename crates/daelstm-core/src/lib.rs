@@ -15,6 +15,7 @@ pub mod fk;
 pub mod io;
 pub mod model;
 pub mod motion;
+mod panels;
 pub mod predict;
 pub mod rotation;
 pub mod skeleton;

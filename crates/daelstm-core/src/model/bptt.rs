@@ -21,7 +21,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::{Distribution, TensorData};
 
-use super::panels::Panels;
+use crate::panels::Panels;
 
 /// Whether [`train_step`] should be used on `device`: on burn's CPU backend it is several times
 /// faster than the autodiff graph; on a GPU the graph stays on the device and is used instead.

@@ -52,8 +52,11 @@ use burn::nn::{Linear, Lstm};
 use burn::prelude::*;
 use rayon::prelude::*;
 
+use std::sync::OnceLock;
+
 use super::SequenceModel;
 use crate::error::{Error, Result};
+use crate::panels::Panels;
 
 /// Lanes of the vector accumulators; rows are padded to a multiple of this.
 const LANES: usize = 8;
@@ -67,6 +70,11 @@ const TILE_BATCH: usize = 2;
 /// Multiply-adds below which a layer runs on the calling thread: splitting smaller layers costs
 /// more in wake-ups than it saves.
 const PARALLEL_WORK: usize = 1 << 16;
+
+/// Batches from which layers multiply through [`Panels`] (bound by arithmetic, where the panel
+/// tile does three times the multiply-adds per load) rather than the row tile (bound by streaming
+/// the weights, as at batch 1).
+const PANEL_BATCH: usize = 4;
 
 /// `n` rounded up to a whole number of lanes.
 fn padded(n: usize) -> usize {
@@ -210,6 +218,20 @@ impl Weights {
         };
     }
 
+    /// The matrix as f32 (bf16 widened).
+    fn to_f32(&self) -> Vec<f32> {
+        match self {
+            Weights::F32(w) => w.clone(),
+            Weights::Bf16(w) => w.iter().map(|v| v.widen()).collect(),
+        }
+    }
+
+    /// Packed into column panels as the transposed matrix, `[stride, rows]` (`None` without
+    /// AVX-512).
+    fn panels(&self, rows: usize, stride: usize) -> Option<Panels> {
+        Panels::new(&self.to_f32(), stride, rows, true)
+    }
+
     /// Bytes of storage.
     fn bytes(&self) -> usize {
         match self {
@@ -264,6 +286,8 @@ struct Dense {
     /// `[outputs]`.
     bias: Vec<f32>,
     relu: bool,
+    /// `weights` packed for batches of [`PANEL_BATCH`] and more, made with the first such state.
+    panels: OnceLock<Option<Panels>>,
 }
 
 impl Dense {
@@ -289,6 +313,7 @@ impl Dense {
             weights: Weights::F32(weights),
             bias,
             relu,
+            panels: OnceLock::new(),
         }
     }
 
@@ -296,10 +321,22 @@ impl Dense {
         self.bias.len()
     }
 
-    /// `out[o * batch + b]` = the layer's output `o` for input row `b` of `x` (`[batch, stride]`).
-    fn forward(&self, kernel: Kernel, x: &[f32], batch: usize, out: &mut [f32]) {
+    /// `out[o * batch + b]` = the layer's output `o` for input row `b` of `x` (`[batch, stride]`);
+    /// `wide` is scratch of `[batch, outputs]` for the panel product.
+    fn forward(&self, kernel: Kernel, x: &[f32], batch: usize, out: &mut [f32], wide: &mut [f32]) {
         let rows = self.outputs();
         let out = &mut out[..rows * batch];
+        if let Some(panels) = packed(&self.panels, kernel, batch) {
+            let wide = &mut wide[..batch * rows];
+            panels.mul(batch, &x[..batch * self.stride], wide, false);
+            for (b, w) in wide.chunks_exact(rows).enumerate() {
+                for (o, (&v, &bias)) in w.iter().zip(&self.bias).enumerate() {
+                    let v = v + bias;
+                    out[o * batch + b] = if self.relu { v.max(0.0) } else { v };
+                }
+            }
+            return;
+        }
         let block = block_rows(rows, TILE_ROWS);
         let run = |(k, out): (usize, &mut [f32])| {
             let first = k * block;
@@ -342,6 +379,8 @@ struct LstmLayer {
     weights: Weights,
     /// `[4 * hidden]`, same row order: the input and hidden transforms' biases added.
     bias: Vec<f32>,
+    /// `weights` packed for batches of [`PANEL_BATCH`] and more, made with the first such state.
+    panels: OnceLock<Option<Panels>>,
 }
 
 impl LstmLayer {
@@ -387,6 +426,7 @@ impl LstmLayer {
             stride,
             weights: Weights::F32(weights),
             bias,
+            panels: OnceLock::new(),
         }
     }
 
@@ -406,6 +446,39 @@ impl LstmLayer {
         let units = block_rows(self.hidden, 1);
         let gates = &mut gates[..4 * self.hidden * batch];
         let h_new = &mut h_new[..self.hidden * batch];
+        let work = 4 * self.hidden * self.stride * batch;
+        let (gate_block, unit_block) = (4 * units * batch, units * batch);
+        if let Some(panels) = packed(&self.panels, kernel, batch) {
+            // gates[b * 4 hidden + 4j + q]: gate q of unit j for sequence b.
+            panels.mul(batch, &xh[..batch * self.stride], gates, false);
+            let gates = &*gates;
+            let update = |(k, (cell, h_new)): (usize, (&mut [f32], &mut [f32]))| {
+                let cells = cell
+                    .chunks_exact_mut(batch)
+                    .zip(h_new.chunks_exact_mut(batch));
+                for (u, (cell, h)) in cells.enumerate() {
+                    let j = k * units + u;
+                    let bias = &self.bias[4 * j..4 * j + 4];
+                    for b in 0..batch {
+                        let g = &gates[(b * self.hidden + j) * 4..][..4];
+                        let g = std::array::from_fn(|q| g[q] + bias[q]);
+                        h[b] = cell_update(g, &mut cell[b]);
+                    }
+                }
+            };
+            if work < PARALLEL_WORK {
+                cell.chunks_mut(unit_block)
+                    .zip(h_new.chunks_mut(unit_block))
+                    .enumerate()
+                    .for_each(update);
+            } else {
+                cell.par_chunks_mut(unit_block)
+                    .zip(h_new.par_chunks_mut(unit_block))
+                    .enumerate()
+                    .for_each(update);
+            }
+            return;
+        }
         let run = |(k, ((gates, cell), h_new)): UnitBlock| {
             let first = 4 * k * units;
             let rows = gates.len() / batch;
@@ -427,18 +500,11 @@ impl LstmLayer {
             {
                 let g = &gates[4 * u * batch..][..4 * batch];
                 for b in 0..batch {
-                    let input = sigmoid(g[b]);
-                    let forget = sigmoid(g[batch + b]);
-                    let output = sigmoid(g[2 * batch + b]);
-                    let candidate = g[3 * batch + b].tanh();
-                    let c = forget * cell[b] + input * candidate;
-                    cell[b] = c;
-                    h[b] = output * c.tanh();
+                    let g = std::array::from_fn(|q| g[q * batch + b]);
+                    h[b] = cell_update(g, &mut cell[b]);
                 }
             }
         };
-        let work = 4 * self.hidden * self.stride * batch;
-        let (gate_block, unit_block) = (4 * units * batch, units * batch);
         if work < PARALLEL_WORK {
             gates
                 .chunks_mut(gate_block)
@@ -459,6 +525,24 @@ impl LstmLayer {
 
 fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
+}
+
+/// A layer's panels where a step of `batch` sequences with `kernel` multiplies through them (the
+/// portable kernel never does: it is the plain-Rust reference).
+fn packed(panels: &OnceLock<Option<Panels>>, kernel: Kernel, batch: usize) -> Option<&Panels> {
+    if batch < PANEL_BATCH || kernel == Kernel::Portable {
+        return None;
+    }
+    panels.get().and_then(Option::as_ref)
+}
+
+/// One unit's cell update from its gate pre-activations (input, forget, output, cell): the new
+/// cell in place, the new hidden state returned.
+#[inline(always)]
+fn cell_update(g: [f32; 4], cell: &mut f32) -> f32 {
+    let c = sigmoid(g[1]) * *cell + sigmoid(g[0]) * g[3].tanh();
+    *cell = c;
+    sigmoid(g[2]) * c.tanh()
 }
 
 /// Rows (or LSTM units) per parallel block: about eight blocks per thread, so that a thread slowed
@@ -829,6 +913,12 @@ impl Engine {
         for weights in dense.chain(self.lstm.iter_mut().map(|l| &mut l.weights)) {
             weights.convert(precision);
         }
+        for d in self.pre.iter_mut().chain(&mut self.post) {
+            d.panels = OnceLock::new();
+        }
+        for l in &mut self.lstm {
+            l.panels = OnceLock::new();
+        }
         self.precision = precision;
         self
     }
@@ -868,6 +958,17 @@ impl Engine {
             .max()
             .unwrap_or(0);
         let hidden = self.lstm.iter().map(|l| l.hidden).max().unwrap_or(0);
+        if batch >= PANEL_BATCH && self.kernel != Kernel::Portable {
+            for d in self.pre.iter().chain(&self.post) {
+                d.panels
+                    .get_or_init(|| d.weights.panels(d.outputs(), d.stride));
+            }
+            for l in &self.lstm {
+                l.panels
+                    .get_or_init(|| l.weights.panels(4 * l.hidden, l.stride));
+            }
+        }
+        let panels = packed(&self.lstm[0].panels, self.kernel, batch).is_some();
         EngineState {
             batch,
             pre: self
@@ -891,6 +992,11 @@ impl Engine {
                 .map(|d| vec![0.0; batch * d.stride])
                 .collect(),
             scratch: vec![0.0; rows * batch],
+            wide: if panels {
+                vec![0.0; rows * batch]
+            } else {
+                vec![]
+            },
             h_new: vec![0.0; hidden * batch],
         }
     }
@@ -906,10 +1012,15 @@ impl Engine {
             "output is [batch * features]"
         );
         self.observe(state, input);
-        let EngineState { post, scratch, .. } = state;
+        let EngineState {
+            post,
+            scratch,
+            wide,
+            ..
+        } = state;
         let last = self.post.len() - 1;
         for (k, dense) in self.post.iter().enumerate() {
-            dense.forward(self.kernel, &post[k], batch, scratch);
+            dense.forward(self.kernel, &post[k], batch, scratch, wide);
             let rows = dense.outputs();
             if k == 0 && self.residual {
                 // The read-out predicts the change from the input pose (`Lstm3Config::residual`).
@@ -950,6 +1061,7 @@ impl Engine {
             cell,
             post,
             scratch,
+            wide,
             h_new,
             ..
         } = state;
@@ -960,7 +1072,7 @@ impl Engine {
         } else {
             copy_rows(input, self.features, &mut pre[0], self.pre[0].stride, 0);
             for (k, dense) in self.pre.iter().enumerate() {
-                dense.forward(kernel, &pre[k], batch, scratch);
+                dense.forward(kernel, &pre[k], batch, scratch, wide);
                 let rows = dense.outputs();
                 if k + 1 < self.pre.len() {
                     scatter(
@@ -1007,6 +1119,8 @@ pub struct EngineState {
     post: Vec<Vec<f32>>,
     /// Layer outputs `[rows, batch]` before they are copied where they are read.
     scratch: Vec<f32>,
+    /// Dense layers' panel products `[batch, rows]` (empty below [`PANEL_BATCH`]).
+    wide: Vec<f32>,
     /// A new hidden state `[hidden, batch]`.
     h_new: Vec<f32>,
 }
@@ -1029,6 +1143,7 @@ impl EngineState {
             buffer.fill(0.0);
         }
         self.scratch.fill(0.0);
+        self.wide.fill(0.0);
         self.h_new.fill(0.0);
     }
 }
@@ -1132,7 +1247,7 @@ mod tests {
             assert_eq!(engine.features(), FEATURES);
             // The CPU's best kernel and, where that is another, the portable one.
             for engine in &kernels(&engine) {
-                for batch in [1, 3] {
+                for batch in [1, 3, 9] {
                     let time = 10;
                     let poses = Tensor::<3>::random(
                         [batch, time, FEATURES],
@@ -1189,7 +1304,7 @@ mod tests {
             let engine = Engine::from_model_with(&model, Precision::Bf16);
             assert_eq!(engine.precision(), Precision::Bf16);
             for engine in &kernels(&engine) {
-                for batch in [1, 3] {
+                for batch in [1, 3, 9] {
                     let time = 10;
                     let poses = Tensor::<3>::random(
                         [batch, time, FEATURES],
@@ -1411,7 +1526,10 @@ mod tests {
             let barrier = std::sync::Barrier::new(2);
             rayon::join(|| barrier.wait(), || barrier.wait());
         });
-        for (engine, batch) in [&engine, &bf16].into_iter().flat_map(|e| [(e, 1), (e, 3)]) {
+        for (engine, batch) in [&engine, &bf16]
+            .into_iter()
+            .flat_map(|e| [(e, 1), (e, 3), (e, 16)])
+        {
             let allocations = pool.install(|| {
                 let mut state = engine.state(batch);
                 let input = vec![0.5; batch * FEATURES];

@@ -27,6 +27,7 @@ const PARALLEL_WORK: usize = 1 << 18;
 
 /// A `[k, n]` matrix as `ceil(n / 16)` panels of `[k, 16]`, row-major inside each, the last
 /// panel's missing columns zero.
+#[derive(Clone, Debug)]
 pub(crate) struct Panels {
     k: usize,
     n: usize,
@@ -151,27 +152,41 @@ mod x86 {
         cols: usize,
         accumulate: bool,
     ) {
-        // SAFETY: forwarded to the specialisations, which have the same contract.
+        // SAFETY: forwarded to the specialisation, which has the same contract.
         unsafe {
-            match (rows, count) {
-                (TILE_ROWS, TILE_PANELS) => {
-                    tile_of::<TILE_ROWS, TILE_PANELS>(b, k, a, c, ldc, cols, accumulate)
-                }
-                (TILE_ROWS, 2) => tile_of::<TILE_ROWS, 2>(b, k, a, c, ldc, cols, accumulate),
-                (TILE_ROWS, _) => tile_of::<TILE_ROWS, 1>(b, k, a, c, ldc, cols, accumulate),
-                (_, _) => {
-                    // Fewer than 8 rows left: one row at a time.
-                    for r in 0..rows {
-                        let (a, c) = (a.add(r * k), c.add(r * ldc));
-                        match count {
-                            TILE_PANELS => {
-                                tile_of::<1, TILE_PANELS>(b, k, a, c, ldc, cols, accumulate)
-                            }
-                            2 => tile_of::<1, 2>(b, k, a, c, ldc, cols, accumulate),
-                            _ => tile_of::<1, 1>(b, k, a, c, ldc, cols, accumulate),
-                        }
-                    }
-                }
+            match count {
+                TILE_PANELS => rows_of::<TILE_PANELS>(b, k, a, rows, c, ldc, cols, accumulate),
+                2 => rows_of::<2>(b, k, a, rows, c, ldc, cols, accumulate),
+                _ => rows_of::<1>(b, k, a, rows, c, ldc, cols, accumulate),
+            }
+        }
+    }
+
+    /// [`tile`] for `P` panels, with the row count made a constant.
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn rows_of<const P: usize>(
+        b: &[f32],
+        k: usize,
+        a: *const f32,
+        rows: usize,
+        c: *mut f32,
+        ldc: usize,
+        cols: usize,
+        accumulate: bool,
+    ) {
+        const _: () = assert!(TILE_ROWS == 8);
+        // SAFETY: forwarded, same contract.
+        unsafe {
+            match rows {
+                8 => tile_of::<8, P>(b, k, a, c, ldc, cols, accumulate),
+                7 => tile_of::<7, P>(b, k, a, c, ldc, cols, accumulate),
+                6 => tile_of::<6, P>(b, k, a, c, ldc, cols, accumulate),
+                5 => tile_of::<5, P>(b, k, a, c, ldc, cols, accumulate),
+                4 => tile_of::<4, P>(b, k, a, c, ldc, cols, accumulate),
+                3 => tile_of::<3, P>(b, k, a, c, ldc, cols, accumulate),
+                2 => tile_of::<2, P>(b, k, a, c, ldc, cols, accumulate),
+                _ => tile_of::<1, P>(b, k, a, c, ldc, cols, accumulate),
             }
         }
     }
