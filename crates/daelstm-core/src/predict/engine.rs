@@ -31,6 +31,12 @@
 //!   a `#[target_feature]` function gave 128-bit or scalar code depending on inlining, hence the
 //!   intrinsics.) `DAELSTM_ENGINE_KERNEL=portable` forces it, for comparisons.
 //!
+//! From four sequences on (`PANEL_BATCH`), a step is bound by arithmetic rather than by streaming the
+//! weights, and on CPUs with AVX-512 every layer multiplies through `crate::panels` instead: the
+//! same matrices packed into column panels (once, with the first [`EngineState`] of such a batch;
+//! f32 values, the bf16 ones widened), a register tile of 8 sequences by 48 rows that does three
+//! multiply-adds per load where the row tile does 1.3.
+//!
 //! **Precision** ([`Precision`], chosen with [`Engine::from_model_with`]): the weight matrices are
 //! stored as `f32` (the default) or as bfloat16, the upper 16 bits of the f32 rounded to nearest
 //! even (8 significant bits: a relative error of at most 2^-8 per weight). Both kernels are generic
