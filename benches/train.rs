@@ -8,6 +8,9 @@
 //!   of `model::bptt` that `daelstm train` uses on the CPU, `graph` burn's autodiff graph (slow:
 //!   only at 256). No dropout, like the PyTorch reference; `hand-dropout` adds the training's
 //!   0.5 between layers.
+//! - `train erd/IMPL/cpu`: the ERD at the `cpu` preset (encoder 500, LSTM 2 x 512, decoder 500,
+//!   100), batch 16 windows of 75 frames; `hand` back-propagates its stack by hand
+//!   (`bptt::train_step_above`), `graph` is burn's graph throughout.
 //! - `train dae/PRESET`: a D-AE step on 64 poses (3 x 1024 or 3 x 3000), burn's graph.
 //! - `train dae-lstm finetune/IMPL/PRESET`: the DAE-LSTM fine-tuning step (eq. 2 through the D-AE
 //!   plus eq. 1), batch 16 windows of 75 frames, at the `cpu` and `paper` sizes.
@@ -27,6 +30,7 @@ use criterion::{
 use daelstm_core::model::LayerDropout;
 use daelstm_core::model::dae::{DaeConfig, corrupt};
 use daelstm_core::model::dae_lstm::DaeLstmConfig;
+use daelstm_core::model::erd::ErdConfig;
 use daelstm_core::model::lstm::{Lstm3Config, next_pose_loss};
 
 const FEATURES: usize = 54;
@@ -90,6 +94,34 @@ fn lstm(c: &mut Criterion) {
     group.finish();
 }
 
+fn erd(c: &mut Criterion) {
+    let device = Device::flex().autodiff();
+    let mut group = c.benchmark_group("train erd");
+    group
+        .sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(8))
+        .throughput(Throughput::Elements(1));
+    device.seed(7);
+    let model = ErdConfig::new(FEATURES).with_lstm_hidden(512).init(&device);
+    let windows = Tensor::<3>::random([BATCH, 75, FEATURES], Distribution::Default, &device);
+    for name in ["hand", "graph"] {
+        group.bench_with_input(BenchmarkId::new(name, "cpu"), &name, |b, _| {
+            bench_steps(b, model.clone(), |m| {
+                if name == "graph" {
+                    let loss = m.loss(windows.clone());
+                    let grads = GradientsParams::from_grads(loss.backward(), m);
+                    (loss, grads)
+                } else {
+                    m.loss_and_grads(windows.clone(), 0.0)
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
 fn dae(c: &mut Criterion) {
     let device = Device::flex().autodiff();
     let mut group = c.benchmark_group("train dae");
@@ -145,5 +177,5 @@ fn dae_lstm(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, lstm, dae, dae_lstm);
+criterion_group!(benches, lstm, erd, dae, dae_lstm);
 criterion_main!(benches);

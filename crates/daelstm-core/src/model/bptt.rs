@@ -556,6 +556,47 @@ pub fn train_step<M: Module>(
     train_step_with(model, layers, tape, &device, head)
 }
 
+/// [`train_step`] for a stack whose input `x` `[batch, time, inputs]` comes from burn layers of
+/// `model` (the ERD's encoder, `below`) on `x`'s autodiff graph. The stack's input gradient is
+/// pushed back through that graph, so `below` gets its gradients too.
+pub fn train_step_above<M: Module>(
+    model: &M,
+    below: &[&Linear],
+    layers: &[Lstm],
+    dropout: f64,
+    x: Tensor<3>,
+    head: impl FnOnce(Tensor<3>) -> Tensor<1>,
+) -> (Tensor<1>, GradientsParams) {
+    let device = x.device();
+    let inner = device.clone().inner();
+    let [batch, time, _] = x.dims();
+    let hidden = layers.last().map_or(0, |l| l.d_hidden);
+    let masks = dropout_masks(dropout, layers.len(), [batch, time, hidden], &inner);
+    let tape = StackTape::forward(layers, x.clone().inner(), masks.as_deref());
+    let (loss, mut grads, dx) = head_backward(model, layers, tape, &device, head, true);
+    let dx = dx.expect("the stack's input gradient was asked for");
+    // The gradient of sum(x * dx) with respect to the parameters below is J^T dx, what the
+    // chain rule asks for.
+    let surrogate = (x * dx.autodiff()).sum();
+    let mut graph = surrogate.backward();
+    let ids: Vec<_> = below
+        .iter()
+        .flat_map(|l| std::iter::once(l.weight.id).chain(l.bias.as_ref().map(|b| b.id)))
+        .collect();
+    let mut from_below = GradientsParams::from_params(&mut graph, model, &ids);
+    for linear in below {
+        if let Some(w) = from_below.remove::<2>(linear.weight.id) {
+            grads.register(linear.weight.id, w);
+        }
+        if let Some(b) = linear.bias.as_ref()
+            && let Some(g) = from_below.remove::<1>(b.id)
+        {
+            grads.register(b.id, g);
+        }
+    }
+    (loss, grads)
+}
+
 /// [`train_step`] after the stack's forward pass.
 pub(crate) fn train_step_with<M: Module>(
     model: &M,
@@ -564,6 +605,20 @@ pub(crate) fn train_step_with<M: Module>(
     device: &Device,
     head: impl FnOnce(Tensor<3>) -> Tensor<1>,
 ) -> (Tensor<1>, GradientsParams) {
+    let (loss, grads, _) = head_backward(model, layers, tape, device, head, false);
+    (loss, grads)
+}
+
+/// Back-propagates `head` (burn's graph on the stack's output as a leaf), then the stack by hand;
+/// the stack's input gradient too when `input_grad`.
+fn head_backward<M: Module>(
+    model: &M,
+    layers: &[Lstm],
+    tape: StackTape,
+    device: &Device,
+    head: impl FnOnce(Tensor<3>) -> Tensor<1>,
+    input_grad: bool,
+) -> (Tensor<1>, GradientsParams, Option<Tensor<3>>) {
     assert!(
         device.is_autodiff(),
         "a training step needs an autodiff device"
@@ -576,8 +631,8 @@ pub(crate) fn train_step_with<M: Module>(
         .grad_remove(&mut graph)
         .unwrap_or_else(|| Tensor::zeros(top.dims(), &inner));
     let mut grads = GradientsParams::from_grads(graph, model);
-    tape.backward(layers, d_top, &mut grads, &inner, false);
-    (loss, grads)
+    let dx = tape.backward(layers, d_top, &mut grads, &inner, input_grad);
+    (loss, grads, dx)
 }
 
 #[cfg(test)]

@@ -6,9 +6,13 @@
 //!
 //! The recurrence, its state and the loss are those of [`super::lstm`].
 
-use super::lstm::{StackState, forward_stack, next_pose_loss, stacked_lstm};
-use super::{LayerDropout, dropout};
+use super::lstm::{
+    StackState, add_noise, forward_stack, next_pose_loss, split_next_pose, squared_error,
+    stacked_lstm,
+};
+use super::{LayerDropout, bptt, dropout};
 use burn::nn::{Dropout, Linear, LinearConfig, Lstm};
+use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
@@ -109,6 +113,48 @@ impl Erd {
     pub fn loss(&self, poses: Tensor<3>) -> Tensor<1> {
         next_pose_loss(poses, |seen| self.forward(seen, None).0)
     }
+
+    /// One training batch: eq. 2 on `poses` (autodiff device) with Gaussian noise of standard
+    /// deviation `input_noise` on the inputs, and every parameter's gradient. The encoder and
+    /// decoder are burn's graph; the LSTM stack between them back-propagates by hand
+    /// ([`bptt::train_step_above`]). Equal (within rounding) to the noisy [`Self::loss`] and
+    /// burn's `backward` on it.
+    pub fn loss_and_grads(
+        &self,
+        poses: Tensor<3>,
+        input_noise: f64,
+    ) -> (Tensor<1>, GradientsParams) {
+        let (seen, target) = split_next_pose(poses);
+        let seen = add_noise(seen, input_noise);
+        let embedded = self
+            .encoder_output
+            .forward(relu(self.encoder_hidden.forward(seen)));
+        let embedded = self.dropout.forward(embedded);
+        let below = [&self.encoder_hidden, &self.encoder_output];
+        bptt::train_step_above(
+            self,
+            &below,
+            &self.lstm,
+            self.dropout_rate(),
+            embedded,
+            |top| {
+                let decoded = self
+                    .decoder
+                    .iter()
+                    .fold(top, |x, layer| relu(layer.forward(x)));
+                squared_error(self.output.forward(decoded), target)
+            },
+        )
+    }
+
+    /// The rate of the dropout between layers (0 when it is off).
+    fn dropout_rate(&self) -> f64 {
+        if self.dropout.training.is_enabled() {
+            self.dropout.prob
+        } else {
+            0.0
+        }
+    }
 }
 
 /// Read access for the hand-written inference engine ([`crate::predict::engine`]).
@@ -173,6 +219,35 @@ mod tests {
         assert_eq!(config.lstm_hidden, 1000);
         assert_eq!(config.lstm_layers, 2);
         assert_eq!(config.decoder, vec![500, 100]);
+    }
+
+    #[test]
+    fn hand_gradients_equal_burns_graph() {
+        use crate::model::bptt::tests::{assert_same_gradients, linears};
+        let device = Device::flex().autodiff();
+        let _rng = seeded(&device, 17);
+        let mut model = small(&device);
+        // Dropout off: the graph and the hand-written stack would draw different masks (the
+        // stack's own masks are tested in `bptt`).
+        model.set_layer_dropout(0.0);
+        let poses = Tensor::<3>::random([3, 11, 6], Distribution::Uniform(-1.5, 1.5), &device);
+        let reference = model.loss(poses.clone());
+        let reference_value: f32 = reference.clone().into_scalar();
+        let reference = GradientsParams::from_grads(reference.backward(), &model);
+        let (loss, ours) = model.loss_and_grads(poses, 0.0);
+        let value: f32 = loss.into_scalar();
+        assert!(
+            ((value - reference_value) / reference_value).abs() < 1e-5,
+            "loss {value} vs {reference_value}"
+        );
+        let mut extra = vec![
+            ("encoder hidden", &model.encoder_hidden),
+            ("encoder output", &model.encoder_output),
+            ("output", &model.output),
+        ];
+        extra.extend(model.decoder.iter().map(|l| ("decoder", l)));
+        let worst = assert_same_gradients(&linears(&model.lstm, &extra), &ours, &reference, 1e-4);
+        eprintln!("ERD: worst relative gradient difference {worst:e}");
     }
 
     #[test]

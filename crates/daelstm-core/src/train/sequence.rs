@@ -33,8 +33,11 @@ impl SequenceModel for Lstm3 {
     }
 }
 
-/// The ERD's encoder and decoder sit around its stack: it still trains by burn's graph.
-impl SequenceModel for Erd {}
+impl SequenceModel for Erd {
+    fn loss_and_grads(&self, clean: Tensor<3>, noise: f64) -> Option<(Tensor<1>, GradientsParams)> {
+        bptt::is_worthwhile(&clean.device()).then(|| Erd::loss_and_grads(self, clean, noise))
+    }
+}
 use crate::train::{Progress, TrainJob};
 
 /// `[windows, frames, features]` from `clips` at the given `(clip, start)` positions.
