@@ -32,8 +32,14 @@ const PARALLEL_WORK: usize = 1 << 18;
 pub(crate) struct Panels {
     k: usize,
     n: usize,
-    data: Vec<f32>,
+    /// Panel `p`'s row `kk` is `data[p * k + kk]`.
+    data: Vec<Row>,
 }
+
+/// One row of a panel, aligned to a cache line so that no vector load straddles two.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Row([f32; PANEL]);
 
 impl Panels {
     /// Packs `b`: row-major `[k, n]`, or `[n, k]` if `transposed` (then the product is by its
@@ -44,10 +50,10 @@ impl Panels {
         }
         assert!(b.len() >= k * n);
         let panels = n.div_ceil(PANEL);
-        let mut data = vec![0.0; panels * k * PANEL];
-        for (p, panel) in data.chunks_exact_mut(k * PANEL).enumerate() {
-            for (kk, row) in panel.chunks_exact_mut(PANEL).enumerate() {
-                for (j, v) in row.iter_mut().enumerate() {
+        let mut data = vec![Row([0.0; PANEL]); panels * k];
+        for (p, panel) in data.chunks_exact_mut(k.max(1)).enumerate() {
+            for (kk, row) in panel.iter_mut().enumerate() {
+                for (j, v) in row.0.iter_mut().enumerate() {
                     let col = p * PANEL + j;
                     if col < n {
                         *v = if transposed {
@@ -80,7 +86,7 @@ impl Panels {
                 // the panel reads stay inside `data` and the row reads inside `a`.
                 unsafe {
                     x86::tile(
-                        &self.data[first * k * PANEL..(first + count) * k * PANEL],
+                        &self.data[first * k..(first + count) * k],
                         k,
                         count,
                         a[r * k..].as_ptr(),
@@ -131,7 +137,7 @@ fn avx512() -> bool {
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{PANEL, TILE_PANELS, TILE_ROWS};
+    use super::{PANEL, Row, TILE_PANELS, TILE_ROWS};
     use std::arch::x86_64::*;
 
     /// `rows` (<= 8) rows of `a` (row stride `k`) times `count` (<= 3) panels of `b`, into `c`
@@ -143,7 +149,7 @@ mod x86 {
     #[target_feature(enable = "avx512f")]
     #[allow(clippy::too_many_arguments)]
     pub(super) unsafe fn tile(
-        b: &[f32],
+        b: &[Row],
         k: usize,
         count: usize,
         a: *const f32,
@@ -167,7 +173,7 @@ mod x86 {
     #[target_feature(enable = "avx512f")]
     #[allow(clippy::too_many_arguments)]
     unsafe fn rows_of<const P: usize>(
-        b: &[f32],
+        b: &[Row],
         k: usize,
         a: *const f32,
         rows: usize,
@@ -195,7 +201,7 @@ mod x86 {
     #[target_feature(enable = "avx512f")]
     #[inline]
     unsafe fn tile_of<const R: usize, const P: usize>(
-        b: &[f32],
+        b: &[Row],
         k: usize,
         a: *const f32,
         c: *mut f32,
@@ -203,14 +209,14 @@ mod x86 {
         cols: usize,
         accumulate: bool,
     ) {
-        debug_assert!(b.len() >= P * k * PANEL);
+        debug_assert!(b.len() >= P * k);
         let mut acc = [[_mm512_setzero_ps(); P]; R];
         let b = b.as_ptr();
         for kk in 0..k {
             let mut bv = [_mm512_setzero_ps(); P];
             for (p, v) in bv.iter_mut().enumerate() {
-                // SAFETY: panel `p`, row `kk` is inside `b` (`P * k * 16` values).
-                *v = unsafe { _mm512_loadu_ps(b.add((p * k + kk) * PANEL)) };
+                // SAFETY: panel `p`, row `kk` is inside `b` (`P * k` rows), 64-byte aligned.
+                *v = unsafe { _mm512_load_ps(b.add(p * k + kk).cast()) };
             }
             for (r, acc) in acc.iter_mut().enumerate() {
                 // SAFETY: row `r` of `a` has `k` values.
