@@ -24,8 +24,10 @@ use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
 use burn::tensor::Distribution;
+use criterion::measurement::WallTime;
 use criterion::{
-    BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
+    BenchmarkGroup, BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group,
+    criterion_main,
 };
 use daelstm_core::model::LayerDropout;
 use daelstm_core::model::dae::{DaeConfig, corrupt};
@@ -35,6 +37,18 @@ use daelstm_core::model::lstm::{Lstm3Config, next_pose_loss};
 
 const FEATURES: usize = 54;
 const BATCH: usize = 16;
+
+/// A group of steps that take up to seconds each: ten samples of one step, eight seconds.
+fn slow_group<'a>(c: &'a mut Criterion, name: &str) -> BenchmarkGroup<'a, WallTime> {
+    let mut group = c.benchmark_group(name);
+    group
+        .sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(8))
+        .throughput(Throughput::Elements(1));
+    group
+}
 
 /// Times `step` (which returns the loss and gradients of the model it is given) followed by
 /// Adam, carrying the model from one iteration to the next.
@@ -58,13 +72,7 @@ fn bench_steps<M: Module>(
 
 fn lstm(c: &mut Criterion) {
     let device = Device::flex().autodiff();
-    let mut group = c.benchmark_group("train lstm3lr");
-    group
-        .sample_size(10)
-        .sampling_mode(SamplingMode::Flat)
-        .warm_up_time(Duration::from_secs(1))
-        .measurement_time(Duration::from_secs(8))
-        .throughput(Throughput::Elements(1));
+    let mut group = slow_group(c, "train lstm3lr");
     for hidden in [256, 512, 1000] {
         device.seed(3);
         let model = Lstm3Config::new(FEATURES).with_hidden(hidden).init(&device);
@@ -96,13 +104,7 @@ fn lstm(c: &mut Criterion) {
 
 fn erd(c: &mut Criterion) {
     let device = Device::flex().autodiff();
-    let mut group = c.benchmark_group("train erd");
-    group
-        .sample_size(10)
-        .sampling_mode(SamplingMode::Flat)
-        .warm_up_time(Duration::from_secs(1))
-        .measurement_time(Duration::from_secs(8))
-        .throughput(Throughput::Elements(1));
+    let mut group = slow_group(c, "train erd");
     device.seed(7);
     let model = ErdConfig::new(FEATURES).with_lstm_hidden(512).init(&device);
     let windows = Tensor::<3>::random([BATCH, 75, FEATURES], Distribution::Default, &device);
@@ -148,13 +150,7 @@ fn dae(c: &mut Criterion) {
 
 fn dae_lstm(c: &mut Criterion) {
     let device = Device::flex().autodiff();
-    let mut group = c.benchmark_group("train dae-lstm finetune");
-    group
-        .sample_size(10)
-        .sampling_mode(SamplingMode::Flat)
-        .warm_up_time(Duration::from_secs(1))
-        .measurement_time(Duration::from_secs(8))
-        .throughput(Throughput::Elements(1));
+    let mut group = slow_group(c, "train dae-lstm finetune");
     for (preset, lstm, dae) in [("cpu", 512, 1024), ("paper", 1000, 3000)] {
         device.seed(9);
         let model = DaeLstmConfig::new(

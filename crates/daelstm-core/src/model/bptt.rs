@@ -548,12 +548,16 @@ pub fn train_step<M: Module>(
     head: impl FnOnce(Tensor<3>) -> Tensor<1>,
 ) -> (Tensor<1>, GradientsParams) {
     let device = x.device();
-    let inner = device.clone().inner();
+    let tape = forward_with_dropout(layers, dropout, x.inner());
+    train_step_with(model, layers, tape, &device, head)
+}
+
+/// The stack's forward pass on `x` (inner device) with fresh dropout masks of `rate`.
+fn forward_with_dropout(layers: &[Lstm], rate: f64, x: Tensor<3>) -> StackTape {
     let [batch, time, _] = x.dims();
     let hidden = layers.last().map_or(0, |l| l.d_hidden);
-    let masks = dropout_masks(dropout, layers.len(), [batch, time, hidden], &inner);
-    let tape = StackTape::forward(layers, x.inner(), masks.as_deref());
-    train_step_with(model, layers, tape, &device, head)
+    let masks = dropout_masks(rate, layers.len(), [batch, time, hidden], &x.device());
+    StackTape::forward(layers, x, masks.as_deref())
 }
 
 /// [`train_step`] for a stack whose input `x` `[batch, time, inputs]` comes from burn layers of
@@ -568,11 +572,7 @@ pub fn train_step_above<M: Module>(
     head: impl FnOnce(Tensor<3>) -> Tensor<1>,
 ) -> (Tensor<1>, GradientsParams) {
     let device = x.device();
-    let inner = device.clone().inner();
-    let [batch, time, _] = x.dims();
-    let hidden = layers.last().map_or(0, |l| l.d_hidden);
-    let masks = dropout_masks(dropout, layers.len(), [batch, time, hidden], &inner);
-    let tape = StackTape::forward(layers, x.clone().inner(), masks.as_deref());
+    let tape = forward_with_dropout(layers, dropout, x.clone().inner());
     let (loss, mut grads, dx) = head_backward(model, layers, tape, &device, head, true);
     let dx = dx.expect("the stack's input gradient was asked for");
     // The gradient of sum(x * dx) with respect to the parameters below is J^T dx, what the

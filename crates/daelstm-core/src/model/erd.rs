@@ -135,7 +135,7 @@ impl Erd {
             self,
             &below,
             &self.lstm,
-            self.dropout_rate(),
+            super::active_rate(&self.dropout),
             embedded,
             |top| {
                 let decoded = self
@@ -145,15 +145,6 @@ impl Erd {
                 squared_error(self.output.forward(decoded), target)
             },
         )
-    }
-
-    /// The rate of the dropout between layers (0 when it is off).
-    fn dropout_rate(&self) -> f64 {
-        if self.dropout.training.is_enabled() {
-            self.dropout.prob
-        } else {
-            0.0
-        }
     }
 }
 

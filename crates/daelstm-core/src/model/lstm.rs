@@ -134,11 +134,7 @@ impl Lstm3 {
 
     /// The rate of the dropout between layers (0 when it is off).
     pub(crate) fn dropout_rate(&self) -> f64 {
-        if self.dropout.training.is_enabled() {
-            self.dropout.prob
-        } else {
-            0.0
-        }
+        super::active_rate(&self.dropout)
     }
 }
 

@@ -22,6 +22,15 @@ pub(crate) fn dropout(rate: f64) -> burn::nn::Dropout {
     burn::nn::DropoutConfig::new(rate.clamp(0.0, 0.95)).init()
 }
 
+/// The rate `dropout` drops at now: its rate on an autodiff device, 0 elsewhere (burn's rule).
+pub(crate) fn active_rate(dropout: &burn::nn::Dropout) -> f64 {
+    if dropout.training.is_enabled() {
+        dropout.prob
+    } else {
+        0.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::LayerDropout;
