@@ -34,8 +34,8 @@
 //! From four sequences on (`PANEL_BATCH`), a step is bound by arithmetic rather than by streaming the
 //! weights, and on CPUs with AVX-512 every layer multiplies through `crate::panels` instead: the
 //! same matrices packed into column panels (once, with the first [`EngineState`] of such a batch;
-//! f32 values, the bf16 ones widened), a register tile of 8 sequences by 48 rows that does three
-//! multiply-adds per load where the row tile does 1.3.
+//! f32 values, the bf16 ones widened: a second copy of the weights), a register tile of 8
+//! sequences by 48 rows that does three multiply-adds per load where the row tile does 1.3.
 //!
 //! **Precision** ([`Precision`], chosen with [`Engine::from_model_with`]): the weight matrices are
 //! stored as `f32` (the default) or as bfloat16, the upper 16 bits of the f32 rounded to nearest
@@ -332,7 +332,9 @@ impl Dense {
     fn forward(&self, kernel: Kernel, x: &[f32], batch: usize, out: &mut [f32], wide: &mut [f32]) {
         let rows = self.outputs();
         let out = &mut out[..rows * batch];
-        if let Some(panels) = packed(&self.panels, kernel, batch) {
+        // (A state made before the panels existed has no `wide`: it keeps the row tile.)
+        let panels = packed(&self.panels, kernel, batch).filter(|_| wide.len() >= batch * rows);
+        if let Some(panels) = panels {
             let wide = &mut wide[..batch * rows];
             panels.mul(batch, &x[..batch * self.stride], wide, false);
             for (b, w) in wide.chunks_exact(rows).enumerate() {
@@ -1371,6 +1373,28 @@ mod tests {
             worst > 2f64.powi(-9),
             "relative error {worst}: rounding that never rounds?"
         );
+    }
+
+    /// A state made where no panels were built (the portable kernel's) still steps an engine that
+    /// has them, like burn: the dense layers fall back to the row tile.
+    #[test]
+    fn a_state_without_panel_scratch_steps_an_engine_with_panels() {
+        let device = Device::flex();
+        for (name, model) in models(&device) {
+            let engine = Engine::from_model(&model);
+            let (batch, time) = (5, 4);
+            let _ = engine.state(batch);
+            let portable = Engine {
+                kernel: Kernel::Portable,
+                ..Engine::from_model(&model)
+            };
+            let poses =
+                Tensor::<3>::random([batch, time, FEATURES], Distribution::Default, &device);
+            let expected = values(model.forward(poses.clone()).0);
+            let got = run(&engine, &mut portable.state(batch), &values(poses), time);
+            let diff = max_abs_diff(&got, &expected);
+            assert!(diff < 1e-5, "{name}: outputs differ by {diff}");
+        }
     }
 
     #[test]
