@@ -10,7 +10,8 @@
 //! streams a panel group once per 8 rows, the panel groups split over rayon's threads. Every output
 //! element is summed by one thread in one order, so results do not depend on the thread count.
 //!
-//! On CPUs without AVX-512 [`Panels::new`] returns `None` and callers keep `gemm`.
+//! On CPUs without AVX-512, or with `DAELSTM_NO_PANELS` set (for comparisons), [`Panels::new`]
+//! returns `None` and callers keep their other path (`gemm`, the engine's row tile).
 
 use rayon::prelude::*;
 

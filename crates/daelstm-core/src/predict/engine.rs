@@ -35,7 +35,7 @@
 //! weights, and on CPUs with AVX-512 every layer multiplies through `crate::panels` instead: the
 //! same matrices packed into column panels (once, with the first [`EngineState`] of such a batch;
 //! f32 values, the bf16 ones widened: a second copy of the weights), a register tile of 8
-//! sequences by 48 rows that does three multiply-adds per load where the row tile does 1.3.
+//! sequences by 48 rows that does 24 multiply-adds per 11 loads where the row tile does 8 per 6.
 //!
 //! **Precision** ([`Precision`], chosen with [`Engine::from_model_with`]): the weight matrices are
 //! stored as `f32` (the default) or as bfloat16, the upper 16 bits of the f32 rounded to nearest
@@ -78,7 +78,7 @@ const TILE_BATCH: usize = 2;
 const PARALLEL_WORK: usize = 1 << 16;
 
 /// Batches from which layers multiply through [`Panels`] (bound by arithmetic, where the panel
-/// tile does three times the multiply-adds per load) rather than the row tile (bound by streaming
+/// tile does 1.6 times the multiply-adds per load) rather than the row tile (bound by streaming
 /// the weights, as at batch 1).
 const PANEL_BATCH: usize = 4;
 
