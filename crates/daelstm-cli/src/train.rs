@@ -67,6 +67,10 @@ pub struct TrainArgs {
     /// DAE-LSTM: width of the D-AE's layers (the LSTM's is --hidden).
     #[arg(long)]
     dae_hidden: Option<usize>,
+    /// D-AE / DAE-LSTM: the D-AE outputs a correction of its input pose instead of the whole
+    /// pose (not in the paper), so that filtering an already good pose costs next to nothing.
+    #[arg(long)]
+    dae_residual: bool,
     /// DAE-LSTM: epochs of end-to-end fine-tuning (the paper: about two).
     #[arg(long, default_value_t = 2)]
     finetune_epochs: usize,
@@ -210,6 +214,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if args.joint_dropout.is_some() && !matches!(args.model, ModelKind::Dae | ModelKind::DaeLstm) {
         bail!("--joint-dropout applies to --model dae and dae-lstm");
     }
+    if args.dae_residual && !matches!(args.model, ModelKind::Dae | ModelKind::DaeLstm) {
+        bail!("--dae-residual applies to --model dae and dae-lstm");
+    }
     let train = match args.model {
         ModelKind::Dae => curricula(apply(TrainConfig::dae_paper(), args.epochs)),
         ModelKind::Classifier => apply(classifier::recipe(), args.epochs),
@@ -268,7 +275,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
     match args.model {
         ModelKind::Dae => {
             let hidden = args.hidden.unwrap_or(dae_width);
-            train_dae(&job, &DaeConfig::new(features).with_hidden(hidden), bars)?;
+            let config = DaeConfig::new(features)
+                .with_hidden(hidden)
+                .with_residual(args.dae_residual.then_some(true));
+            train_dae(&job, &config, bars)?;
         }
         ModelKind::Lstm3lr => {
             let config = Lstm3Config::new(features)
@@ -299,7 +309,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
             let lstm = Lstm3Config::new(features)
                 .with_hidden(rnn_hidden)
                 .with_residual(args.residual.then_some(true));
-            let dae = DaeConfig::new(features).with_hidden(args.dae_hidden.unwrap_or(dae_width));
+            let dae = DaeConfig::new(features)
+                .with_hidden(args.dae_hidden.unwrap_or(dae_width))
+                .with_residual(args.dae_residual.then_some(true));
             train_dae_lstm(&job, &recipe, &DaeLstmConfig::new(lstm, dae), bars)?;
         }
         ModelKind::Classifier => {

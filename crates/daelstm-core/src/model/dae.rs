@@ -20,6 +20,13 @@ pub struct DaeConfig {
     /// Hidden layers (the paper: 3).
     #[config(default = 3)]
     pub layers: usize,
+    /// Filter as a correction of the input pose: the output layer's result is added to the input
+    /// and starts at zero, so the untrained filter passes poses through unchanged. A D-AE that
+    /// reconstructs the whole pose instead returns a clean pose with an error of several frames
+    /// of motion (`docs/results.md`, "the filter's own error"), which a rollout pays at every
+    /// fed-back frame. Not in the paper. An `Option` so that configs saved before it existed
+    /// load (as `None`: not residual).
+    pub residual: Option<bool>,
 }
 
 impl DaeConfig {
@@ -33,10 +40,19 @@ impl DaeConfig {
                 layer
             })
             .collect();
+        let residual = self.residual == Some(true);
+        let output = LinearConfig::new(width, self.features);
         Dae {
             hidden,
-            output: LinearConfig::new(width, self.features).init(device),
+            output: if residual {
+                output
+                    .with_initializer(burn::nn::Initializer::Zeros)
+                    .init(device)
+            } else {
+                output.init(device)
+            },
             dropout: dropout(0.0),
+            residual,
         }
     }
 }
@@ -48,6 +64,8 @@ pub struct Dae {
     output: Linear,
     /// After every hidden layer, in training only.
     dropout: Dropout,
+    /// See [`DaeConfig::residual`].
+    residual: bool,
 }
 
 impl LayerDropout for Dae {
@@ -59,10 +77,16 @@ impl LayerDropout for Dae {
 impl Dae {
     /// Filters poses `[batch, features]`.
     pub fn forward(&self, poses: Tensor<2>) -> Tensor<2> {
-        let x = self.hidden.iter().fold(poses, |x, layer| {
+        let x = self.hidden.iter().fold(poses.clone(), |x, layer| {
             self.dropout.forward(relu(layer.forward(x)))
         });
-        self.output.forward(x)
+        let out = self.output.forward(x);
+        if self.residual { out + poses } else { out }
+    }
+
+    /// Whether the filter outputs a correction of its input ([`DaeConfig::residual`]).
+    pub fn residual(&self) -> bool {
+        self.residual
     }
 
     /// Equation 1: squared Euclidean distance between clean and reconstructed poses, summed over
@@ -95,5 +119,30 @@ pub fn corrupt(poses: Tensor<2>, mask: Tensor<2>, sigma: f64) -> Tensor<2> {
         dropped + noise
     } else {
         dropped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Untrained, a residual D-AE passes poses through exactly; a plain one does not.
+    #[test]
+    fn an_untrained_residual_dae_is_the_identity() {
+        let device = Device::flex();
+        let poses = Tensor::<2>::random([5, 9], Distribution::Default, &device);
+        let gap = |residual| -> f32 {
+            let dae = DaeConfig::new(9)
+                .with_hidden(16)
+                .with_residual(Some(residual))
+                .init(&device);
+            assert_eq!(dae.residual(), residual);
+            (dae.forward(poses.clone()) - poses.clone())
+                .abs()
+                .max()
+                .into_scalar()
+        };
+        assert_eq!(gap(true), 0.0);
+        assert!(gap(false) > 1e-3);
     }
 }

@@ -830,6 +830,9 @@ pub struct Engine {
     post: Vec<Dense>,
     /// Whether the first read-out layer's output is added to the input pose.
     residual: bool,
+    /// The last layer's output is added to the input of this `post` layer: a residual D-AE's
+    /// correction of the prediction it filters (`DaeConfig::residual`).
+    filter_skip: Option<usize>,
     kernel: Kernel,
     precision: Precision,
 }
@@ -848,6 +851,11 @@ impl Engine {
             SequenceModel::Lstm3(m) => m.residual(),
             SequenceModel::DaeLstm(m) => m.lstm.residual(),
             SequenceModel::Erd(_) => false,
+        };
+        // The D-AE's input is the read-out's output, `post[1]`.
+        let filter_skip = match model {
+            SequenceModel::DaeLstm(m) if m.dae.residual() => Some(1),
+            _ => None,
         };
         let (pre, lstm, post) = match model {
             SequenceModel::Lstm3(m) => (
@@ -903,6 +911,7 @@ impl Engine {
             lstm,
             post,
             residual,
+            filter_skip,
             kernel: Kernel::detect(),
             precision: Precision::F32,
         }
@@ -1039,6 +1048,14 @@ impl Engine {
                 }
             }
             if k == last {
+                if let Some(i) = self.filter_skip {
+                    let stride = self.post[i].stride;
+                    for (b, pose) in post[i].chunks_exact(stride).take(batch).enumerate() {
+                        for (o, &x) in pose[..rows].iter().enumerate() {
+                            scratch[o * batch + b] += x;
+                        }
+                    }
+                }
                 scatter(scratch, rows, batch, output, rows, 0);
             } else {
                 scatter(
@@ -1203,20 +1220,25 @@ mod tests {
         ]
     }
 
-    /// A residual DAE-LSTM with random weights everywhere: its read-out, which starts at zero
-    /// (`Lstm3Config::residual`), taken from a plain one.
+    /// A DAE-LSTM with both residual connections and random weights everywhere: its read-out
+    /// and D-AE output, which start at zero (`Lstm3Config::residual`, `DaeConfig::residual`),
+    /// taken from a plain one.
     fn residual_dae_lstm(device: &Device) -> crate::model::dae_lstm::DaeLstm {
         let config = |residual| {
             DaeLstmConfig::new(
                 Lstm3Config::new(FEATURES)
                     .with_hidden(100)
                     .with_residual(Some(residual)),
-                DaeConfig::new(FEATURES).with_hidden(150),
+                DaeConfig::new(FEATURES)
+                    .with_hidden(150)
+                    .with_residual(Some(residual)),
             )
         };
-        config(true)
+        let model = config(true)
             .init(device)
-            .load_record(config(false).init(device).into_record())
+            .load_record(config(false).init(device).into_record());
+        assert!(model.lstm.residual() && model.dae.residual());
+        model
     }
 
     /// The engine stepped over `poses` (`[batch, time, features]` values): the predictions in the
