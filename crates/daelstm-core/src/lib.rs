@@ -6,6 +6,7 @@
 //! windows; [`fk`] turns poses into joint positions.
 #![warn(missing_docs)]
 
+mod activation;
 pub mod backend;
 pub mod convert;
 pub mod dataset;
