@@ -74,6 +74,10 @@ pub struct TrainArgs {
     /// DAE-LSTM: epochs of end-to-end fine-tuning (the paper: about two).
     #[arg(long, default_value_t = 2)]
     finetune_epochs: usize,
+    /// DAE-LSTM: learning rate of the fine-tuning (the paper: 1e-4). A pre-trained LSTM whose
+    /// rate was halved far below that on plateaus is knocked off its minimum by the paper's.
+    #[arg(long)]
+    finetune_lr: Option<f64>,
     /// DAE-LSTM: take the D-AE from this finished `--model dae` run instead of pre-training one.
     #[arg(long)]
     from_dae: Option<PathBuf>,
@@ -297,9 +301,11 @@ pub fn run(args: TrainArgs) -> Result<()> {
             let recipe = DaeLstmRecipe {
                 dae: curricula(apply(paper_recipe.dae, args.epochs)),
                 lstm: apply(paper_recipe.lstm, args.epochs),
-                // Fine-tuning keeps the paper's own rate and no layer dropout.
+                // Fine-tuning keeps no layer dropout and its own rate (the paper's unless --finetune-lr).
                 finetune: TrainConfig {
-                    learning_rate: paper_recipe.finetune.learning_rate,
+                    learning_rate: args
+                        .finetune_lr
+                        .unwrap_or(paper_recipe.finetune.learning_rate),
                     layer_dropout: paper_recipe.finetune.layer_dropout,
                     ..apply(paper_recipe.finetune, Some(args.finetune_epochs))
                 },

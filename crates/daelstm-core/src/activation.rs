@@ -1,7 +1,7 @@
-//! The LSTM's activations in plain f32 without libm calls, branch-free so that loops of them
-//! vectorise: the hand-written training step ([`crate::model::bptt`]) and the inference engine
-//! ([`crate::predict::engine`]) call them for every unit of every step (libm's `expf` and `tanhf` were
-//! about 8% of a batch-16 rollout step under perf).
+//! The LSTM's activations in plain f32 without libm calls, branch-free so that the hand-written
+//! training step's loops over whole gate slices ([`crate::model::bptt`]) vectorise. The inference
+//! engine keeps libm's: its cell update gathers one unit's four gates at a time, which does not
+//! vectorise, and a batch-16 rollout measured no faster with these.
 
 /// `exp(x)` to about 2 ulp for `x` in `[-87, 88]` (clamped outside), branch-free so that loops
 /// of it vectorise.

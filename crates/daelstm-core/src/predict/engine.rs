@@ -61,7 +61,6 @@ use rayon::prelude::*;
 use std::sync::OnceLock;
 
 use super::SequenceModel;
-use crate::activation::{sigmoid, tanh};
 use crate::error::{Error, Result};
 use crate::panels::Panels;
 
@@ -532,6 +531,10 @@ impl LstmLayer {
     }
 }
 
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
 /// A layer's panels where a step of `batch` sequences with `kernel` multiplies through them (the
 /// portable kernel never does: it is the plain-Rust reference).
 fn packed(panels: &OnceLock<Option<Panels>>, kernel: Kernel, batch: usize) -> Option<&Panels> {
@@ -545,9 +548,9 @@ fn packed(panels: &OnceLock<Option<Panels>>, kernel: Kernel, batch: usize) -> Op
 /// cell in place, the new hidden state returned.
 #[inline(always)]
 fn cell_update(g: [f32; 4], cell: &mut f32) -> f32 {
-    let c = sigmoid(g[1]) * *cell + sigmoid(g[0]) * tanh(g[3]);
+    let c = sigmoid(g[1]) * *cell + sigmoid(g[0]) * g[3].tanh();
     *cell = c;
-    sigmoid(g[2]) * tanh(c)
+    sigmoid(g[2]) * c.tanh()
 }
 
 /// Rows (or LSTM units) per parallel block: about eight blocks per thread, so that a thread slowed
