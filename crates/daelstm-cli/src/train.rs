@@ -68,7 +68,7 @@ pub struct TrainArgs {
     #[arg(long)]
     dae_hidden: Option<usize>,
     /// D-AE / DAE-LSTM: the D-AE outputs a correction of its input pose instead of the whole
-    /// pose (not in the paper), so that filtering an already good pose costs next to nothing.
+    /// pose (not in the paper), and returns a clean pose nearly unchanged (docs/results.md).
     #[arg(long)]
     dae_residual: bool,
     /// DAE-LSTM: epochs of end-to-end fine-tuning (the paper: about two).
