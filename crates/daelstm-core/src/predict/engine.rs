@@ -810,6 +810,16 @@ fn scatter(src: &[f32], rows: usize, batch: usize, dst: &mut [f32], stride: usiz
     }
 }
 
+/// Adds the first `rows` columns of `src` `[batch, stride]` to `dst` `[rows, batch]`: the
+/// transpose of [`scatter`], for the residual connections.
+fn add_rows(src: &[f32], rows: usize, stride: usize, dst: &mut [f32], batch: usize) {
+    for (b, src) in src.chunks_exact(stride).take(batch).enumerate() {
+        for (r, &x) in src[..rows].iter().enumerate() {
+            dst[r * batch + b] += x;
+        }
+    }
+}
+
 /// Copies `src` `[batch, width]` into columns `offset..offset + width` of `dst` `[batch, stride]`.
 fn copy_rows(src: &[f32], width: usize, dst: &mut [f32], stride: usize, offset: usize) {
     for (s, d) in src.chunks_exact(width).zip(dst.chunks_exact_mut(stride)) {
@@ -1041,20 +1051,11 @@ impl Engine {
             let rows = dense.outputs();
             if k == 0 && self.residual {
                 // The read-out predicts the change from the input pose (`Lstm3Config::residual`).
-                for (b, pose) in input.chunks_exact(self.features).enumerate() {
-                    for (o, &x) in pose.iter().enumerate() {
-                        scratch[o * batch + b] += x;
-                    }
-                }
+                add_rows(input, rows, self.features, scratch, batch);
             }
             if k == last {
                 if let Some(i) = self.filter_skip {
-                    let stride = self.post[i].stride;
-                    for (b, pose) in post[i].chunks_exact(stride).take(batch).enumerate() {
-                        for (o, &x) in pose[..rows].iter().enumerate() {
-                            scratch[o * batch + b] += x;
-                        }
-                    }
+                    add_rows(&post[i], rows, self.post[i].stride, scratch, batch);
                 }
                 scatter(scratch, rows, batch, output, rows, 0);
             } else {
