@@ -78,6 +78,12 @@ pub struct TrainArgs {
     /// rate was halved far below that on plateaus is knocked off its minimum by the paper's.
     #[arg(long)]
     finetune_lr: Option<f64>,
+    /// DAE-LSTM: fine-tune on rollouts: the last FRAMES inputs of each window are the model's
+    /// own filtered predictions, as when it predicts (Martinez et al.'s sampling-based loss; not
+    /// in the paper). Validation then scores the same rollouts. Trains through burn's graph,
+    /// several times slower than the hand-written backward pass that 0 (the paper) uses.
+    #[arg(long, value_name = "FRAMES", default_value_t = 0)]
+    fed_back: usize,
     /// DAE-LSTM: take the D-AE from this finished `--model dae` run instead of pre-training one.
     #[arg(long)]
     from_dae: Option<PathBuf>,
@@ -307,6 +313,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                         .finetune_lr
                         .unwrap_or(paper_recipe.finetune.learning_rate),
                     layer_dropout: paper_recipe.finetune.layer_dropout,
+                    fed_back: args.fed_back,
                     ..apply(paper_recipe.finetune, Some(args.finetune_epochs))
                 },
                 from_dae: args.from_dae.clone(),

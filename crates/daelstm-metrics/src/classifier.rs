@@ -55,6 +55,7 @@ pub fn recipe() -> TrainConfig {
         noise: vec![],
         dropout: vec![],
         layer_dropout: 0.3,
+        fed_back: 0,
     }
 }
 

@@ -66,11 +66,40 @@ impl DaeLstm {
         (self.dae.forward(predicted), state)
     }
 
-    /// The fine-tuning loss: eq. 2 on the filtered predictions of the (noisy) inputs, plus eq. 1 on
-    /// the window's poses with joints dropped by `mask` (`[batch * time, features]`).
-    pub fn loss(&self, clean: Tensor<3>, input_noise: f64, mask: Tensor<2>) -> Tensor<1> {
+    /// Filtered next-pose predictions for `seen` `[batch, time, features]` as a rollout makes
+    /// them: the first `time - fed_back` frames are the seed, and each of the last `fed_back`
+    /// inputs is the model's own previous prediction instead of the frame in `seen` (which is
+    /// never read). With `fed_back = 0` this is [`Self::forward`] from a zero state.
+    pub fn forward_fed_back(&self, seen: Tensor<3>, fed_back: usize) -> Tensor<3> {
+        let [_, time, _] = seen.dims();
+        assert!(
+            fed_back < time,
+            "{fed_back} fed-back frames leave no seed in {time}"
+        );
+        let seed = time - fed_back;
+        let (seeded, mut state) = self.forward(seen.slice(s![.., 0..seed, ..]), None);
+        let mut pose: Tensor<2> = seeded.clone().slice(s![.., seed - 1, ..]).squeeze_dim(1);
+        let mut frames = vec![seeded];
+        for _ in 0..fed_back {
+            let (next, next_state) = self.step(pose, Some(state));
+            frames.push(next.clone().unsqueeze_dim(1));
+            (pose, state) = (next, next_state);
+        }
+        Tensor::cat(frames, 1)
+    }
+
+    /// The fine-tuning loss: eq. 2 on the filtered predictions of the (noisy) inputs, the last
+    /// `fed_back` of them made from the model's own predictions ([`Self::forward_fed_back`]),
+    /// plus eq. 1 on the window's poses with joints dropped by `mask` (`[batch * time, features]`).
+    pub fn loss(
+        &self,
+        clean: Tensor<3>,
+        input_noise: f64,
+        fed_back: usize,
+        mask: Tensor<2>,
+    ) -> Tensor<1> {
         let prediction = next_pose_loss(clean.clone(), |x| {
-            self.forward(add_noise(x, input_noise), None).0
+            self.forward_fed_back(add_noise(x, input_noise), fed_back)
         });
         prediction + self.reconstruction_loss(clean, mask)
     }
@@ -158,6 +187,50 @@ mod tests {
         );
         eprintln!("DAE-LSTM fine-tuning: worst relative gradient difference {worst:e}");
     }
+    /// Fed-back predictions are the rollout the inference engine makes from the seed: an
+    /// independent implementation, which never sees the frames the fed-back ones replace.
+    #[test]
+    fn fed_back_predictions_are_the_engines_rollout() {
+        use crate::predict::{SequenceModel, engine::Engine};
+        let device = Device::flex();
+        let _rng = seeded(&device, 5);
+        let config = DaeLstmConfig::new(
+            Lstm3Config::new(5).with_hidden(8),
+            DaeConfig::new(5).with_hidden(6).with_layers(2),
+        );
+        let model = config.init(&device);
+        let (batch, time, fed_back, features) = (2, 9, 4, 5);
+        let seen = Tensor::<3>::random([batch, time, features], Distribution::Default, &device);
+        let ours: Vec<f32> = model
+            .forward_fed_back(seen.clone(), fed_back)
+            .into_data()
+            .try_into_vec()
+            .unwrap();
+        let seen: Vec<f32> = seen.into_data().try_into_vec().unwrap();
+        let engine = Engine::from_model(&SequenceModel::DaeLstm(model));
+        let mut state = engine.state(batch);
+        let (mut input, mut output) = (vec![0.0; batch * features], vec![0.0; batch * features]);
+        for t in 0..time {
+            for b in 0..batch {
+                let row = b * features..(b + 1) * features;
+                if t < time - fed_back {
+                    let at = (b * time + t) * features;
+                    input[row].copy_from_slice(&seen[at..at + features]);
+                } else {
+                    input[row.clone()].copy_from_slice(&output[row]);
+                }
+            }
+            engine.step(&mut state, &input, &mut output);
+            for b in 0..batch {
+                let at = (b * time + t) * features;
+                for f in 0..features {
+                    let diff = (ours[at + f] - output[b * features + f]).abs();
+                    assert!(diff < 1e-5, "frame {t}, sequence {b}: {diff}");
+                }
+            }
+        }
+    }
+
     use crate::model::lstm::tests::seeded;
     use crate::model::lstm::tests::step_through;
 
@@ -183,7 +256,7 @@ mod tests {
         let diff: f32 = (stepped - out).abs().max().into_scalar();
         assert!(diff < 1e-5, "stepping differs by {diff}");
         let mask = Tensor::<2>::ones([8, 5], &device);
-        let loss: f32 = model.loss(poses, 0.0, mask).into_scalar();
+        let loss: f32 = model.loss(poses, 0.0, 0, mask).into_scalar();
         assert!(loss.is_finite() && loss > 0.0);
     }
 }

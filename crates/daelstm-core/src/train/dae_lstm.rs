@@ -128,16 +128,29 @@ pub fn train_dae_lstm(
 
     let groups = JointGroups::new(&job.data.skeleton, &job.data.normalizer);
     let dim = job.data.normalizer.feature_dim();
+    let fed_back = recipe.finetune.fed_back;
+    if fed_back + 2 > recipe.finetune.window {
+        return Err(crate::Error::invalid(
+            "--fed-back",
+            format!(
+                "{fed_back} fed-back frames leave no seed in windows of {} frames",
+                recipe.finetune.window
+            ),
+        ));
+    }
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);
-        if bptt::is_worthwhile(device) {
+        // The hand-written backward pass runs layer by layer over the whole window, which a
+        // fed-back input (known only after the frame before it went through every layer) rules out.
+        if fed_back == 0 && bptt::is_worthwhile(device) {
             model.loss_and_grads(clean, s.noise, mask).into()
         } else {
-            BatchStep::from(model.loss(clean, s.noise, mask))
+            BatchStep::from(model.loss(clean, s.noise, fed_back, mask))
         }
     };
-    let predict = |m: &DaeLstm, x: Tensor<3>| m.forward(x, None).0;
+    // Validated as trained: with fed-back frames the validation loss includes rollout error.
+    let predict = |m: &DaeLstm, x: Tensor<3>| m.forward_fed_back(x, fed_back);
     let id = ModelId {
         kind: "dae-lstm",
         config: serde_json::to_value(&config).expect("configs serialise"),

@@ -38,6 +38,11 @@ pub struct TrainConfig {
     /// rate whenever validation flattens.
     #[serde(default)]
     pub layer_dropout: f64,
+    /// DAE-LSTM fine-tuning: the last frames of each window whose input is the model's own
+    /// previous prediction rather than the data, as at rollout time (Martinez et al.'s
+    /// sampling-based loss; not in the paper, which feeds the data: 0).
+    #[serde(default)]
+    pub fed_back: usize,
 }
 
 impl TrainConfig {
@@ -55,6 +60,7 @@ impl TrainConfig {
             noise: vec![0.01, 0.05, 0.1],
             dropout: vec![0.01, 0.02, 0.04, 0.08, 0.1],
             layer_dropout: 0.5,
+            fed_back: 0,
         }
     }
 
@@ -74,6 +80,7 @@ impl TrainConfig {
             noise: vec![0.0, 0.005, 0.01, 0.02, 0.03],
             dropout: vec![],
             layer_dropout: 0.5,
+            fed_back: 0,
         }
     }
 }
