@@ -349,7 +349,7 @@ mod tests {
         let diff = feature_diff(normalizer, &exact, &rounded);
         eprintln!("bf16 vs f32 rollout of 30 frames: {diff:e} (normalised units)");
         // 30 frames fed back on themselves, each within the engine test's bound (2e-3) of f32:
-        // measured 1.2e-4, the error does not grow on this untrained model.
+        // measured 7.3e-4, the error does not grow on this untrained model.
         assert!(diff < 2e-3 && diff > 0.0, "{diff}");
     }
 
