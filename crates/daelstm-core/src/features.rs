@@ -4,6 +4,13 @@
 //! below [`CONSTANT_STD`] carry no motion (end sites, fixed finger joints, the root's unused
 //! rotation ...) and are dropped from the model's input, then restored to their training mean.
 //!
+//! Euler angles wrap: a BVH joint held near 180 degrees jumps between +179 and -179, which is a
+//! tiny turn but, scaled, the whole range of the feature, and a model then predicts the mean of
+//! the two. So [`Normalizer::fit_angles`] finds each Euler channel's circular mean over the
+//! training frames and takes every value at the turn within 180 degrees of it: the cut moves to
+//! the opposite side, a pose the joint rarely holds. Values then come back from the model at that
+//! turn, which is the same rotation.
+//!
 //! Before that, [`RootMotion`] may turn the root's horizontal position into its step from the
 //! previous frame, so that a model of BVH takes does not depend on where in the room each was
 //! recorded; [`RootTrack`] integrates the steps of a rollout back into positions.
@@ -42,12 +49,56 @@ pub struct Normalizer {
     pub max: Vec<f64>,
     /// Indices of the dimensions that are not constant: the model's features, in order.
     pub kept: Vec<usize>,
+    /// Per dimension, for Euler angles (degrees): the centre of the turn values are taken at,
+    /// see the module docs. Empty when no dimension is an angle (and in runs made before this
+    /// existed, which saw angles as recorded).
+    #[serde(default)]
+    pub angle_centre: Vec<Option<f64>>,
+}
+
+/// `v` degrees at the turn within 180 degrees of `centre`.
+fn wrap(v: f64, centre: f64) -> f64 {
+    v - 360.0 * ((v - centre) / 360.0).round()
 }
 
 impl Normalizer {
     /// Statistics over every frame of `clips` (all of the same width).
     pub fn fit<'a>(scaling: Scaling, clips: &[ArrayView2<'a, f64>]) -> Result<Self> {
+        Self::fit_angles(scaling, clips, &[])
+    }
+
+    /// [`Self::fit`] where the dimensions `angles` are Euler angles in degrees: each is centred
+    /// on its circular mean and its values taken within 180 degrees of that (module docs).
+    pub fn fit_angles(
+        scaling: Scaling,
+        clips: &[ArrayView2<'_, f64>],
+        angles: &[usize],
+    ) -> Result<Self> {
         let dim = clips.first().map_or(0, |c| c.ncols());
+        let mut angle_centre = vec![None; if angles.is_empty() { 0 } else { dim }];
+        for &d in angles.iter().filter(|&&d| d < dim) {
+            let (sin, cos) = clips
+                .iter()
+                .flat_map(|c| c.column(d).to_vec())
+                .fold((0.0, 0.0), |(s, c), v: f64| {
+                    (s + v.to_radians().sin(), c + v.to_radians().cos())
+                });
+            angle_centre[d] = Some(sin.atan2(cos).to_degrees());
+        }
+        let wrapped: Vec<ndarray::Array2<f64>> = clips
+            .iter()
+            .map(|c| {
+                let mut c = c.to_owned();
+                for (d, centre) in angle_centre.iter().enumerate() {
+                    if let Some(centre) = centre {
+                        c.column_mut(d).mapv_inplace(|v| wrap(v, *centre));
+                    }
+                }
+                c
+            })
+            .collect();
+        let clips: Vec<_> = wrapped.iter().map(|c| c.view()).collect();
+        let clips = clips.as_slice();
         let frames: usize = clips.iter().map(|c| c.nrows()).sum();
         if frames == 0 || clips.iter().any(|c| c.ncols() != dim) {
             return Err(Error::invalid(
@@ -82,7 +133,16 @@ impl Normalizer {
             min,
             max,
             kept,
+            angle_centre,
         })
+    }
+
+    /// Dimension `d`'s value `v` as the statistics saw it (an angle at its turn).
+    fn seen(&self, d: usize, v: f64) -> f64 {
+        match self.angle_centre.get(d) {
+            Some(Some(centre)) => wrap(v, *centre),
+            _ => v,
+        }
     }
 
     /// Width of a full frame.
@@ -110,7 +170,7 @@ impl Normalizer {
             |(t, k)| {
                 let d = self.kept[k];
                 let (offset, scale) = self.scale(d);
-                ((frames[[t, d]] - offset) / scale) as f32
+                ((self.seen(d, frames[[t, d]]) - offset) / scale) as f32
             },
         ))
     }
@@ -148,7 +208,7 @@ impl Normalizer {
         assert_eq!(features.len(), self.feature_dim(), "feature width");
         for (&d, x) in self.kept.iter().zip(features) {
             let (offset, scale) = self.scale(d);
-            *x = ((frame[d] - offset) / scale) as f32;
+            *x = ((self.seen(d, frame[d]) - offset) / scale) as f32;
         }
     }
 
@@ -296,6 +356,38 @@ mod tests {
             let json = serde_json::to_string(&n).unwrap();
             assert_eq!(serde_json::from_str::<Normalizer>(&json).unwrap(), n);
         }
+    }
+
+    /// A joint held near 180 degrees, recorded as +179 and -179 in turn: one cluster of values
+    /// two degrees wide once centred, which the plain statistics see as 358 degrees wide.
+    #[test]
+    fn angles_near_the_cut_are_one_cluster() {
+        let held = array![[179.0, 10.0], [-179.0, 11.0], [178.0, 12.0], [-177.0, 13.0]];
+        let plain = Normalizer::fit(Scaling::MinMax, &[held.view()]).unwrap();
+        assert_eq!(plain.max[0] - plain.min[0], 358.0);
+        let n = Normalizer::fit_angles(Scaling::MinMax, &[held.view()], &[0]).unwrap();
+        assert!(
+            (n.max[0] - n.min[0] - 5.0).abs() < 1e-9,
+            "{:?}",
+            (n.min, n.max)
+        );
+        assert!(n.angle_centre[1].is_none());
+        // Every path into features agrees, and the same rotation comes back.
+        let f = n.normalize(held.view()).unwrap();
+        let mut one = [0.0f32; 2];
+        n.normalize_into(held.row(1).as_slice().unwrap(), &mut one);
+        assert_eq!(one, [f[[1, 0]], f[[1, 1]]]);
+        let back = n.denormalize(f.view()).unwrap();
+        for (b, h) in back.iter().zip(&held) {
+            let turns = (b - h) / 360.0;
+            assert!((turns - turns.round()).abs() < 1e-9, "{b} is not {h}");
+        }
+        let column = back.column(0);
+        let spread =
+            column.fold(f64::MIN, |m, &v| m.max(v)) - column.fold(f64::MAX, |m, &v| m.min(v));
+        assert!((spread - 5.0).abs() < 1e-4, "{column}");
+        let json = serde_json::to_string(&n).unwrap();
+        assert_eq!(serde_json::from_str::<Normalizer>(&json).unwrap(), n);
     }
 
     #[test]

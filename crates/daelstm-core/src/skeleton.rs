@@ -229,6 +229,18 @@ impl Skeleton {
         }
     }
 
+    /// Every frame column that holds a BVH Euler angle (degrees), joint by joint.
+    pub fn euler_columns(&self) -> Vec<usize> {
+        (0..self.len())
+            .flat_map(|j| {
+                let channels = self.joints[j].channels.iter().enumerate();
+                channels
+                    .filter(|(_, c)| matches!(c, Channel::Rotation(_)))
+                    .map(move |(k, _)| self.starts[j] + k)
+            })
+            .collect()
+    }
+
     /// The frame columns of joint `j`'s translation channels, by axis.
     pub fn position_columns(&self, j: usize) -> [Option<usize>; 3] {
         let mut cols = [None; 3];

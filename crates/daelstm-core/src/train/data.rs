@@ -118,7 +118,7 @@ impl TrainData {
                 .unzip(),
         };
         let views: Vec<_> = train_frames.iter().map(|f| f.view()).collect();
-        let normalizer = Normalizer::fit(scaling, &views)?;
+        let normalizer = Normalizer::fit_angles(scaling, &views, &skeleton.euler_columns())?;
         let features = |frames: &[Array2<f64>]| -> Result<Vec<Array2<f32>>> {
             frames
                 .iter()
