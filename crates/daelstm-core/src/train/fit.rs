@@ -70,16 +70,23 @@ pub struct ModelId<'a> {
     pub config: serde_json::Value,
 }
 
+/// Whether the model of `state` reads frames of `data` as its own: the same channel layout, the
+/// same kept dimensions, root and angle encoding (a run from before Euler angles were centred,
+/// say, does not read centred ones).
+fn reads_like(state: &RunState, data: &TrainData) -> bool {
+    state.skeleton.same_layout(&data.skeleton)
+        && state.normalizer.kept == data.normalizer.kept
+        && state.normalizer.angle_centre == data.normalizer.angle_centre
+        && state.root == data.root
+}
+
 /// The weights of the last finished epoch of the `kind` run in `run`, loaded into `model` (built
 /// from the run's own `model_config`); refused unless it was trained on `data`'s layout.
 pub fn load_trained<M: Module>(run: &RunDir, kind: &str, data: &TrainData, model: M) -> Result<M> {
     let state = run.state()?.ok_or_else(|| {
         Error::invalid(run.path.display().to_string(), "holds no run (no run.json)")
     })?;
-    if !state.skeleton.same_layout(&data.skeleton)
-        || state.normalizer.kept != data.normalizer.kept
-        || state.root != data.root
-    {
+    if !reads_like(&state, data) {
         return Err(Error::invalid(
             run.path.display().to_string(),
             "was trained on another skeleton or feature layout than this data",
@@ -207,10 +214,7 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
     let mut state = match run.state()? {
         Some(s) => {
             // A model only understands frames laid out like those it was trained on.
-            if !s.skeleton.same_layout(&data.skeleton)
-                || s.normalizer.kept != data.normalizer.kept
-                || s.root != data.root
-            {
+            if !reads_like(&s, data) {
                 return Err(Error::invalid(
                     run.path.display().to_string(),
                     format!(
