@@ -659,6 +659,30 @@ fn sequence_models_train_on_real_windows() {
             let errors = rolled["position"]["per_frame"].as_array().unwrap();
             assert!(errors.iter().all(|e| e.as_f64().unwrap().is_finite()));
         }
+        // The last group pools every window: its error is the window-weighted mean of the
+        // actions' (one window per file here, so a group's weight is its file count).
+        let (all, actions) = groups.split_last().unwrap();
+        assert_eq!(all["label"], "all");
+        let weight = |g: &serde_json::Value| g["source"].as_str().unwrap().split(", ").count();
+        let files: usize = actions.iter().map(weight).sum();
+        assert_eq!(all["source"], format!("{files} files"));
+        for row in 0..2 {
+            let error = |g: &serde_json::Value, t: usize| {
+                g["long"][row]["position"]["per_frame"][t].as_f64().unwrap()
+            };
+            for t in [0, 29, 59] {
+                let pooled: f64 = actions
+                    .iter()
+                    .map(|g| error(g, t) * weight(g) as f64)
+                    .sum::<f64>()
+                    / files as f64;
+                let got = error(all, t);
+                assert!(
+                    (got - pooled).abs() <= 1e-6 * pooled.abs().max(1.0),
+                    "{got} {pooled}"
+                );
+            }
+        }
     }
 }
 

@@ -259,6 +259,27 @@ fn file_set(
             format!(" ({source})"),
         ));
     }
+    // One number per horizon for the whole set, as the paper's Table 3 gives: every window of
+    // every action. (Not for the classifier, whose groups are the classes it must name.)
+    if labels.len() > 1 && !args.metrics.contains(&Metric::Classifier) {
+        let cases: Vec<_> = groups
+            .iter()
+            .flat_map(|(_, g, _)| g.iter().flat_map(|g| g.cases.clone()))
+            .collect();
+        let files = long_enough
+            .iter()
+            .filter(|(l, _, _)| labels.contains(l))
+            .count();
+        groups.push((
+            None,
+            Some(WindowGroup {
+                label: "all".into(),
+                source: format!("{files} files"),
+                cases,
+            }),
+            format!(" (every window above, {files} files)"),
+        ));
+    }
     Ok(TestSet {
         skeleton,
         fps,
