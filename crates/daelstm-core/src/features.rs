@@ -237,20 +237,29 @@ pub enum RootMotion {
     /// metrics ignore the root.
     #[default]
     Absolute,
-    /// As the step from the previous frame. A take recorded elsewhere in the room is then no
-    /// extrapolation for the model, and a rollout walks on from wherever its seed ends.
+    /// The root joint's, as the step from the previous frame: what runs made before [`Self::Steps`]
+    /// saw.
     Velocity,
+    /// Every joint's horizontal position channels as the step from the previous frame, so that
+    /// the joint that travels is covered wherever it is: the root in CMU's files, `Hips` below a
+    /// `joint_Root` that stays at the origin in Bandai-Namco's. A take recorded elsewhere in the
+    /// room is then no extrapolation for the model, and a rollout walks on from wherever its seed
+    /// ends. (Joints whose position channels only repeat their offset get steps of 0, which the
+    /// normaliser drops as constant.)
+    Steps,
 }
 
 impl RootMotion {
-    /// The columns of `skeleton`'s frames this changes: the root's x and z position channels.
+    /// The columns of `skeleton`'s frames this changes: x and z position channels.
     pub fn columns(self, skeleton: &Skeleton) -> Vec<usize> {
+        let horizontal = |j: usize| {
+            let [x, _, z] = skeleton.position_columns(j);
+            [x, z].into_iter().flatten()
+        };
         match self {
             RootMotion::Absolute => Vec::new(),
-            RootMotion::Velocity => {
-                let [x, _, z] = skeleton.position_columns(0);
-                [x, z].into_iter().flatten().collect()
-            }
+            RootMotion::Velocity => horizontal(0).collect(),
+            RootMotion::Steps => (0..skeleton.len()).flat_map(horizontal).collect(),
         }
     }
 
@@ -333,6 +342,44 @@ mod tests {
         let travel = frames[[walk.num_frames() - 1, 2]] - frames[[0, 2]];
         let step = encoded.column(2).iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(step * 20.0 < travel.abs(), "step {step}, travel {travel}");
+    }
+
+    /// In Bandai-Namco's takes `joint_Root` stays at the origin and `Hips` below it travels:
+    /// `Steps` makes the travelling joint's position steps (which `Velocity`, the root's alone,
+    /// missed), and a track integrates them back exactly.
+    #[test]
+    fn steps_cover_the_joint_that_travels() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/fixtures/bandai/dataset-1_walk_normal_002.bvh"
+        );
+        let walk = crate::io::bvh::load_bvh(path).unwrap();
+        let (sk, frames) = (&walk.skeleton, walk.frames.view());
+        let hips = sk.find("Hips").unwrap();
+        let [Some(x), _, Some(z)] = sk.position_columns(hips) else {
+            panic!("Hips has position channels");
+        };
+        let range = |c: usize, f: ArrayView2<f64>| {
+            let col = f.column(c);
+            col.fold(f64::MIN, |m, &v| m.max(v)) - col.fold(f64::MAX, |m, &v| m.min(v))
+        };
+        let travel = range(z, frames).max(range(x, frames));
+        // (The fixture is one second of a walk nearly in place.)
+        assert!(travel > 2.0, "Hips travel {travel} cm");
+        assert!(!RootMotion::Velocity.columns(sk).contains(&z));
+        let columns = RootMotion::Steps.columns(sk);
+        assert!(columns.contains(&x) && columns.contains(&z));
+        let encoded = RootMotion::Steps.encode(sk, frames);
+        let mut track = RootTrack::after(RootMotion::Steps, sk, frames.slice(s![..1, ..]));
+        for t in 1..walk.num_frames() {
+            let mut frame = encoded.row(t).to_vec();
+            track.decode(&mut frame);
+            let worst = frame
+                .iter()
+                .zip(frames.row(t))
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(worst < 1e-9, "frame {t} off by {worst}");
+        }
     }
 
     #[test]

@@ -89,7 +89,7 @@ impl TrainData {
         motions.retain(fits);
 
         let root = match spec.kind {
-            DatasetKind::Bvh => RootMotion::Velocity,
+            DatasetKind::Bvh => RootMotion::Steps,
             _ => RootMotion::Absolute,
         };
         let (train_frames, valid_frames): (Vec<Array2<f64>>, Vec<Array2<f64>>) = match spec.kind {
@@ -134,8 +134,8 @@ impl TrainData {
             valid.len(),
             normalizer.feature_dim(),
             normalizer.frame_dim(),
-            if root == RootMotion::Velocity {
-                ", root x/z as steps"
+            if root == RootMotion::Steps {
+                ", horizontal positions as steps"
             } else {
                 ""
             },
