@@ -333,14 +333,17 @@ mod x86 {
                     let first = 2 * (start + i);
                     let left = k.saturating_sub(first);
                     let mask = |n: usize| if n >= 16 { !0 } else { (1u16 << n) - 1 };
-                    // SAFETY: the masked lanes are values `first..k` of row `r`, inside `a`;
-                    // `i + 16 <= BLOCK` as BLOCK is a multiple of 16, so the store stays in
-                    // `out`.
+                    // SAFETY: `first < k`, and the masked lanes are values `first..k` of row
+                    // `r`, inside `a` (the high half's address may lie past `a`, hence
+                    // `wrapping_add`: masked-off lanes are not read); `i + 16 <= BLOCK` as BLOCK
+                    // is a multiple of 16, so the store stays in `out`.
                     unsafe {
                         let row = a.add(r * k + first);
                         let low = _mm512_maskz_loadu_ps(mask(left), row);
-                        let high =
-                            _mm512_maskz_loadu_ps(mask(left.saturating_sub(16)), row.add(16));
+                        let high = _mm512_maskz_loadu_ps(
+                            mask(left.saturating_sub(16)),
+                            row.wrapping_add(16),
+                        );
                         let bf = _mm512_cvtne2ps_pbh(high, low);
                         _mm512_storeu_si512(
                             out.as_mut_ptr().cast::<u32>().add(i).cast(),
