@@ -592,3 +592,33 @@ fn bad_models_seeds_and_outputs_are_refused_by_name() {
         &["/proc/daelstm-pred.bvh".into()],
     );
 }
+
+/// `--fed-back` is refused, before any training, for a model without fine-tuning and for windows
+/// it would leave without a seed frame.
+#[test]
+fn fed_back_frames_are_checked_before_training() {
+    let tmp = scratch("bad-fed-back");
+    let data = format!("bvh:{}", common::fixture("cmu").display());
+    let run = tmp.join("run");
+    for (model, fed_back, error) in [
+        ("lstm3lr", "24", "--fed-back applies to --model dae-lstm"),
+        (
+            "dae-lstm",
+            "74",
+            "74 fed-back frames leave no seed in windows of 75 frames",
+        ),
+    ] {
+        let args = [
+            "train",
+            "--model",
+            model,
+            "--data",
+            &data,
+            "--out",
+            arg(&run),
+            "--fed-back",
+            fed_back,
+        ];
+        fails(&args, &[error.into()], &[&run], &tmp);
+    }
+}

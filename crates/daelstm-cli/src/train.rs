@@ -200,6 +200,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if args.residual && !matches!(args.model, ModelKind::Lstm3lr | ModelKind::DaeLstm) {
         bail!("--residual applies to --model lstm3lr and dae-lstm");
     }
+    if args.fed_back > 0 && !matches!(args.model, ModelKind::DaeLstm) {
+        bail!("--fed-back applies to --model dae-lstm (its fine-tuning)");
+    }
     let spec: DataSpec = args.data.parse()?;
     // Command-line overrides apply to every recipe a model uses.
     let apply = |mut t: TrainConfig, epochs: Option<usize>| {

@@ -67,6 +67,17 @@ pub fn train_dae_lstm(
     progress: &mut dyn Progress,
 ) -> Result<DaeLstm> {
     let device = job.device;
+    // Checked before the pre-training stages, which take long.
+    let fed_back = recipe.finetune.fed_back;
+    if fed_back + 2 > recipe.finetune.window {
+        return Err(crate::Error::invalid(
+            "--fed-back",
+            format!(
+                "{fed_back} fed-back frames leave no seed in windows of {} frames",
+                recipe.finetune.window
+            ),
+        ));
+    }
     let stage = |dir: &str| RunDir::new(job.run.path.join(dir));
     // A part taken from another run brings its own config, which then replaces the given one.
     let (dae, dae_config) = match &recipe.from_dae {
@@ -128,16 +139,6 @@ pub fn train_dae_lstm(
 
     let groups = JointGroups::new(&job.data.skeleton, &job.data.normalizer);
     let dim = job.data.normalizer.feature_dim();
-    let fed_back = recipe.finetune.fed_back;
-    if fed_back + 2 > recipe.finetune.window {
-        return Err(crate::Error::invalid(
-            "--fed-back",
-            format!(
-                "{fed_back} fed-back frames leave no seed in windows of {} frames",
-                recipe.finetune.window
-            ),
-        ));
-    }
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);
