@@ -76,8 +76,17 @@ pub struct ModelId<'a> {
 fn reads_like(state: &RunState, data: &TrainData) -> bool {
     state.skeleton.same_layout(&data.skeleton)
         && state.normalizer.kept == data.normalizer.kept
-        && state.normalizer.angle_centre == data.normalizer.angle_centre
+        && same_centres(&state.normalizer.angle_centre, &data.normalizer.angle_centre)
         && state.root == data.root
+}
+
+/// Equal angle centres, up to the last bit that run.json's decimal text may not bring back.
+fn same_centres(a: &[Option<f64>], b: &[Option<f64>]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|pair| match pair {
+            (Some(x), Some(y)) => (x - y).abs() <= 1e-9,
+            (x, y) => x.is_none() && y.is_none(),
+        })
 }
 
 /// The weights of the last finished epoch of the `kind` run in `run`, loaded into `model` (built
