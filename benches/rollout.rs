@@ -2,9 +2,8 @@
 //! inference engine (`predict::engine`) and by burn's own stepping (`DaeLstm::step` on
 //! `Device::flex()`), at the `cpu` and `paper` presets' sizes with random weights, 54 features as
 //! in Human3.6M; plus the latency of one engine step at batch 1. The engine with bf16 weights
-//! (`Precision::Bf16`) runs beside the f32 one ("engine-bf16", "PRESET-bf16"): at batch 1 it
-//! reads half the bytes, at batch 16 it also multiplies bf16 pairs (`vdpbf16ps`, where the CPU
-//! has AVX512-BF16). Throughput is in predicted frames (batch x 300), for
+//! (`Precision::Bf16`) runs beside the f32 one at batch 1, where a step is bound by memory
+//! bandwidth ("engine-bf16", "PRESET-bf16"). Throughput is in predicted frames (batch x 300), for
 //! the step latency in weight bytes read. Run with `cargo bench --bench rollout`; the batch-1
 //! engine cases alone with `cargo bench --bench rollout -- 'engine step|/engine(-bf16)?/1$'`.
 //!
@@ -126,13 +125,15 @@ fn rollout(c: &mut Criterion) {
                     black_box(&pose);
                 })
             });
-            let mut state = bf16.state(batch);
-            group.bench_function(BenchmarkId::new("engine-bf16", batch), |b| {
-                b.iter(|| {
-                    engine_rollout(&bf16, &mut state, &frames, &mut pose, &mut next);
-                    black_box(&pose);
-                })
-            });
+            if batch == 1 {
+                let mut state = bf16.state(batch);
+                group.bench_function(BenchmarkId::new("engine-bf16", batch), |b| {
+                    b.iter(|| {
+                        engine_rollout(&bf16, &mut state, &frames, &mut pose, &mut next);
+                        black_box(&pose);
+                    })
+                });
+            }
             let seed =
                 Tensor::<3>::from_data(TensorData::new(values, [batch, SEED, FEATURES]), &device);
             group.bench_function(BenchmarkId::new("burn", batch), |b| {

@@ -233,14 +233,9 @@ impl Weights {
     }
 
     /// Packed into column panels as the transposed matrix, `[stride, rows]` (`None` without
-    /// AVX-512): bf16 weights as bf16 panels where the CPU multiplies those, else widened.
+    /// AVX-512).
     fn panels(&self, rows: usize, stride: usize) -> Option<Panels> {
-        let wide = self.to_f32();
-        match self {
-            Weights::Bf16(_) => Panels::new_bf16(&wide, stride, rows, true),
-            Weights::F32(_) => None,
-        }
-        .or_else(|| Panels::new(&wide, stride, rows, true))
+        Panels::new(&self.to_f32(), stride, rows, true)
     }
 
     /// Bytes of storage.

@@ -76,7 +76,10 @@ pub struct ModelId<'a> {
 fn reads_like(state: &RunState, data: &TrainData) -> bool {
     state.skeleton.same_layout(&data.skeleton)
         && state.normalizer.kept == data.normalizer.kept
-        && same_centres(&state.normalizer.angle_centre, &data.normalizer.angle_centre)
+        && same_centres(
+            &state.normalizer.angle_centre,
+            &data.normalizer.angle_centre,
+        )
         && state.root == data.root
 }
 
