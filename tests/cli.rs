@@ -501,14 +501,23 @@ fn interrupted_dae_training_resumes_bit_identically() {
     let o = train("dae", &data, &parts, "");
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("add --resume"), "{}", stderr(&o));
-    // ...a different config in the same folder is refused, not mixed in...
-    let o = train("dae", &data, &parts, "--epochs 5 --resume");
+    // ...a different config in the same folder is refused, not mixed in, and so is another --seed,
+    // which draws another BVH validation split: other data...
+    let o = train("dae", &data, &parts, "--epochs 5 --seed 3 --resume");
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("choose another --out"),
         "{}",
         stderr(&o)
     );
+    let o = train(
+        "dae",
+        &data,
+        &parts,
+        "--epochs 4 --batches-per-epoch 20 --hidden 64 --resume",
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--seed"), "{}", stderr(&o));
     // ...and so is data of another skeleton.
     let cmu = common::data("bvh11-cmu131").unwrap();
     let cmu = format!("bvh:{}", cmu.display());

@@ -227,17 +227,25 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
         Some(s) => {
             // A model only understands frames laid out like those it was trained on.
             if !reads_like(&s, data) {
-                return Err(Error::invalid(
-                    run.path.display().to_string(),
+                let layout = |joints: usize, features: usize| {
+                    format!("{joints} joints, {features} features")
+                };
+                let (was, is) = (
+                    layout(s.skeleton.len(), s.normalizer.feature_dim()),
+                    layout(data.skeleton.len(), data.normalizer.feature_dim()),
+                );
+                let why = if was == is {
+                    // Same shapes, other statistics: other files, or another --seed's BVH split.
                     format!(
-                        "was trained on another skeleton or feature layout ({} joints, {} features) \
-                         than this data ({} joints, {} features)",
-                        s.skeleton.len(),
-                        s.normalizer.feature_dim(),
-                        data.skeleton.len(),
-                        data.normalizer.feature_dim()
-                    ),
-                ));
+                        "was trained on other data ({was}, but Euler angles centred otherwise): \
+                         the same files and --seed as the run's resume it"
+                    )
+                } else {
+                    format!(
+                        "was trained on another skeleton or feature layout ({was}) than this data ({is})"
+                    )
+                };
+                return Err(Error::invalid(run.path.display().to_string(), why));
             }
             if s.model != kind || s.model_config != model_config || s.train != *train {
                 return Err(Error::invalid(
