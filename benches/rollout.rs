@@ -1,11 +1,12 @@
 //! Rollout benchmarks: a DAE-LSTM rolled out 300 frames after a 50-frame seed, by the hand-written
 //! inference engine (`predict::engine`) and by burn's own stepping (`DaeLstm::step` on
 //! `Device::flex()`), at the `cpu` and `paper` presets' sizes with random weights, 54 features as
-//! in Human3.6M; plus the latency of one engine step at batch 1. The engine with bf16 weights
-//! (`Precision::Bf16`) runs beside the f32 one at batch 1, where a step is bound by memory
-//! bandwidth ("engine-bf16", "PRESET-bf16"). Throughput is in predicted frames (batch x 300), for
-//! the step latency in weight bytes read. Run with `cargo bench --bench rollout`; the batch-1
-//! engine cases alone with `cargo bench --bench rollout -- 'engine step|/engine(-bf16)?/1$'`.
+//! in Human3.6M; plus the latency of one engine step at batch 1. The engine with bf16 and int8
+//! weights (`Precision::Bf16`, `Precision::Int8`) runs beside the f32 one at batch 1, where a step
+//! streams the weights once ("engine-bf16", "PRESET-int8", ...). Throughput is in predicted frames
+//! (batch x 300), for the step latency in weight bytes read. Run with `cargo bench --bench
+//! rollout`; the batch-1 engine cases alone with
+//! `cargo bench --bench rollout -- 'engine step|/engine(-bf16|-int8)?/1$'`.
 //!
 //! Each rollout primes the state on the seed the fastest way its implementation offers: burn runs
 //! one `forward` over the seed (the D-AE filters all 50 frames in one product), the engine
@@ -93,7 +94,8 @@ fn rollout(c: &mut Criterion) {
     for (name, lstm, dae) in PRESETS {
         let model = SequenceModel::DaeLstm(model(lstm, dae, &device));
         let engine = Engine::from_model(&model);
-        let bf16 = Engine::from_model_with(&model, Precision::Bf16);
+        let rounded =
+            [Precision::Bf16, Precision::Int8].map(|p| Engine::from_model_with(&model, p));
         let SequenceModel::DaeLstm(model) = model else {
             unreachable!()
         };
@@ -125,11 +127,12 @@ fn rollout(c: &mut Criterion) {
                     black_box(&pose);
                 })
             });
-            if batch == 1 {
-                let mut state = bf16.state(batch);
-                group.bench_function(BenchmarkId::new("engine-bf16", batch), |b| {
+            for rounded in rounded.iter().filter(|_| batch == 1) {
+                let mut state = rounded.state(batch);
+                let id = format!("engine-{}", rounded.precision());
+                group.bench_function(BenchmarkId::new(id, batch), |b| {
                     b.iter(|| {
-                        engine_rollout(&bf16, &mut state, &frames, &mut pose, &mut next);
+                        engine_rollout(rounded, &mut state, &frames, &mut pose, &mut next);
                         black_box(&pose);
                     })
                 });
@@ -153,11 +156,11 @@ fn step_latency(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(3));
     for (name, lstm, dae) in PRESETS {
         let model = SequenceModel::DaeLstm(model(lstm, dae, &device));
-        for precision in [Precision::F32, Precision::Bf16] {
+        for precision in [Precision::F32, Precision::Bf16, Precision::Int8] {
             let engine = Engine::from_model_with(&model, precision);
             let id = match precision {
                 Precision::F32 => name.to_string(),
-                Precision::Bf16 => format!("{name}-bf16"),
+                _ => format!("{name}-{precision}"),
             };
             eprintln!(
                 "{id}: {:.1} MB of weights read per step",

@@ -90,7 +90,7 @@ pub struct TrainArgs {
     /// DAE-LSTM: take the LSTM from this finished `--model lstm3lr` run.
     #[arg(long)]
     from_lstm: Option<PathBuf>,
-    /// LSTM-3LR / DAE-LSTM: predict each pose as a change of the one before (Martinez et al.'s
+    /// LSTM-3LR / ERD / DAE-LSTM: predict each pose as a change of the one before (Martinez et al.'s
     /// residual connection; not in the paper). The untrained model is then zero velocity, which
     /// short trainings on a CPU would otherwise not reach.
     #[arg(long)]
@@ -197,8 +197,13 @@ impl Progress for Bars {
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
-    if args.residual && !matches!(args.model, ModelKind::Lstm3lr | ModelKind::DaeLstm) {
-        bail!("--residual applies to --model lstm3lr and dae-lstm");
+    if args.residual
+        && !matches!(
+            args.model,
+            ModelKind::Lstm3lr | ModelKind::Erd | ModelKind::DaeLstm
+        )
+    {
+        bail!("--residual applies to --model lstm3lr, erd and dae-lstm");
     }
     if args.fed_back > 0 && !matches!(args.model, ModelKind::DaeLstm) {
         bail!("--fed-back applies to --model dae-lstm (its fine-tuning)");
@@ -348,7 +353,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
             }
         }
         ModelKind::Erd => {
-            let config = ErdConfig::new(features).with_lstm_hidden(rnn_hidden);
+            let config = ErdConfig::new(features)
+                .with_lstm_hidden(rnn_hidden)
+                .with_residual(args.residual.then_some(true));
             device.seed(train.seed as u64);
             let id = ModelId {
                 kind: "erd",

@@ -33,11 +33,17 @@ pub struct ErdConfig {
     /// Units of the decoder's ReLU layers, in order (S-RNN code: 500 then 100).
     #[config(default = "vec![500, 100]")]
     pub decoder: Vec<usize>,
+    /// Predict the change from the input pose, as [`super::lstm::Lstm3Config::residual`] does
+    /// (Martinez et al.; not in Fragkiadaki et al.'s ERD): the output layer starts at zero, so the
+    /// untrained ERD is zero velocity instead of having to learn the pose through its encoder
+    /// first. `None` (configs saved before it existed): not residual.
+    pub residual: Option<bool>,
 }
 
 impl ErdConfig {
     /// An ERD with fresh weights on `device`.
     pub fn init(&self, device: &Device) -> Erd {
+        let residual = self.residual == Some(true);
         let mut width = self.lstm_hidden;
         let decoder = self
             .decoder
@@ -53,8 +59,9 @@ impl ErdConfig {
             encoder_output: LinearConfig::new(self.encoder, self.encoder).init(device),
             lstm: stacked_lstm(self.encoder, self.lstm_hidden, self.lstm_layers, device),
             decoder,
-            output: LinearConfig::new(width, self.features).init(device),
+            output: super::lstm::read_out_layer(width, self.features, residual, device),
             dropout: dropout(0.0),
+            residual,
         }
     }
 }
@@ -76,6 +83,8 @@ pub struct Erd {
     output: Linear,
     /// On the embedding and every LSTM layer's output, in training only.
     dropout: Dropout,
+    /// See [`ErdConfig::residual`].
+    residual: bool,
 }
 
 impl LayerDropout for Erd {
@@ -91,14 +100,29 @@ impl Erd {
     pub fn forward(&self, poses: Tensor<3>, state: Option<ErdState>) -> (Tensor<3>, ErdState) {
         let embedded = self
             .encoder_output
-            .forward(relu(self.encoder_hidden.forward(poses)));
+            .forward(relu(self.encoder_hidden.forward(poses.clone())));
         let embedded = self.dropout.forward(embedded);
         let (hidden, state) = forward_stack(&self.lstm, &self.dropout, embedded, state);
+        (self.decode(hidden, poses), state)
+    }
+
+    /// The predicted next poses from the top LSTM layer's hidden states and the poses fed in.
+    fn decode(&self, top: Tensor<3>, poses: Tensor<3>) -> Tensor<3> {
         let decoded = self
             .decoder
             .iter()
-            .fold(hidden, |x, layer| relu(layer.forward(x)));
-        (self.output.forward(decoded), state)
+            .fold(top, |x, layer| relu(layer.forward(x)));
+        let output = self.output.forward(decoded);
+        if self.residual {
+            output + poses
+        } else {
+            output
+        }
+    }
+
+    /// Whether the model predicts changes of the input pose ([`ErdConfig::residual`]).
+    pub fn residual(&self) -> bool {
+        self.residual
     }
 
     /// One frame `[batch, features]`: predicts the next one and returns the updated state. A
@@ -128,7 +152,7 @@ impl Erd {
         let seen = add_noise(seen, input_noise);
         let embedded = self
             .encoder_output
-            .forward(relu(self.encoder_hidden.forward(seen)));
+            .forward(relu(self.encoder_hidden.forward(seen.clone())));
         let embedded = self.dropout.forward(embedded);
         let below = [&self.encoder_hidden, &self.encoder_output];
         bptt::train_step_above(
@@ -137,13 +161,7 @@ impl Erd {
             &self.lstm,
             super::active_rate(&self.dropout),
             embedded,
-            |top| {
-                let decoded = self
-                    .decoder
-                    .iter()
-                    .fold(top, |x, layer| relu(layer.forward(x)));
-                squared_error(self.output.forward(decoded), target)
-            },
+            |top| squared_error(self.decode(top, seen), target),
         )
     }
 }
@@ -172,7 +190,7 @@ impl Erd {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::model::lstm::tests::seeded;
     use crate::model::lstm::tests::{
@@ -180,13 +198,27 @@ mod tests {
     };
     use burn::tensor::Distribution;
 
-    fn small(device: &Device) -> Erd {
+    fn small_config(residual: bool) -> ErdConfig {
         ErdConfig::new(6)
             .with_encoder(24)
             .with_lstm_hidden(32)
             .with_lstm_layers(2)
             .with_decoder(vec![24, 12])
-            .init(device)
+            .with_residual(Some(residual))
+    }
+
+    fn small(device: &Device) -> Erd {
+        small_config(false).init(device)
+    }
+
+    /// A residual ERD with random weights everywhere (its output layer, which starts at zero,
+    /// taken from a plain one), so that every gradient is exercised.
+    pub(crate) fn random_residual(config: ErdConfig, device: &Device) -> Erd {
+        let plain = config.clone().with_residual(Some(false)).init(device);
+        let model = config.with_residual(Some(true)).init(device);
+        let model = model.load_record(plain.into_record());
+        assert!(model.residual());
+        model
     }
 
     #[test]
@@ -214,10 +246,20 @@ mod tests {
 
     #[test]
     fn hand_gradients_equal_burns_graph() {
+        for residual in [false, true] {
+            hand_gradients_equal_graph(residual);
+        }
+    }
+
+    fn hand_gradients_equal_graph(residual: bool) {
         use crate::model::bptt::tests::{assert_same_gradients, linears};
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 17);
-        let mut model = small(&device);
+        let mut model = if residual {
+            random_residual(small_config(true), &device)
+        } else {
+            small(&device)
+        };
         // Dropout off: the graph and the hand-written stack would draw different masks (the
         // stack's own masks are tested in `bptt`).
         model.set_layer_dropout(0.0);
@@ -238,7 +280,28 @@ mod tests {
         ];
         extra.extend(model.decoder.iter().map(|l| ("decoder", l)));
         let worst = assert_same_gradients(&linears(&model.lstm, &extra), &ours, &reference, 1e-4);
-        eprintln!("ERD: worst relative gradient difference {worst:e}");
+        eprintln!("ERD (residual {residual}): worst relative gradient difference {worst:e}");
+    }
+
+    /// Untrained, the residual ERD repeats its input (zero velocity) whatever its encoder does.
+    #[test]
+    fn a_residual_erd_starts_at_zero_velocity() {
+        let device = Device::flex();
+        let _rng = seeded(&device, 11);
+        let data = sinusoids(8, 30, 6, &device);
+        let zero_velocity = zero_velocity_loss(data.clone());
+        let loss = |residual| -> f32 {
+            small_config(residual)
+                .init(&device)
+                .loss(data.clone())
+                .into_scalar()
+        };
+        let (plain, residual) = (loss(false), loss(true));
+        eprintln!(
+            "untrained ERD: plain {plain:.4}, residual {residual:.4}, zero-velocity {zero_velocity:.4}"
+        );
+        assert!((residual - zero_velocity).abs() < 1e-6 * zero_velocity.max(1.0));
+        assert!(plain > 2.0 * zero_velocity, "{plain} vs {zero_velocity}");
     }
 
     #[test]

@@ -38,17 +38,28 @@ impl Lstm3Config {
         let residual = self.residual == Some(true);
         Lstm3 {
             layers: stacked_lstm(self.features, self.hidden, self.layers, device),
-            // A residual model starts as zero velocity exactly: its read-out starts at zero.
-            output: if residual {
-                LinearConfig::new(self.hidden, self.features)
-                    .with_initializer(burn::nn::Initializer::Zeros)
-                    .init(device)
-            } else {
-                LinearConfig::new(self.hidden, self.features).init(device)
-            },
+            output: read_out_layer(self.hidden, self.features, residual, device),
             dropout: dropout(0.0),
             residual,
         }
+    }
+}
+
+/// The linear map from `inputs` units to a pose of `features`. A residual model's starts at zero,
+/// so that the untrained model is zero velocity exactly.
+pub(crate) fn read_out_layer(
+    inputs: usize,
+    features: usize,
+    residual: bool,
+    device: &Device,
+) -> Linear {
+    let config = LinearConfig::new(inputs, features);
+    if residual {
+        config
+            .with_initializer(burn::nn::Initializer::Zeros)
+            .init(device)
+    } else {
+        config.init(device)
     }
 }
 

@@ -38,12 +38,14 @@
 //! sequences by 48 rows that does 24 multiply-adds per 11 loads where the row tile does 8 per 6.
 //!
 //! **Precision** ([`Precision`], chosen with [`Engine::from_model_with`]): the weight matrices are
-//! stored as `f32` (the default) or as bfloat16, the upper 16 bits of the f32 rounded to nearest
-//! even (8 significant bits: a relative error of at most 2^-8 per weight). Both kernels are generic
-//! over the stored element (`Weight`) and widen it to f32 as they load it (bf16: a shift left by
-//! 16), accumulating in f32; biases, state and activations stay f32. At batch 1 a step streams the
-//! weights once and is bound by memory bandwidth, so bf16's half the bytes is up to twice the
-//! frames per second; its outputs differ from f32's by 1e-4 to 2e-4 on small random models (tested).
+//! stored as `f32` (the default), as bfloat16 (the upper 16 bits of the f32 rounded to nearest
+//! even: 8 significant bits, a relative error of at most 2^-8 per weight), or as int8 with one
+//! f32 scale per row (an error of at most half the row's largest weight / 127). Both kernels are
+//! generic over the stored element (`Weight`) and widen it to f32 as they load it (bf16: a shift
+//! left by 16; int8: sign extension and conversion, the row's scale applied to its dot product),
+//! accumulating in f32; biases, state and activations stay f32. At batch 1 a step streams the
+//! weights once, so fewer bytes are more frames per second; bf16's outputs differ from f32's by
+//! 1e-4 to 2e-4 on small random models, int8's by about 1e-3 (tested).
 //!
 //! **Allocation**: [`Engine::step`] allocates nothing itself, and called from a thread of a rayon
 //! pool (e.g. inside `ThreadPool::install`) nothing under it allocates either (tested), once each
@@ -106,6 +108,11 @@ pub enum Precision {
     /// bytes read per step, so up to twice the frames per second where a step is bound by memory
     /// bandwidth (batch 1).
     Bf16,
+    /// 8-bit integers, one scale per weight row (symmetric: `w = scale * q`, `q` in -127..=127,
+    /// `scale` the row's largest `|w|` over 127): a quarter of f32's bytes per step. Each weight
+    /// is off by at most half its row's scale, an error relative to the row's largest weight
+    /// rather than to the weight itself, so larger than bf16's.
+    Int8,
 }
 
 impl std::fmt::Display for Precision {
@@ -113,6 +120,7 @@ impl std::fmt::Display for Precision {
         f.write_str(match self {
             Precision::F32 => "f32",
             Precision::Bf16 => "bf16",
+            Precision::Int8 => "int8",
         })
     }
 }
@@ -124,9 +132,10 @@ impl std::str::FromStr for Precision {
         match s {
             "f32" => Ok(Precision::F32),
             "bf16" => Ok(Precision::Bf16),
+            "int8" => Ok(Precision::Int8),
             _ => Err(Error::invalid(
                 "precision",
-                format!("{s:?}: expected f32 or bf16"),
+                format!("{s:?}: expected f32, bf16 or int8"),
             )),
         }
     }
@@ -196,39 +205,96 @@ impl Weight for Bf16 {
     }
 }
 
+impl Weight for i8 {
+    #[inline(always)]
+    fn widen(self) -> f32 {
+        f32::from(self)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn load_avx2(w: &[i8; LANES]) -> std::arch::x86_64::__m256 {
+        x86::load_i8(w)
+    }
+}
+
 /// A weight matrix's values, in the engine's precision.
 #[derive(Clone, Debug)]
 enum Weights {
     F32(Vec<f32>),
     Bf16(Vec<Bf16>),
+    /// `[rows, stride]` integers and one scale per row ([`Precision::Int8`]).
+    Int8(Vec<i8>, Vec<f32>),
 }
 
-/// Rows of a [`Weights`] matrix.
+/// Rows of a [`Weights`] matrix (int8: with their scales).
 #[derive(Clone, Copy)]
 enum Rows<'a> {
     F32(&'a [f32]),
     Bf16(&'a [Bf16]),
+    Int8(&'a [i8], &'a [f32]),
+}
+
+/// Rows of `stride` weights quantised to int8 with one scale each (see [`Precision::Int8`]).
+fn quantise(w: &[f32], stride: usize) -> (Vec<i8>, Vec<f32>) {
+    let scales: Vec<f32> = w
+        .chunks_exact(stride)
+        .map(|row| row.iter().fold(0.0f32, |m, v| m.max(v.abs())) / 127.0)
+        .collect();
+    let q = w
+        .chunks_exact(stride)
+        .zip(&scales)
+        .flat_map(|(row, &scale)| {
+            // An all-zero row (a residual read-out before training) stays zero.
+            row.iter().map(move |&v| {
+                if scale > 0.0 {
+                    (v / scale).round().clamp(-127.0, 127.0) as i8
+                } else {
+                    0
+                }
+            })
+        })
+        .collect();
+    (q, scales)
 }
 
 impl Weights {
-    /// The same matrix stored in `precision` (from bf16 to f32: the rounded values, widened).
-    fn convert(&mut self, precision: Precision) {
-        *self = match (std::mem::replace(self, Weights::F32(Vec::new())), precision) {
-            (Weights::F32(w), Precision::Bf16) => {
-                Weights::Bf16(w.into_iter().map(Bf16::from_f32).collect())
+    /// The same matrix (rows of `stride` values) stored in `precision`: rounded to bf16 or
+    /// quantised to int8 from the values it holds now (a rounded matrix converts as its rounded
+    /// values; back to f32 they are kept, widened).
+    fn convert(&mut self, precision: Precision, stride: usize) {
+        let current = match self {
+            Weights::F32(_) => Precision::F32,
+            Weights::Bf16(_) => Precision::Bf16,
+            Weights::Int8(..) => Precision::Int8,
+        };
+        if current == precision {
+            return;
+        }
+        let w = self.to_f32();
+        *self = match precision {
+            Precision::F32 => Weights::F32(w),
+            Precision::Bf16 => Weights::Bf16(w.into_iter().map(Bf16::from_f32).collect()),
+            Precision::Int8 => {
+                let (q, scales) = quantise(&w, stride);
+                Weights::Int8(q, scales)
             }
-            (Weights::Bf16(w), Precision::F32) => {
-                Weights::F32(w.into_iter().map(Bf16::widen).collect())
-            }
-            (same, _) => same,
         };
     }
 
-    /// The matrix as f32 (bf16 widened).
+    /// The matrix as f32 (bf16 widened, int8 scaled back).
     fn to_f32(&self) -> Vec<f32> {
         match self {
             Weights::F32(w) => w.clone(),
             Weights::Bf16(w) => w.iter().map(|v| v.widen()).collect(),
+            Weights::Int8(q, scales) => {
+                let stride = q.len() / scales.len().max(1);
+                q.chunks_exact(stride.max(1))
+                    .zip(scales)
+                    .flat_map(|(row, &scale)| row.iter().map(move |&v| f32::from(v) * scale))
+                    .collect()
+            }
         }
     }
 
@@ -243,6 +309,7 @@ impl Weights {
         match self {
             Weights::F32(w) => size_of_val(w.as_slice()),
             Weights::Bf16(w) => size_of_val(w.as_slice()),
+            Weights::Int8(q, scales) => size_of_val(q.as_slice()) + size_of_val(scales.as_slice()),
         }
     }
 
@@ -252,6 +319,7 @@ impl Weights {
         match self {
             Weights::F32(w) => Rows::F32(&w[range]),
             Weights::Bf16(w) => Rows::Bf16(&w[range]),
+            Weights::Int8(q, scales) => Rows::Int8(&q[range], &scales[rows]),
         }
     }
 }
@@ -573,15 +641,19 @@ fn affine(
     out: &mut [f32],
 ) {
     match w {
-        Rows::F32(w) => affine_of(kernel, w, bias, x, stride, batch, out),
-        Rows::Bf16(w) => affine_of(kernel, w, bias, x, stride, batch, out),
+        Rows::F32(w) => affine_of(kernel, w, None, bias, x, stride, batch, out),
+        Rows::Bf16(w) => affine_of(kernel, w, None, bias, x, stride, batch, out),
+        Rows::Int8(w, scales) => affine_of(kernel, w, Some(scales), bias, x, stride, batch, out),
     }
 }
 
-/// [`affine`] for weights stored as `W`.
+/// [`affine`] for weights stored as `W`, each row's dot products multiplied by its `scales` where
+/// there are some.
+#[allow(clippy::too_many_arguments)]
 fn affine_of<W: Weight>(
     kernel: Kernel,
     w: &[W],
+    scales: Option<&[f32]>,
     bias: &[f32],
     x: &[f32],
     stride: usize,
@@ -589,9 +661,9 @@ fn affine_of<W: Weight>(
     out: &mut [f32],
 ) {
     match kernel {
-        Kernel::Portable => affine_with(Portable, w, bias, x, stride, batch, out),
+        Kernel::Portable => affine_with(Portable, w, scales, bias, x, stride, batch, out),
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx2Fma(token) => affine_with(token, w, bias, x, stride, batch, out),
+        Kernel::Avx2Fma(token) => affine_with(token, w, scales, bias, x, stride, batch, out),
     }
 }
 
@@ -685,6 +757,15 @@ mod x86 {
         _mm256_castsi256_ps(_mm256_slli_epi32::<16>(_mm256_cvtepu16_epi32(halves)))
     }
 
+    /// Eight int8s widened to f32 (sign-extended to 32 bits, then converted: exact).
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) fn load_i8(a: &[i8; LANES]) -> __m256 {
+        // SAFETY: `a` is 8 readable bytes, and the unaligned 64-bit load reads exactly those.
+        let bytes = unsafe { _mm_loadl_epi64(a.as_ptr().cast()) };
+        _mm256_cvtepi32_ps(_mm256_cvtepi8_epi32(bytes))
+    }
+
     /// The sum of the eight lanes.
     #[target_feature(enable = "avx2,fma")]
     #[inline]
@@ -725,10 +806,12 @@ mod x86 {
 }
 
 /// [`affine`]'s loops around the tiles of `tiles`.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn affine_with<T: Tiles, W: Weight>(
     tiles: T,
     w: &[W],
+    scales: Option<&[f32]>,
     bias: &[f32],
     x: &[f32],
     stride: usize,
@@ -743,6 +826,7 @@ fn affine_with<T: Tiles, W: Weight>(
         row_tile::<T, W, TILE_ROWS>(
             tiles,
             &w[r * stride..(r + TILE_ROWS) * stride],
+            scales.map(|s| &s[r..r + TILE_ROWS]),
             &bias[r..r + TILE_ROWS],
             x,
             stride,
@@ -755,6 +839,7 @@ fn affine_with<T: Tiles, W: Weight>(
         row_tile::<T, W, 1>(
             tiles,
             &w[r * stride..(r + 1) * stride],
+            scales.map(|s| &s[r..r + 1]),
             &bias[r..r + 1],
             x,
             stride,
@@ -764,11 +849,13 @@ fn affine_with<T: Tiles, W: Weight>(
     }
 }
 
-/// `R` consecutive weight rows against every input row.
+/// `R` consecutive weight rows (with their `scales`, if any) against every input row.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn row_tile<T: Tiles, W: Weight, const R: usize>(
     tiles: T,
     w: &[W],
+    scales: Option<&[f32]>,
     bias: &[f32],
     x: &[f32],
     stride: usize,
@@ -777,12 +864,16 @@ fn row_tile<T: Tiles, W: Weight, const R: usize>(
 ) {
     let rows: [&[[W; LANES]]; R] = std::array::from_fn(|i| lanes(&w[i * stride..][..stride]));
     let input = |b: usize| lanes(&x[b * stride..][..stride]);
+    let value = |i: usize, dot: f32| match scales {
+        Some(s) => bias[i] + s[i] * dot,
+        None => bias[i] + dot,
+    };
     let mut b = 0;
     while b + TILE_BATCH <= batch {
         let dots = tiles.tile::<W, R, TILE_BATCH>(rows, std::array::from_fn(|c| input(b + c)));
         for (i, d) in dots.iter().enumerate() {
-            for (c, v) in d.iter().enumerate() {
-                out[i * batch + b + c] = bias[i] + v;
+            for (c, &v) in d.iter().enumerate() {
+                out[i * batch + b + c] = value(i, v);
             }
         }
         b += TILE_BATCH;
@@ -790,7 +881,7 @@ fn row_tile<T: Tiles, W: Weight, const R: usize>(
     for b in b..batch {
         let dots = tiles.tile::<W, R, 1>(rows, [input(b)]);
         for (i, d) in dots.iter().enumerate() {
-            out[i * batch + b] = bias[i] + d[0];
+            out[i * batch + b] = value(i, d[0]);
         }
     }
 }
@@ -838,8 +929,9 @@ pub struct Engine {
     pre: Vec<Dense>,
     lstm: Vec<LstmLayer>,
     post: Vec<Dense>,
-    /// Whether the first read-out layer's output is added to the input pose.
-    residual: bool,
+    /// The `post` layer whose output is added to the input pose: the read-out of a residual
+    /// model (`Lstm3Config::residual`, `ErdConfig::residual`).
+    residual: Option<usize>,
     /// The last layer's output is added to the input of this `post` layer: a residual D-AE's
     /// correction of the prediction it filters (`DaeConfig::residual`).
     filter_skip: Option<usize>,
@@ -858,9 +950,9 @@ impl Engine {
     /// [`Self::from_model`] with the weight matrices stored in `precision`.
     pub fn from_model_with(model: &SequenceModel, precision: Precision) -> Engine {
         let residual = match model {
-            SequenceModel::Lstm3(m) => m.residual(),
-            SequenceModel::DaeLstm(m) => m.lstm.residual(),
-            SequenceModel::Erd(_) => false,
+            SequenceModel::Lstm3(m) => m.residual().then_some(0),
+            SequenceModel::DaeLstm(m) => m.lstm.residual().then_some(0),
+            SequenceModel::Erd(m) => m.residual().then_some(m.decoder().len()),
         };
         // The D-AE's input is the read-out's output, `post[1]`.
         let filter_skip = match model {
@@ -929,16 +1021,18 @@ impl Engine {
     }
 
     /// The same engine with its weight matrices stored in `precision`. From f32 to bf16 each
-    /// weight is rounded to nearest even (as [`Self::from_model_with`] does); from bf16 back to
-    /// f32 the rounded weights are kept, widened.
+    /// weight is rounded to nearest even, to int8 each row is quantised (as
+    /// [`Self::from_model_with`] does); back to f32 the rounded weights are kept, widened.
     pub fn with_precision(mut self, precision: Precision) -> Engine {
         let dense = self
             .pre
             .iter_mut()
             .chain(&mut self.post)
-            .map(|d| &mut d.weights);
-        for weights in dense.chain(self.lstm.iter_mut().map(|l| &mut l.weights)) {
-            weights.convert(precision);
+            .map(|d| (&mut d.weights, d.stride));
+        for (weights, stride) in
+            dense.chain(self.lstm.iter_mut().map(|l| (&mut l.weights, l.stride)))
+        {
+            weights.convert(precision, stride);
         }
         for d in self.pre.iter_mut().chain(&mut self.post) {
             d.panels = OnceLock::new();
@@ -1049,8 +1143,7 @@ impl Engine {
         for (k, dense) in self.post.iter().enumerate() {
             dense.forward(self.kernel, &post[k], batch, scratch, wide);
             let rows = dense.outputs();
-            if k == 0 && self.residual {
-                // The read-out predicts the change from the input pose (`Lstm3Config::residual`).
+            if self.residual == Some(k) {
                 add_rows(input, rows, self.features, scratch, batch);
             }
             if k == last {
@@ -1205,6 +1298,16 @@ mod tests {
                 ),
             ),
             (
+                "residual ERD",
+                SequenceModel::Erd(crate::model::erd::tests::random_residual(
+                    ErdConfig::new(FEATURES)
+                        .with_encoder(24)
+                        .with_lstm_hidden(37)
+                        .with_decoder(vec![30, 13]),
+                    device,
+                )),
+            ),
+            (
                 "DAE-LSTM",
                 SequenceModel::DaeLstm(
                     DaeLstmConfig::new(
@@ -1327,13 +1430,30 @@ mod tests {
     /// bits, a row off) is off by 0.1 or more.
     const BF16_TOLERANCE: f32 = 2e-3;
 
+    /// int8 weights are off by up to half their row's scale (the row's largest |w| / 254), an
+    /// error about uniform, so sqrt(n) * max|w| / (254 sqrt(3)) on a dot product of n inputs of
+    /// size 1: with these models' weights (max|w| = 1/sqrt(fan-in)) about 2.3e-3 for the layer
+    /// fed the poses, less on the way out: 2e-4 to 9e-4 measured on the outputs over ten steps.
+    /// The bound is five times bf16's; a kernel that read a byte wrongly (a row off, no
+    /// sign extension, the scale forgotten) is off by 0.1 or more.
+    const INT8_TOLERANCE: f32 = 1e-2;
+
     #[test]
     fn bf16_steps_close_to_burn_forward() {
+        rounded_steps_close_to_burn_forward(Precision::Bf16, BF16_TOLERANCE);
+    }
+
+    #[test]
+    fn int8_steps_close_to_burn_forward() {
+        rounded_steps_close_to_burn_forward(Precision::Int8, INT8_TOLERANCE);
+    }
+
+    fn rounded_steps_close_to_burn_forward(precision: Precision, tolerance: f32) {
         let device = Device::flex();
         for (name, model) in models(&device) {
             let f32_engine = Engine::from_model(&model);
-            let engine = Engine::from_model_with(&model, Precision::Bf16);
-            assert_eq!(engine.precision(), Precision::Bf16);
+            let engine = Engine::from_model_with(&model, precision);
+            assert_eq!(engine.precision(), precision);
             for engine in &kernels(&engine) {
                 for batch in [1, 3, 9] {
                     let time = 10;
@@ -1350,15 +1470,18 @@ mod tests {
                         (max_abs_diff(&got, &expected), max_abs_diff(&got, &exact));
                     let kernel = engine.kernel;
                     eprintln!(
-                        "{name} batch {batch} ({kernel:?}, bf16): vs burn forward {diff:e}, \
-                         vs the f32 engine {from_f32:e}"
+                        "{name} batch {batch} ({kernel:?}, {precision}): vs burn forward \
+                         {diff:e}, vs the f32 engine {from_f32:e}"
                     );
                     assert!(
-                        diff < BF16_TOLERANCE,
-                        "{name} batch {batch} ({kernel:?}, bf16): outputs differ by {diff}"
+                        diff < tolerance,
+                        "{name} batch {batch} ({kernel:?}, {precision}): outputs differ by {diff}"
                     );
                     // The weights were rounded: an engine that still read f32 would pass above.
-                    assert!(from_f32 > 1e-5, "{name}: bf16 equals f32 ({from_f32})");
+                    assert!(
+                        from_f32 > 1e-5,
+                        "{name}: {precision} equals f32 ({from_f32})"
+                    );
                 }
             }
         }
@@ -1509,8 +1632,63 @@ mod tests {
             run(&again, &mut again.state(batch), &poses, 5)
         );
         assert_eq!("bf16".parse::<Precision>().unwrap(), Precision::Bf16);
+        assert_eq!("int8".parse::<Precision>().unwrap(), Precision::Int8);
         assert_eq!(Precision::default().to_string(), "f32");
         assert!("f16".parse::<Precision>().is_err());
+    }
+
+    #[test]
+    fn int8_weight_bytes_quarter_the_matrices_plus_a_scale_a_row() {
+        let device = Device::flex();
+        device.seed(1);
+        let model = SequenceModel::Lstm3(
+            Lstm3Config::new(FEATURES)
+                .with_hidden(10)
+                .with_layers(2)
+                .init(&device),
+        );
+        let engine = Engine::from_model_with(&model, Precision::Int8);
+        // The matrices of `weight_bytes_count_padded_rows` at 1 byte, a scale (f32) for each of
+        // their 87 rows and each bias at 4.
+        let (weights, rows) = (40 * 24 + 40 * 24 + 7 * 16, 40 + 40 + 7);
+        assert_eq!(engine.weight_bytes(), weights + 4 * rows + 4 * rows);
+        // Quantising the quantised weights again changes nothing.
+        let again = engine
+            .clone()
+            .with_precision(Precision::F32)
+            .with_precision(Precision::Int8);
+        let (poses, batch) = (vec![0.25; 3 * 5 * FEATURES], 3);
+        assert_eq!(
+            run(&engine, &mut engine.state(batch), &poses, 5),
+            run(&again, &mut again.state(batch), &poses, 5)
+        );
+    }
+
+    /// Each row's largest weight maps to +-127, every weight is within half a step of its
+    /// scaled integer, and a zero row (a residual read-out before training) stays zero.
+    #[test]
+    fn int8_quantises_each_row_within_half_a_step() {
+        let stride = 16;
+        let mut w: Vec<f32> = (0..3 * stride)
+            .map(|i| ((i * 37 % 23) as f32 - 11.0) * 0.013)
+            .collect();
+        w[stride..2 * stride].fill(0.0);
+        w[2 * stride + 5] = -2.5;
+        let (q, scales) = quantise(&w, stride);
+        assert_eq!(scales[1], 0.0);
+        assert!(q[stride..2 * stride].iter().all(|&v| v == 0));
+        assert_eq!(q[2 * stride + 5], -127);
+        assert!((scales[2] - 2.5 / 127.0).abs() < 1e-9);
+        for (r, row) in w.chunks_exact(stride).enumerate() {
+            assert!(q[r * stride..][..stride].iter().any(|v| v.abs() == 127) || scales[r] == 0.0);
+            for (i, &v) in row.iter().enumerate() {
+                let back = f32::from(q[r * stride + i]) * scales[r];
+                assert!(
+                    (back - v).abs() <= 0.5 * scales[r] * (1.0 + 1e-6),
+                    "row {r} col {i}: {v} -> {back}"
+                );
+            }
+        }
     }
 
     mod allocations {
