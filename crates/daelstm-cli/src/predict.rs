@@ -47,8 +47,9 @@ pub struct PredictArgs {
     /// Put the seed in front of the prediction in the output, to watch the transition.
     #[arg(long)]
     include_seed: bool,
-    /// Weights of the inference engine: `f32`, or `bf16` (half the bytes read per frame, so
-    /// faster where memory bandwidth bounds a step; each weight rounded to 8 significant bits).
+    /// Weights of the inference engine: `f32`, `bf16` (half the bytes read per frame, so faster
+    /// where memory bandwidth bounds a step; each weight rounded to 8 significant bits) or `int8`
+    /// (a quarter of the bytes; each weight row quantised to 255 levels).
     #[arg(long, default_value_t = Precision::F32)]
     precision: Precision,
     /// Also draw the prediction(s), and the ground truth with `--with-ground-truth`, into this

@@ -66,8 +66,9 @@ pub struct ScoreArgs {
     /// ratio and class probability per second, dependency graphs.
     #[arg(long)]
     plots: Option<PathBuf>,
-    /// Weights of the inference engine: `f32`, or `bf16` (half the bytes read per frame; each
-    /// weight rounded to 8 significant bits).
+    /// Weights of the inference engine: `f32`, `bf16` (half the bytes read per frame; each
+    /// weight rounded to 8 significant bits) or `int8` (a quarter; each weight row quantised to
+    /// 255 levels): scores what a lower precision costs.
     #[arg(long, default_value_t = Precision::F32)]
     precision: Precision,
 }

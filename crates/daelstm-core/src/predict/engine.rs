@@ -72,6 +72,11 @@ const LANES: usize = 8;
 /// Weight rows a kernel tile reads at once (the four gates of one LSTM unit).
 const TILE_ROWS: usize = 4;
 
+/// Weight rows the tile reads at once for a single sequence: with one input there are only `R`
+/// accumulators, and eight independent multiply-add chains hide the instruction's latency where
+/// four leave it waiting (still within AVX2's 16 registers).
+const SINGLE_ROWS: usize = 8;
+
 /// Sequences of the batch a kernel tile reads at once.
 const TILE_BATCH: usize = 2;
 
@@ -822,6 +827,19 @@ fn affine_with<T: Tiles, W: Weight>(
     assert!(stride.is_multiple_of(LANES) && w.len() == rows * stride && x.len() >= batch * stride);
     assert_eq!(out.len(), rows * batch);
     let mut r = 0;
+    while batch == 1 && r + SINGLE_ROWS <= rows {
+        row_tile::<T, W, SINGLE_ROWS>(
+            tiles,
+            &w[r * stride..(r + SINGLE_ROWS) * stride],
+            scales.map(|s| &s[r..r + SINGLE_ROWS]),
+            &bias[r..r + SINGLE_ROWS],
+            x,
+            stride,
+            batch,
+            &mut out[r..r + SINGLE_ROWS],
+        );
+        r += SINGLE_ROWS;
+    }
     while r + TILE_ROWS <= rows {
         row_tile::<T, W, TILE_ROWS>(
             tiles,

@@ -47,7 +47,8 @@ impl Model {
 
     /// The same model with its weights stored in `precision` (f32 unless chosen):
     /// `Model::load(path)?.with_precision(Precision::Bf16)` reads half the bytes per step, up to
-    /// twice the frames per second at batch 1, each weight rounded to 8 significant bits.
+    /// twice the frames per second at batch 1, each weight rounded to 8 significant bits;
+    /// `Precision::Int8` a quarter, each weight row quantised to 255 levels.
     pub fn with_precision(self, precision: Precision) -> Self {
         Model {
             engine: self.engine.with_precision(precision),
