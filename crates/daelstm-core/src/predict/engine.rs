@@ -648,6 +648,13 @@ fn affine(
     match w {
         Rows::F32(w) => affine_of(kernel, w, None, bias, x, stride, batch, out),
         Rows::Bf16(w) => affine_of(kernel, w, None, bias, x, stride, batch, out),
+        #[cfg(target_arch = "x86_64")]
+        Rows::Int8(w, scales) if batch == 1 && matches!(kernel, Kernel::Avx2Fma(_)) => {
+            match x86::Avx512::detect() {
+                Some(token) => token.affine_i8_single(w, scales, bias, &x[..stride], stride, out),
+                None => affine_of(kernel, w, Some(scales), bias, x, stride, batch, out),
+            }
+        }
         Rows::Int8(w, scales) => affine_of(kernel, w, Some(scales), bias, x, stride, batch, out),
     }
 }
@@ -743,6 +750,84 @@ mod x86 {
             // an `Avx2Fma` (private field) exists only where `detect` found AVX2 and FMA.
             unsafe { tile(w, x) }
         }
+    }
+
+    /// Proof that the CPU has AVX-512F: made only by [`Avx512::detect`].
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub(super) struct Avx512(());
+
+    impl Avx512 {
+        pub(super) fn detect() -> Option<Avx512> {
+            is_x86_feature_detected!("avx512f").then_some(Avx512(()))
+        }
+
+        /// `out[r] = bias[r] + scales[r] * (w[r] · x)` for int8 rows `w` (`[rows, stride]`) and
+        /// one input `x` (`[stride]`). At batch 1 int8 is bound by widening the bytes, not by
+        /// reading them (docs/performance.md), so this runs 16 lanes an instruction where the
+        /// AVX2 tile runs 8, eight rows at once.
+        pub(super) fn affine_i8_single(
+            self,
+            w: &[i8],
+            scales: &[f32],
+            bias: &[f32],
+            x: &[f32],
+            stride: usize,
+            out: &mut [f32],
+        ) {
+            let rows = bias.len();
+            assert!(stride.is_multiple_of(LANES) && x.len() == stride);
+            assert!(w.len() == rows * stride && scales.len() == rows && out.len() == rows);
+            let mut write = |r: usize, dots: &[f32]| {
+                for (i, d) in dots.iter().enumerate() {
+                    out[r + i] = bias[r + i] + scales[r + i] * d;
+                }
+            };
+            let mut r = 0;
+            // SAFETY (both calls): an `Avx512` exists only where `detect` found AVX-512F; the
+            // slices hold the rows of `stride` bytes the dot products read, and `x` `stride`.
+            while r + 8 <= rows {
+                write(r, &unsafe { dots_i8::<8>(&w[r * stride..], x, stride) });
+                r += 8;
+            }
+            for r in r..rows {
+                write(r, &unsafe { dots_i8::<1>(&w[r * stride..], x, stride) });
+            }
+        }
+    }
+
+    /// The dot products of `R` int8 rows of `stride` bytes (`w`, at least `R * stride`) with `x`
+    /// (at least `stride`), 16 lanes at a time and the last 8 (`stride` is a multiple of 8)
+    /// masked.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F, and `w` and `x` be as long as above.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn dots_i8<const R: usize>(w: &[i8], x: &[f32], stride: usize) -> [f32; R] {
+        debug_assert!(w.len() >= R * stride && x.len() >= stride);
+        let (w, x) = (w.as_ptr(), x.as_ptr());
+        let mut acc = [_mm512_setzero_ps(); R];
+        let mut k = 0;
+        // SAFETY (every load): `k + 16 <= stride`, or `k + 8 == stride` for the tail, so each
+        // reads within row `i` of `w` and within `x`.
+        while k + 16 <= stride {
+            let xk = unsafe { _mm512_loadu_ps(x.add(k)) };
+            for (i, acc) in acc.iter_mut().enumerate() {
+                let bytes = unsafe { _mm_loadu_si128(w.add(i * stride + k).cast()) };
+                let wk = _mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(bytes));
+                *acc = _mm512_fmadd_ps(wk, xk, *acc);
+            }
+            k += 16;
+        }
+        if k < stride {
+            let xk = unsafe { _mm512_maskz_loadu_ps(0x00ff, x.add(k)) };
+            for (i, acc) in acc.iter_mut().enumerate() {
+                // Eight bytes, the upper eight lanes zero.
+                let bytes = unsafe { _mm_loadl_epi64(w.add(i * stride + k).cast()) };
+                let wk = _mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(bytes));
+                *acc = _mm512_fmadd_ps(wk, xk, *acc);
+            }
+        }
+        acc.map(|a| _mm512_reduce_add_ps(a))
     }
 
     /// Eight lanes, loaded without a raw pointer (the compiler fuses the lanes into one load).
@@ -1682,6 +1767,37 @@ mod tests {
         );
     }
 
+    /// The AVX-512 int8 dot products (16 lanes, the last 8 masked) against plain sums, on rows
+    /// whose length leaves that tail and a count of rows that leaves single ones.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx512_int8_rows_equal_plain_sums() {
+        let Some(token) = x86::Avx512::detect() else {
+            eprintln!("SKIPPED: this CPU has no AVX-512F");
+            return;
+        };
+        let (rows, stride) = (11, 40);
+        let w: Vec<i8> = (0..rows * stride)
+            .map(|i| ((i * 53 % 255) as i32 - 127) as i8)
+            .collect();
+        let x: Vec<f32> = (0..stride).map(|i| (i as f32 * 0.37).sin()).collect();
+        let scales: Vec<f32> = (0..rows).map(|r| 0.01 * (r + 1) as f32).collect();
+        let bias: Vec<f32> = (0..rows).map(|r| r as f32 - 5.0).collect();
+        let mut out = vec![0.0; rows];
+        token.affine_i8_single(&w, &scales, &bias, &x, stride, &mut out);
+        for r in 0..rows {
+            let dot: f64 = (0..stride)
+                .map(|k| f64::from(w[r * stride + k]) * f64::from(x[k]))
+                .sum();
+            let expected = f64::from(bias[r]) + f64::from(scales[r]) * dot;
+            assert!(
+                (f64::from(out[r]) - expected).abs() < 1e-4,
+                "row {r}: {} vs {expected}",
+                out[r]
+            );
+        }
+    }
+
     /// Each row's largest weight maps to +-127, every weight is within half a step of its
     /// scaled integer, and a zero row (a residual read-out before training) stays zero.
     #[test]
@@ -1762,6 +1878,7 @@ mod tests {
         let (_, model) = models(&device).pop().expect("the DAE-LSTM");
         let engine = Engine::from_model(&model);
         let bf16 = Engine::from_model_with(&model, Precision::Bf16);
+        let int8 = Engine::from_model_with(&model, Precision::Int8);
         // Every thread of this pool is counted; no other test uses it.
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(2)
@@ -1775,7 +1892,7 @@ mod tests {
             let barrier = std::sync::Barrier::new(2);
             rayon::join(|| barrier.wait(), || barrier.wait());
         });
-        for (engine, batch) in [&engine, &bf16]
+        for (engine, batch) in [&engine, &bf16, &int8]
             .into_iter()
             .flat_map(|e| [(e, 1), (e, 3), (e, 16)])
         {
