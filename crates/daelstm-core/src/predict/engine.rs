@@ -1695,16 +1695,21 @@ mod tests {
         }
     }
 
-    #[test]
-    fn weight_bytes_count_padded_rows() {
+    /// A two-layer LSTM-3LR of 10 units, the model of the weight-byte tests.
+    fn two_layer_lstm() -> SequenceModel {
         let device = Device::flex();
         device.seed(1);
-        let model = SequenceModel::Lstm3(
+        SequenceModel::Lstm3(
             Lstm3Config::new(FEATURES)
                 .with_hidden(10)
                 .with_layers(2)
                 .init(&device),
-        );
+        )
+    }
+
+    #[test]
+    fn weight_bytes_count_padded_rows() {
+        let model = two_layer_lstm();
         let engine = Engine::from_model(&model);
         // Layer 1: 40 rows of 7 + 10 -> 24, layer 2: 40 rows of 20 -> 24, read-out 7 rows of 16.
         let floats = 40 * 24 + 40 + 40 * 24 + 40 + 7 * 16 + 7;
@@ -1713,14 +1718,7 @@ mod tests {
 
     #[test]
     fn bf16_weight_bytes_halve_the_matrices_only() {
-        let device = Device::flex();
-        device.seed(1);
-        let model = SequenceModel::Lstm3(
-            Lstm3Config::new(FEATURES)
-                .with_hidden(10)
-                .with_layers(2)
-                .init(&device),
-        );
+        let model = two_layer_lstm();
         let engine = Engine::from_model_with(&model, Precision::Bf16);
         // The matrices of `weight_bytes_count_padded_rows` at 2 bytes, the biases at 4.
         let (weights, biases) = (40 * 24 + 40 * 24 + 7 * 16, 40 + 40 + 7);
@@ -1742,14 +1740,7 @@ mod tests {
 
     #[test]
     fn int8_weight_bytes_quarter_the_matrices_plus_a_scale_a_row() {
-        let device = Device::flex();
-        device.seed(1);
-        let model = SequenceModel::Lstm3(
-            Lstm3Config::new(FEATURES)
-                .with_hidden(10)
-                .with_layers(2)
-                .init(&device),
-        );
+        let model = two_layer_lstm();
         let engine = Engine::from_model_with(&model, Precision::Int8);
         // The matrices of `weight_bytes_count_padded_rows` at 1 byte, a scale (f32) for each of
         // their 87 rows and each bias at 4.
