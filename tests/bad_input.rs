@@ -593,22 +593,38 @@ fn bad_models_seeds_and_outputs_are_refused_by_name() {
     );
 }
 
-/// `--fed-back` is refused, before any training, for a model without fine-tuning and for windows
-/// it would leave without a seed frame.
+/// The fine-tuning options are refused, before any training, for a model without fine-tuning,
+/// `--fed-back` for windows it would leave without a seed frame, and noise below zero.
 #[test]
-fn fed_back_frames_are_checked_before_training() {
-    let tmp = scratch("bad-fed-back");
+fn finetuning_options_are_checked_before_training() {
+    let tmp = scratch("bad-finetuning");
     let data = format!("bvh:{}", common::fixture("cmu").display());
     let run = tmp.join("run");
-    for (model, fed_back, error) in [
-        ("lstm3lr", "24", "--fed-back applies to --model dae-lstm"),
+    let not_dae_lstm = "--fed-back, --finetune-lr and --finetune-noise apply to --model dae-lstm";
+    for (model, option, value, error) in [
+        ("lstm3lr", "--fed-back", "24", not_dae_lstm),
+        ("erd", "--finetune-noise", "0", not_dae_lstm),
+        ("dae", "--finetune-lr", "1e-5", not_dae_lstm),
         (
             "dae-lstm",
+            "--fed-back",
             "74",
             "74 fed-back frames leave no seed in windows of 75 frames",
         ),
+        (
+            "dae-lstm",
+            "--finetune-noise=-0.1",
+            "",
+            "--finetune-noise: -0.1 is not a standard deviation",
+        ),
+        (
+            "lstm3lr",
+            "--noise",
+            "0.01,NaN",
+            "NaN is not a standard deviation",
+        ),
     ] {
-        let args = [
+        let mut args = vec![
             "train",
             "--model",
             model,
@@ -616,9 +632,9 @@ fn fed_back_frames_are_checked_before_training() {
             &data,
             "--out",
             arg(&run),
-            "--fed-back",
-            fed_back,
+            option,
         ];
+        args.extend((!value.is_empty()).then_some(value));
         fails(&args, &[error.into()], &[&run], &tmp);
     }
 }

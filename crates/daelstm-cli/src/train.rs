@@ -78,6 +78,11 @@ pub struct TrainArgs {
     /// rate was halved far below that on plateaus is knocked off its minimum by the paper's.
     #[arg(long)]
     finetune_lr: Option<f64>,
+    /// DAE-LSTM: standard deviation of the input noise during fine-tuning (default: the last of
+    /// the LSTM's curriculum, 0.03). On rollouts (`--fed-back`) the model meets its own errors
+    /// and may need none; `0` for none.
+    #[arg(long)]
+    finetune_noise: Option<f64>,
     /// DAE-LSTM: fine-tune on rollouts: the last FRAMES inputs of each window are the model's
     /// own filtered predictions, as when it predicts (Martinez et al.'s sampling-based loss; not
     /// in the paper). Validation then scores the same rollouts. Trains through burn's graph,
@@ -205,8 +210,16 @@ pub fn run(args: TrainArgs) -> Result<()> {
     {
         bail!("--residual applies to --model lstm3lr, erd and dae-lstm");
     }
-    if args.fed_back > 0 && !matches!(args.model, ModelKind::DaeLstm) {
-        bail!("--fed-back applies to --model dae-lstm (its fine-tuning)");
+    if (args.fed_back > 0 || args.finetune_noise.is_some() || args.finetune_lr.is_some())
+        && !matches!(args.model, ModelKind::DaeLstm)
+    {
+        bail!(
+            "--fed-back, --finetune-lr and --finetune-noise apply to --model dae-lstm (its fine-tuning)"
+        );
+    }
+    let noises = args.noise.iter().flatten().chain(&args.finetune_noise);
+    if let Some(bad) = noises.into_iter().find(|n| !(**n >= 0.0 && n.is_finite())) {
+        bail!("--noise / --finetune-noise: {bad} is not a standard deviation (use 0 or more)");
     }
     let spec: DataSpec = args.data.parse()?;
     // Command-line overrides apply to every recipe a model uses.
@@ -321,6 +334,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
                         .finetune_lr
                         .unwrap_or(paper_recipe.finetune.learning_rate),
                     layer_dropout: paper_recipe.finetune.layer_dropout,
+                    noise: args
+                        .finetune_noise
+                        .map_or(paper_recipe.finetune.noise.clone(), |n| vec![n]),
                     fed_back: args.fed_back,
                     ..apply(paper_recipe.finetune, Some(args.finetune_epochs))
                 },
