@@ -13,7 +13,9 @@
 //!   (`bptt::train_step_above`), `graph` is burn's graph throughout.
 //! - `train dae/PRESET`: a D-AE step on 64 poses (3 x 1024 or 3 x 3000), burn's graph.
 //! - `train dae-lstm finetune/IMPL/PRESET`: the DAE-LSTM fine-tuning step (eq. 2 through the D-AE
-//!   plus eq. 1), batch 16 windows of 75 frames, at the `cpu` and `paper` sizes.
+//!   plus eq. 1), batch 16 windows of 75 frames, at the `cpu` and `paper` sizes; at `cpu` also
+//!   with the last 24 inputs fed back (`train --fed-back 24`), by hand (`hand-fed-back-24`,
+//!   `bptt::train_step_fed_back`) and by burn's graph (`graph-fed-back-24`).
 //!
 //! Throughput is in training steps. `scripts/bench-train-vs-torch` runs this beside PyTorch.
 
@@ -166,9 +168,25 @@ fn dae_lstm(c: &mut Criterion) {
         );
         group.bench_with_input(BenchmarkId::new("hand", preset), &preset, |b, _| {
             bench_steps(b, model.clone(), |m| {
-                m.loss_and_grads(windows.clone(), 0.03, mask.clone())
+                m.loss_and_grads(windows.clone(), 0.03, 0, mask.clone())
             })
         });
+        if preset == "cpu" {
+            // `train --fed-back 24`: the last 24 of the 74 inputs are the model's own predictions.
+            for name in ["hand-fed-back-24", "graph-fed-back-24"] {
+                group.bench_with_input(BenchmarkId::new(name, preset), &preset, |b, _| {
+                    bench_steps(b, model.clone(), |m| {
+                        if name == "graph-fed-back-24" {
+                            let loss = m.loss(windows.clone(), 0.0, 24, mask.clone());
+                            let grads = GradientsParams::from_grads(loss.backward(), m);
+                            (loss, grads)
+                        } else {
+                            m.loss_and_grads(windows.clone(), 0.0, 24, mask.clone())
+                        }
+                    })
+                });
+            }
+        }
     }
     group.finish();
 }

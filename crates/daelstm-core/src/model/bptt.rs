@@ -24,6 +24,9 @@ use burn::tensor::{Distribution, TensorData};
 use crate::activation::{sigmoid, tanh};
 use crate::panels::Panels;
 
+mod fed_back;
+pub(crate) use fed_back::{Rollout, train_step_fed_back};
+
 /// Whether [`train_step`] should be used on `device`: on burn's CPU backend it is several times
 /// faster than the autodiff graph; on a GPU the graph stays on the device and is used instead.
 /// `DAELSTM_GRAPH_BACKWARD=1` forces the graph everywhere (to compare the two).
@@ -182,10 +185,25 @@ struct LayerTape {
     h: Vec<f32>,
     /// The dropout mask on the layer's output (kept values scaled by `1 / keep`), if any.
     mask: Option<Vec<f32>>,
+    /// The state the layer started from (zeros when `None`).
+    init: Option<State>,
 }
 
-/// The forward pass of one layer from a zero state over `x` `[time, batch, inputs]`.
-fn layer_forward(w: &Packed, x: Vec<f32>, time: usize, batch: usize) -> LayerTape {
+/// One layer's recurrent state, or its gradient: hidden and cell values, `[batch, hidden]` each.
+#[derive(Clone)]
+struct State {
+    h: Vec<f32>,
+    c: Vec<f32>,
+}
+
+/// The forward pass of one layer over `x` `[time, batch, inputs]` from `init` (zeros if `None`).
+fn layer_forward(
+    w: &Packed,
+    x: Vec<f32>,
+    time: usize,
+    batch: usize,
+    init: Option<State>,
+) -> LayerTape {
     let (hid, g4) = (w.hidden, 4 * w.hidden);
     let rows = time * batch;
     let mut gates = vec![0.0; rows * g4];
@@ -201,15 +219,23 @@ fn layer_forward(w: &Packed, x: Vec<f32>, time: usize, batch: usize) -> LayerTap
     let step = batch * hid;
     for t in 0..time {
         let g = &mut gates[t * batch * g4..(t + 1) * batch * g4];
-        if t > 0 {
-            let h_prev = &h[(t - 1) * step..t * step];
+        let h_prev = match (t, &init) {
+            (0, None) => None,
+            (0, Some(s)) => Some(&s.h[..]),
+            _ => Some(&h[(t - 1) * step..t * step]),
+        };
+        if let Some(h_prev) = h_prev {
             match &w.recurrent {
                 Some((wh, _)) => wh.mul(batch, h_prev, g, true),
                 None => matmul(batch, g4, hid, h_prev, false, &w.wh, false, g, true),
             }
         }
         let (c_done, c_now) = c.split_at_mut(t * step);
-        let c_prev = (t > 0).then(|| &c_done[(t - 1) * step..]);
+        let c_prev = match (t, &init) {
+            (0, None) => None,
+            (0, Some(s)) => Some(&s.c[..]),
+            _ => Some(&c_done[(t - 1) * step..]),
+        };
         let c_now = &mut c_now[..step];
         let tc_now = &mut tc[t * step..(t + 1) * step];
         let h_now = &mut h[t * step..(t + 1) * step];
@@ -252,6 +278,7 @@ fn layer_forward(w: &Packed, x: Vec<f32>, time: usize, batch: usize) -> LayerTap
         tc,
         h,
         mask: None,
+        init,
     }
 }
 
@@ -262,29 +289,53 @@ struct LayerGrads {
     bias: Vec<f32>,
 }
 
+impl LayerGrads {
+    fn add(&mut self, other: &LayerGrads) {
+        for (a, b) in [
+            (&mut self.wx, &other.wx),
+            (&mut self.wh, &other.wh),
+            (&mut self.bias, &other.bias),
+        ] {
+            a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+        }
+    }
+}
+
+/// What one layer's backward pass returns: the weight gradients (if asked for), the gradient with
+/// respect to the layer's input (if asked for) and that with respect to its initial state (if it
+/// had one). Without weight gradients the tape's `gates` hold the gate pre-activation gradients,
+/// for the caller to gather into one product with other frames'.
+type LayerBackward = (Option<LayerGrads>, Option<Vec<f32>>, Option<State>);
+
 /// The backward pass of one layer: `dy` is the gradient of the loss with respect to the layer's
-/// output (after dropout), `[time, batch, hidden]`. Returns the weight gradients and, if
-/// `input_grad`, the gradient with respect to the layer's input.
+/// output (after dropout), `[time, batch, hidden]`, and `d_end` that with respect to its final
+/// state (from frames after `time`), if any.
 fn layer_backward(
     w: &Packed,
     tape: &mut LayerTape,
     mut dy: Vec<f32>,
-    time: usize,
-    batch: usize,
-    input_grad: bool,
-) -> (LayerGrads, Option<Vec<f32>>) {
+    (time, batch): (usize, usize),
+    (weight_grads, input_grad): (bool, bool),
+    d_end: Option<State>,
+) -> LayerBackward {
     let (hid, g4) = (w.hidden, 4 * w.hidden);
     let step = batch * hid;
     if let Some(mask) = &tape.mask {
         dy.iter_mut().zip(mask).for_each(|(d, m)| *d *= m);
     }
-    let mut dh_next = vec![0.0; step];
-    let mut dc_next = vec![0.0; step];
+    let (mut dh_next, mut dc_next) = match d_end {
+        Some(State { h, c }) => (h, c),
+        None => (vec![0.0; step], vec![0.0; step]),
+    };
     for t in (0..time).rev() {
         let dz = &mut tape.gates[t * batch * g4..(t + 1) * batch * g4];
         let dy_t = &dy[t * step..(t + 1) * step];
         let tc_t = &tape.tc[t * step..(t + 1) * step];
-        let c_prev = (t > 0).then(|| &tape.c[(t - 1) * step..t * step]);
+        let c_prev = match (t, &tape.init) {
+            (0, None) => None,
+            (0, Some(s)) => Some(&s.c[..]),
+            _ => Some(&tape.c[(t - 1) * step..t * step]),
+        };
         for b in 0..batch {
             let span = b * hid..(b + 1) * hid;
             let gr = &mut dz[b * g4..(b + 1) * g4];
@@ -309,7 +360,7 @@ fn layer_backward(
                 dcn[j] = dc * f;
             }
         }
-        if t > 0 {
+        if t > 0 || tape.init.is_some() {
             // dh_{t-1} = dz_t W_h^T
             match &w.recurrent {
                 Some((_, wh_t)) => wh_t.mul(batch, dz, &mut dh_next, false),
@@ -317,35 +368,38 @@ fn layer_backward(
             }
         }
     }
-    let dz = &tape.gates;
     let rows = time * batch;
-    let mut wh = vec![0.0; hid * g4];
-    if time > 1 {
-        let k = (time - 1) * batch;
-        matmul(
-            hid,
-            g4,
-            k,
-            &tape.h[..k * hid],
-            true,
-            &dz[batch * g4..],
-            false,
-            &mut wh,
-            false,
-        );
-    }
-    let mut wx = vec![0.0; w.inputs * g4];
-    matmul(w.inputs, g4, rows, &tape.x, true, dz, false, &mut wx, false);
-    let mut bias = vec![0.0; g4];
-    for row in dz.chunks_exact(g4) {
-        bias.iter_mut().zip(row).for_each(|(b, d)| *b += d);
-    }
+    let grads = weight_grads.then(|| {
+        let dz = &tape.gates;
+        let mut wh = vec![0.0; hid * g4];
+        if time > 1 {
+            let k = (time - 1) * batch;
+            let (h, dz) = (&tape.h[..k * hid], &dz[batch * g4..]);
+            matmul(hid, g4, k, h, true, dz, false, &mut wh, false);
+        }
+        if let Some(init) = &tape.init {
+            let dz = &dz[..batch * g4];
+            matmul(hid, g4, batch, &init.h, true, dz, false, &mut wh, true);
+        }
+        let mut wx = vec![0.0; w.inputs * g4];
+        matmul(w.inputs, g4, rows, &tape.x, true, dz, false, &mut wx, false);
+        let mut bias = vec![0.0; g4];
+        for row in dz.chunks_exact(g4) {
+            bias.iter_mut().zip(row).for_each(|(b, d)| *b += d);
+        }
+        LayerGrads { wx, wh, bias }
+    });
+    let dz = &tape.gates;
     let dx = input_grad.then(|| {
         let mut dx = vec![0.0; rows * w.inputs];
         matmul(rows, w.inputs, g4, dz, false, &w.wx, true, &mut dx, false);
         dx
     });
-    (LayerGrads { wx, wh, bias }, dx)
+    let d_init = tape.init.is_some().then_some(State {
+        h: dh_next,
+        c: dc_next,
+    });
+    (grads, dx, d_init)
 }
 
 /// `[a, b, c]` row-major values to `[b, a, c]`.
@@ -396,7 +450,7 @@ impl StackTape {
         let packed: Vec<Packed> = layers.iter().map(Packed::new).collect();
         let mut tapes: Vec<LayerTape> = Vec::with_capacity(layers.len());
         for (l, w) in packed.iter().enumerate() {
-            let mut tape = layer_forward(w, input, time, batch);
+            let mut tape = layer_forward(w, input, time, batch, None);
             let mut out = tape.h.clone();
             if let Some(masks) = masks {
                 let mask = swap01(&values(masks[l].clone()), batch, time, w.hidden);
@@ -420,6 +474,7 @@ impl StackTape {
             tc: vec![],
             h: vec![],
             mask: None,
+            init: None,
         });
         tape
     }
@@ -448,28 +503,64 @@ impl StackTape {
     ) -> Option<Tensor<3>> {
         let (batch, time) = (self.batch, self.time);
         let hidden = self.packed.last().map_or(0, |p| p.hidden);
-        let mut dy = swap01(&values(d_output), batch, time, hidden);
-        self.tapes.pop();
-        let last = layers.len();
-        for (l, (layer, w)) in layers.iter().zip(&self.packed).enumerate().rev() {
-            let want_dx = l > 0 || input_grad;
-            let (g, dx) = layer_backward(w, &mut self.tapes[l], dy, time, batch, want_dx);
-            self.tapes.truncate(l);
+        let dy = swap01(&values(d_output), batch, time, hidden);
+        let (layer_grads, dx) = self.backward_values(dy, None, input_grad);
+        for ((layer, w), g) in layers.iter().zip(&self.packed).zip(layer_grads) {
             register(layer, w, g, grads, device);
+        }
+        let inputs = self.packed.first().map_or(0, |p| p.inputs);
+        dx.map(|dx| {
+            let values = swap01(&dx, time, batch, inputs);
+            Tensor::from_data(TensorData::new(values, [batch, time, inputs]), device)
+        })
+    }
+
+    /// The stack's backward pass on time-major values: `dy` is the gradient with respect to the
+    /// top layer's output, `d_end` that with respect to every layer's final state (bottom first).
+    /// Returns each layer's weight gradients (bottom first) and the input gradient if asked for.
+    fn backward_values(
+        &mut self,
+        mut dy: Vec<f32>,
+        mut d_end: Option<Vec<State>>,
+        input_grad: bool,
+    ) -> (Vec<LayerGrads>, Option<Vec<f32>>) {
+        let (batch, time) = (self.batch, self.time);
+        self.tapes.pop();
+        let mut layer_grads = Vec::with_capacity(self.packed.len());
+        for (l, w) in self.packed.iter().enumerate().rev() {
+            let want_dx = l > 0 || input_grad;
+            let end = d_end
+                .as_mut()
+                .map(|d| d.pop().expect("a final state per layer"));
+            let flags = (true, want_dx);
+            let (g, dx, _) = layer_backward(w, &mut self.tapes[l], dy, (time, batch), flags, end);
+            self.tapes.truncate(l);
+            layer_grads.push(g.expect("weight gradients were asked for"));
             match dx {
                 Some(dx) => dy = dx,
                 None => {
-                    debug_assert!(l == 0 && l < last);
-                    return None;
+                    layer_grads.reverse();
+                    return (layer_grads, None);
                 }
             }
         }
-        let inputs = self.packed.first().map_or(0, |p| p.inputs);
-        let values = swap01(&dy, time, batch, inputs);
-        Some(Tensor::from_data(
-            TensorData::new(values, [batch, time, inputs]),
-            device,
-        ))
+        layer_grads.reverse();
+        (layer_grads, Some(dy))
+    }
+
+    /// Every layer's state after the last frame, bottom first.
+    fn final_states(&self) -> Vec<State> {
+        let last = self.time - 1;
+        self.tapes[..self.packed.len()]
+            .iter()
+            .map(|t| {
+                let step = t.h.len() / self.time;
+                State {
+                    h: t.h[last * step..].to_vec(),
+                    c: t.c[last * step..].to_vec(),
+                }
+            })
+            .collect()
     }
 }
 

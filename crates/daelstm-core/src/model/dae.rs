@@ -108,6 +108,11 @@ impl Dae {
     pub(crate) fn output(&self) -> &Linear {
         &self.output
     }
+
+    /// The rate of the dropout after the hidden layers (0 when it is off).
+    pub(crate) fn dropout_rate(&self) -> f64 {
+        super::active_rate(&self.dropout)
+    }
 }
 
 /// The corruption process: zero the joints `mask` drops (see [`super::joint_dropout`]), then add

@@ -111,24 +111,57 @@ impl DaeLstm {
         self.dae.loss(poses.clone(), corrupt(poses, mask, 0.0))
     }
 
+    /// Whether [`Self::loss_and_grads`] covers fine-tuning windows of `time` frames (inputs and
+    /// target) with `fed_back` of them fed back: always without fed-back frames; with them when
+    /// no dropout between layers is on (fine-tuning turns it off) and at least two seed frames
+    /// are left.
+    pub fn hand_written_backward(&self, time: usize, fed_back: usize) -> bool {
+        fed_back == 0
+            || (self.lstm.dropout_rate() == 0.0
+                && self.dae.dropout_rate() == 0.0
+                && time >= fed_back + 3)
+    }
+
     /// [`Self::loss`] and the gradient of every parameter: the LSTM stack back-propagated by hand
-    /// ([`bptt`]), the read-out, the D-AE and both losses by burn's graph. Equal (within rounding)
-    /// to burn's `backward` on [`Self::loss`], several times faster on the CPU.
+    /// ([`bptt`]), and with `fed_back` frames the read-out and the D-AE of the rollout too
+    /// ([`bptt::train_step_fed_back`]); the rest and both losses by burn's graph. Equal (within
+    /// rounding) to burn's `backward` on [`Self::loss`], several times faster on the CPU. See
+    /// [`Self::hand_written_backward`] for what it covers.
     pub fn loss_and_grads(
         &self,
         clean: Tensor<3>,
         input_noise: f64,
+        fed_back: usize,
         mask: Tensor<2>,
     ) -> (Tensor<1>, GradientsParams) {
         let (seen, target) = split_next_pose(clean.clone());
         let seen = add_noise(seen, input_noise);
-        let fed = seen.clone();
         let layers = self.lstm.layers();
-        bptt::train_step(self, layers, self.lstm.dropout_rate(), seen, |top| {
-            let predicted = self.lstm.read_out(top, fed);
+        let filter = |predicted: Tensor<3>| {
             let [batch, time, features] = predicted.dims();
             let flat = predicted.reshape([batch * time, features]);
-            let filtered = self.dae.forward(flat).reshape([batch, time, features]);
+            self.dae.forward(flat).reshape([batch, time, features])
+        };
+        if fed_back > 0 {
+            let [_, time, _] = seen.dims();
+            let fed = seen.clone().slice(s![.., 0..time - fed_back - 1, ..]);
+            let parts = bptt::Rollout {
+                layers,
+                read_out: self.lstm.output(),
+                residual: self.lstm.residual(),
+                filter_hidden: self.dae.hidden(),
+                filter_output: self.dae.output(),
+                residual_filter: self.dae.residual(),
+            };
+            return bptt::train_step_fed_back(self, &parts, seen, fed_back, |top, rolled| {
+                let seeded = filter(self.lstm.read_out(top, fed));
+                squared_error(Tensor::cat(vec![seeded, rolled], 1), target)
+                    + self.reconstruction_loss(clean, mask)
+            });
+        }
+        let fed = seen.clone();
+        bptt::train_step(self, layers, self.lstm.dropout_rate(), seen, |top| {
+            let filtered = filter(self.lstm.read_out(top, fed));
             squared_error(filtered, target) + self.reconstruction_loss(clean, mask)
         })
     }
@@ -187,6 +220,61 @@ mod tests {
         );
         eprintln!("DAE-LSTM fine-tuning: worst relative gradient difference {worst:e}");
     }
+    /// Through fed-back frames too: the hand-written rollout (every layer frame by frame, the
+    /// read-out and the D-AE, with the gradient of each fed-back pose passed to the frame before)
+    /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts.
+    #[test]
+    fn fed_back_gradients_equal_burns_autodiff_graph() {
+        let device = Device::flex().autodiff();
+        let _rng = seeded(&device, 12);
+        let (batch, time, features) = (3, 10, 6);
+        for (residual, fed_back) in [(true, 4), (false, 6), (true, 1)] {
+            let config = DaeLstmConfig::new(
+                Lstm3Config::new(features)
+                    .with_hidden(9)
+                    .with_residual(Some(residual)),
+                DaeConfig::new(features)
+                    .with_hidden(11)
+                    .with_layers(2)
+                    .with_residual(Some(residual)),
+            );
+            let model = config.init(&device);
+            assert!(model.hand_written_backward(time, fed_back));
+            // Inputs in [-1.5, 1.5]: gates saturate and ReLUs switch off in places.
+            let clean = Tensor::<3>::random(
+                [batch, time, features],
+                Distribution::Uniform(-1.5, 1.5),
+                &device,
+            );
+            let mask = Tensor::<2>::random(
+                [batch * time, features],
+                Distribution::Bernoulli(0.8),
+                &device,
+            );
+            let reference = model.loss(clean.clone(), 0.0, fed_back, mask.clone());
+            let reference_value: f32 = reference.clone().into_scalar();
+            let reference = GradientsParams::from_grads(reference.backward(), &model);
+            let (loss, ours) = model.loss_and_grads(clean, 0.0, fed_back, mask);
+            let value: f32 = loss.into_scalar();
+            assert!(
+                ((value - reference_value) / reference_value).abs() < 1e-5,
+                "loss {value} vs {reference_value}"
+            );
+            let mut extra = vec![("read-out", model.lstm.output())];
+            extra.extend(model.dae.hidden().iter().map(|l| ("D-AE hidden", l)));
+            extra.push(("D-AE output", model.dae.output()));
+            let worst = assert_same_gradients(
+                &linears(model.lstm.layers(), &extra),
+                &ours,
+                &reference,
+                1e-4,
+            );
+            eprintln!(
+                "residual {residual}, {fed_back} fed back: worst relative gradient difference {worst:e}"
+            );
+        }
+    }
+
     /// Fed-back predictions are the rollout the inference engine makes from the seed: an
     /// independent implementation, which never sees the frames the fed-back ones replace.
     #[test]

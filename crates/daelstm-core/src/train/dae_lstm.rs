@@ -142,10 +142,8 @@ pub fn train_dae_lstm(
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);
-        // The hand-written backward pass runs layer by layer over the whole window, which a
-        // fed-back input (known only after the frame before it went through every layer) rules out.
-        if fed_back == 0 && bptt::is_worthwhile(device) {
-            model.loss_and_grads(clean, s.noise, mask).into()
+        if bptt::is_worthwhile(device) && model.hand_written_backward(time, fed_back) {
+            model.loss_and_grads(clean, s.noise, fed_back, mask).into()
         } else {
             BatchStep::from(model.loss(clean, s.noise, fed_back, mask))
         }
