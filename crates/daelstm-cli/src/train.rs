@@ -85,9 +85,9 @@ pub struct TrainArgs {
     finetune_noise: Option<f64>,
     /// DAE-LSTM: fine-tune on rollouts: the last FRAMES inputs of each window are the model's
     /// own filtered predictions, as when it predicts (Martinez et al.'s sampling-based loss; not
-    /// in the paper). Validation then scores the same rollouts. The backward pass through the
-    /// fed-back frames is hand-written too on the CPU, but runs frame by frame: a step with 24
-    /// costs about 1.5x one with 0 (the paper).
+    /// in the paper). Validation then scores the same rollouts. On the CPU the backward pass
+    /// through the fed-back frames is hand-written like the rest: a step with 24 costs about
+    /// what one with 0 (the paper) does.
     #[arg(long, value_name = "FRAMES", default_value_t = 0)]
     fed_back: usize,
     /// DAE-LSTM: take the D-AE from this finished `--model dae` run instead of pre-training one.

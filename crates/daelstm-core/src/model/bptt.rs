@@ -48,6 +48,9 @@ struct Packed {
     bias: Vec<f32>,
     /// `wh` and its transpose packed for the per-step products (on CPUs with AVX-512).
     recurrent: Option<(Panels, Panels)>,
+    /// `wx` and its transpose packed likewise, for layers run one frame at a time
+    /// ([`Packed::pack_input`]).
+    input: Option<(Panels, Panels)>,
 }
 
 fn values<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
@@ -107,7 +110,21 @@ impl Packed {
             wh,
             bias,
             recurrent,
+            input: None,
         }
+    }
+
+    /// Packs `wx` too, for a layer that also runs frame by frame (skinny input products).
+    fn pack_input(&mut self) {
+        let (inputs, g4) = (self.inputs, 4 * self.hidden);
+        self.input =
+            Panels::new(&self.wx, inputs, g4, false).zip(Panels::new(&self.wx, g4, inputs, true));
+    }
+
+    /// The packed input products, for products of `rows` rows: only a frame's few rows gain
+    /// from them, whole windows are faster through `gemm`.
+    fn input_panels(&self, rows: usize) -> Option<&(Panels, Panels)> {
+        self.input.as_ref().filter(|_| rows <= 64)
     }
 }
 
@@ -207,9 +224,12 @@ fn layer_forward(
     let (hid, g4) = (w.hidden, 4 * w.hidden);
     let rows = time * batch;
     let mut gates = vec![0.0; rows * g4];
-    matmul(
-        rows, g4, w.inputs, &x, false, &w.wx, false, &mut gates, false,
-    );
+    match w.input_panels(rows) {
+        Some((wx, _)) => wx.mul(rows, &x, &mut gates, false),
+        None => matmul(
+            rows, g4, w.inputs, &x, false, &w.wx, false, &mut gates, false,
+        ),
+    }
     for row in gates.chunks_exact_mut(g4) {
         row.iter_mut().zip(&w.bias).for_each(|(g, b)| *g += b);
     }
@@ -392,7 +412,10 @@ fn layer_backward(
     let dz = &tape.gates;
     let dx = input_grad.then(|| {
         let mut dx = vec![0.0; rows * w.inputs];
-        matmul(rows, w.inputs, g4, dz, false, &w.wx, true, &mut dx, false);
+        match w.input_panels(rows) {
+            Some((_, wx_t)) => wx_t.mul(rows, dz, &mut dx, false),
+            None => matmul(rows, w.inputs, g4, dz, false, &w.wx, true, &mut dx, false),
+        }
         dx
     });
     let d_init = tape.init.is_some().then_some(State {

@@ -19,8 +19,9 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::TensorData;
 
-use super::{LayerGrads, LayerTape, StackTape, State, layer_backward, layer_forward};
+use super::{LayerGrads, LayerTape, Packed, StackTape, State, layer_backward, layer_forward};
 use super::{matmul, register, swap01, values};
+use crate::panels::Panels;
 
 /// The parts of a DAE-LSTM a rollout passes through.
 pub(crate) struct Rollout<'a> {
@@ -44,16 +45,22 @@ struct Dense {
     outputs: usize,
     weight: Vec<f32>,
     bias: Option<Vec<f32>>,
+    /// `weight` and its transpose packed for the frame-by-frame products (on AVX-512).
+    panels: Option<(Panels, Panels)>,
 }
 
 impl Dense {
     fn new(linear: &Linear) -> Dense {
         let [inputs, outputs] = linear.weight.dims();
+        let weight = values(linear.weight.val());
+        let panels = Panels::new(&weight, inputs, outputs, false)
+            .zip(Panels::new(&weight, outputs, inputs, true));
         Dense {
             inputs,
             outputs,
-            weight: values(linear.weight.val()),
+            weight,
             bias: linear.bias.as_ref().map(|b| values(b.val())),
+            panels,
         }
     }
 
@@ -61,7 +68,10 @@ impl Dense {
     fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
         let mut y = vec![0.0; rows * self.outputs];
         let (n, k) = (self.outputs, self.inputs);
-        matmul(rows, n, k, x, false, &self.weight, false, &mut y, false);
+        match &self.panels {
+            Some((w, _)) => w.mul(rows, x, &mut y, false),
+            None => matmul(rows, n, k, x, false, &self.weight, false, &mut y, false),
+        }
         if let Some(b) = &self.bias {
             for row in y.chunks_exact_mut(n) {
                 row.iter_mut().zip(b).for_each(|(y, b)| *y += b);
@@ -74,7 +84,10 @@ impl Dense {
     fn input_grad(&self, dy: &[f32], rows: usize) -> Vec<f32> {
         let (n, k) = (self.outputs, self.inputs);
         let mut dx = vec![0.0; rows * k];
-        matmul(rows, k, n, dy, false, &self.weight, true, &mut dx, false);
+        match &self.panels {
+            Some((_, w_t)) => w_t.mul(rows, dy, &mut dx, false),
+            None => matmul(rows, k, n, dy, false, &self.weight, true, &mut dx, false),
+        }
         dx
     }
 
@@ -247,6 +260,7 @@ pub(crate) fn train_step_fed_back<M: Module>(
     let seed_frames = seen.slice(s![.., 0..seed, ..]).inner();
     let poses = swap01(&values(seed_frames.clone()), batch, seed, features);
     let mut stack = StackTape::forward(parts.layers, seed_frames, None);
+    stack.packed.iter_mut().for_each(Packed::pack_input);
     let hidden = stack.packed.last().map_or(0, |p| p.hidden);
     let head = Head::new(parts);
     let pose_rows = batch * features;
