@@ -850,9 +850,28 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
         "{third}"
     );
     assert!(!reused.join("pretrain-dae").exists());
+    // Fine-tuning on rollouts (the hand-written backward pass through the fed-back frames) from
+    // both parts: only stage 3 runs, and its validation losses are those of rollouts.
+    let rolled = tmp.join("fed-back");
+    let lstm = out.join("pretrain-lstm");
+    let parts = format!(
+        "--from-dae {} --from-lstm {}",
+        dae.display(),
+        lstm.display()
+    );
+    let fourth = run(&rolled, &format!("{parts} --fed-back 8"));
+    assert!(
+        !fourth.contains("stage 2/3") && fourth.contains("epoch   2:"),
+        "{fourth}"
+    );
+    let log = std::fs::read_to_string(rolled.join("log.jsonl")).unwrap();
+    for line in log.lines() {
+        let epoch: serde_json::Value = serde_json::from_str(line).unwrap();
+        let valid = epoch["valid_loss"].as_f64().unwrap();
+        assert!(valid.is_finite() && valid > 0.0, "{line}");
+    }
     // The DAE-LSTM and its own unfiltered LSTM side by side, one file each.
     let seed = common::fixture("bandai/dataset-1_walk_normal_002.bvh");
-    let lstm = out.join("pretrain-lstm");
     let o = predict(
         &[&out, &lstm],
         arg(&seed),
