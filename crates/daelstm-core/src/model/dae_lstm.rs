@@ -207,19 +207,34 @@ mod tests {
         let reference = GradientsParams::from_grads(reference.backward(), &model);
         let tape = StackTape::forward(model.lstm.layers(), seen.inner(), Some(&masks));
         let (loss, ours) = train_step_with(&model, model.lstm.layers(), tape, &device, head);
+        let worst = assert_same_step(&model, (loss, ours), reference_value, &reference);
+        eprintln!("DAE-LSTM fine-tuning: worst relative gradient difference {worst:e}");
+    }
+
+    /// Checks a hand-written step's loss and gradients against burn's graph for every `Linear`
+    /// of `model`; returns the worst relative gradient difference.
+    fn assert_same_step(
+        model: &DaeLstm,
+        (loss, ours): (Tensor<1>, GradientsParams),
+        reference_value: f32,
+        reference: &GradientsParams,
+    ) -> f32 {
         let value: f32 = loss.into_scalar();
-        assert!(((value - reference_value) / reference_value).abs() < 1e-5);
+        assert!(
+            ((value - reference_value) / reference_value).abs() < 1e-5,
+            "loss {value} vs {reference_value}"
+        );
         let mut extra = vec![("read-out", model.lstm.output())];
         extra.extend(model.dae.hidden().iter().map(|l| ("D-AE hidden", l)));
         extra.push(("D-AE output", model.dae.output()));
-        let worst = assert_same_gradients(
+        assert_same_gradients(
             &linears(model.lstm.layers(), &extra),
             &ours,
-            &reference,
+            reference,
             1e-4,
-        );
-        eprintln!("DAE-LSTM fine-tuning: worst relative gradient difference {worst:e}");
+        )
     }
+
     /// Through fed-back frames too: the hand-written rollout (every layer frame by frame, the
     /// read-out and the D-AE, with the gradient of each fed-back pose passed to the frame before)
     /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts.
@@ -254,21 +269,8 @@ mod tests {
             let reference = model.loss(clean.clone(), 0.0, fed_back, mask.clone());
             let reference_value: f32 = reference.clone().into_scalar();
             let reference = GradientsParams::from_grads(reference.backward(), &model);
-            let (loss, ours) = model.loss_and_grads(clean, 0.0, fed_back, mask);
-            let value: f32 = loss.into_scalar();
-            assert!(
-                ((value - reference_value) / reference_value).abs() < 1e-5,
-                "loss {value} vs {reference_value}"
-            );
-            let mut extra = vec![("read-out", model.lstm.output())];
-            extra.extend(model.dae.hidden().iter().map(|l| ("D-AE hidden", l)));
-            extra.push(("D-AE output", model.dae.output()));
-            let worst = assert_same_gradients(
-                &linears(model.lstm.layers(), &extra),
-                &ours,
-                &reference,
-                1e-4,
-            );
+            let step = model.loss_and_grads(clean, 0.0, fed_back, mask);
+            let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
                 "residual {residual}, {fed_back} fed back: worst relative gradient difference {worst:e}"
             );
