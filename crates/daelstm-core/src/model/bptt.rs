@@ -403,10 +403,7 @@ fn layer_backward(
         }
         let mut wx = vec![0.0; w.inputs * g4];
         matmul(w.inputs, g4, rows, &tape.x, true, dz, false, &mut wx, false);
-        let mut bias = vec![0.0; g4];
-        for row in dz.chunks_exact(g4) {
-            bias.iter_mut().zip(row).for_each(|(b, d)| *b += d);
-        }
+        let bias = column_sums(dz, g4);
         LayerGrads { wx, wh, bias }
     });
     let dz = &tape.gates;
@@ -423,6 +420,15 @@ fn layer_backward(
         c: dc_next,
     });
     (grads, dx, d_init)
+}
+
+/// The sums of the columns of `m` `[rows, n]`: a bias gradient from its output gradients.
+fn column_sums(m: &[f32], n: usize) -> Vec<f32> {
+    let mut sums = vec![0.0; n];
+    for row in m.chunks_exact(n) {
+        sums.iter_mut().zip(row).for_each(|(s, v)| *s += v);
+    }
+    sums
 }
 
 /// `[a, b, c]` row-major values to `[b, a, c]`.

@@ -20,7 +20,7 @@ use burn::prelude::*;
 use burn::tensor::TensorData;
 
 use super::{LayerGrads, LayerTape, Packed, StackTape, State, layer_backward, layer_forward};
-use super::{matmul, register, swap01, values};
+use super::{column_sums, matmul, register, swap01, values};
 use crate::panels::Panels;
 
 /// The parts of a DAE-LSTM a rollout passes through.
@@ -99,15 +99,6 @@ impl Dense {
         matmul(k, n, rows, x, true, dy, false, &mut weight, false);
         (weight, column_sums(dy, n))
     }
-}
-
-/// The sums of the columns of `m` `[rows, n]`.
-fn column_sums(m: &[f32], n: usize) -> Vec<f32> {
-    let mut sums = vec![0.0; n];
-    for row in m.chunks_exact(n) {
-        sums.iter_mut().zip(row).for_each(|(s, v)| *s += v);
-    }
-    sums
 }
 
 /// The read-out and the D-AE, by hand: what turns a frame's top-layer output into the filtered
