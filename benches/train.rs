@@ -33,7 +33,7 @@ use criterion::{
 };
 use daelstm_core::model::LayerDropout;
 use daelstm_core::model::dae::{DaeConfig, corrupt};
-use daelstm_core::model::dae_lstm::DaeLstmConfig;
+use daelstm_core::model::dae_lstm::{DaeLstmConfig, Objective};
 use daelstm_core::model::erd::ErdConfig;
 use daelstm_core::model::lstm::{Lstm3Config, next_pose_loss};
 
@@ -168,20 +168,28 @@ fn dae_lstm(c: &mut Criterion) {
         );
         group.bench_with_input(BenchmarkId::new("hand", preset), &preset, |b, _| {
             bench_steps(b, model.clone(), |m| {
-                m.loss_and_grads(windows.clone(), 0.03, 0, mask.clone())
+                let paper = Objective {
+                    input_noise: 0.03,
+                    ..Objective::default()
+                };
+                m.loss_and_grads(windows.clone(), paper, mask.clone())
             })
         });
         if preset == "cpu" {
             // `train --fed-back 24`: the last 24 of the 74 inputs are the model's own predictions.
             for name in ["hand-fed-back-24", "graph-fed-back-24"] {
                 group.bench_with_input(BenchmarkId::new(name, preset), &preset, |b, _| {
+                    let rollout = Objective {
+                        fed_back: 24,
+                        ..Objective::default()
+                    };
                     bench_steps(b, model.clone(), |m| {
                         if name == "graph-fed-back-24" {
-                            let loss = m.loss(windows.clone(), 0.0, 24, mask.clone());
+                            let loss = m.loss(windows.clone(), rollout, mask.clone());
                             let grads = GradientsParams::from_grads(loss.backward(), m);
                             (loss, grads)
                         } else {
-                            m.loss_and_grads(windows.clone(), 0.0, 24, mask.clone())
+                            m.loss_and_grads(windows.clone(), rollout, mask.clone())
                         }
                     })
                 });

@@ -594,17 +594,31 @@ fn bad_models_seeds_and_outputs_are_refused_by_name() {
 }
 
 /// The fine-tuning options are refused, before any training, for a model without fine-tuning,
-/// `--fed-back` for windows it would leave without a seed frame, and noise below zero.
+/// `--fed-back` for windows it would leave without a seed frame, a speed term without fed-back
+/// frames to weigh, and noise or weights below zero.
 #[test]
 fn finetuning_options_are_checked_before_training() {
     let tmp = scratch("bad-finetuning");
     let data = format!("bvh:{}", common::fixture("cmu").display());
     let run = tmp.join("run");
-    let not_dae_lstm = "--fed-back, --finetune-lr and --finetune-noise apply to --model dae-lstm";
+    let not_dae_lstm = "--fed-back, --finetune-lr, --finetune-noise and --finetune-speed apply to --model dae-lstm";
     for (model, option, value, error) in [
         ("lstm3lr", "--fed-back", "24", not_dae_lstm),
         ("erd", "--finetune-noise", "0", not_dae_lstm),
         ("dae", "--finetune-lr", "1e-5", not_dae_lstm),
+        ("lstm3lr", "--finetune-speed", "1", not_dae_lstm),
+        (
+            "dae-lstm",
+            "--finetune-speed",
+            "1",
+            "--finetune-speed: weighs the speed of fed-back frames: add --fed-back",
+        ),
+        (
+            "dae-lstm",
+            "--finetune-speed=-1",
+            "",
+            "--finetune-speed: -1 is not a weight",
+        ),
         (
             "dae-lstm",
             "--fed-back",

@@ -90,6 +90,13 @@ pub struct TrainArgs {
     /// what one with 0 (the paper) does.
     #[arg(long, value_name = "FRAMES", default_value_t = 0)]
     fed_back: usize,
+    /// DAE-LSTM with `--fed-back`: add to eq. 2 WEIGHT times the squared difference between
+    /// each fed-back frame's step length (how far the pose moved from the frame before) and the
+    /// truth's. Eq. 2 alone pays a rollout to slow down where it is unsure of the direction,
+    /// which is how long predictions fade into a frozen pose; this charges the lost speed. Not
+    /// in the paper.
+    #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
+    finetune_speed: f64,
     /// DAE-LSTM: take the D-AE from this finished `--model dae` run instead of pre-training one.
     #[arg(long)]
     from_dae: Option<PathBuf>,
@@ -211,11 +218,20 @@ pub fn run(args: TrainArgs) -> Result<()> {
     {
         bail!("--residual applies to --model lstm3lr, erd and dae-lstm");
     }
-    if (args.fed_back > 0 || args.finetune_noise.is_some() || args.finetune_lr.is_some())
+    if (args.fed_back > 0
+        || args.finetune_noise.is_some()
+        || args.finetune_lr.is_some()
+        || args.finetune_speed != 0.0)
         && !matches!(args.model, ModelKind::DaeLstm)
     {
         bail!(
-            "--fed-back, --finetune-lr and --finetune-noise apply to --model dae-lstm (its fine-tuning)"
+            "--fed-back, --finetune-lr, --finetune-noise and --finetune-speed apply to --model dae-lstm (its fine-tuning)"
+        );
+    }
+    if !(args.finetune_speed >= 0.0 && args.finetune_speed.is_finite()) {
+        bail!(
+            "--finetune-speed: {} is not a weight (use 0 or more)",
+            args.finetune_speed
         );
     }
     let noises = args.noise.iter().flatten().chain(&args.finetune_noise);
@@ -339,6 +355,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                         .finetune_noise
                         .map_or(paper_recipe.finetune.noise.clone(), |n| vec![n]),
                     fed_back: args.fed_back,
+                    speed: args.finetune_speed,
                     ..apply(paper_recipe.finetune, Some(args.finetune_epochs))
                 },
                 from_dae: args.from_dae.clone(),

@@ -56,6 +56,7 @@ pub fn recipe() -> TrainConfig {
         dropout: vec![],
         layer_dropout: 0.3,
         fed_back: 0,
+        speed: 0.0,
     }
 }
 

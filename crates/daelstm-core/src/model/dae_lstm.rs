@@ -7,7 +7,7 @@ use burn::prelude::*;
 
 use crate::model::dae::{Dae, DaeConfig, corrupt};
 use crate::model::lstm::{
-    Lstm3, Lstm3Config, Lstm3State, add_noise, next_pose_loss, split_next_pose, squared_error,
+    Lstm3, Lstm3Config, Lstm3State, add_noise, split_next_pose, squared_error,
 };
 use crate::model::{LayerDropout, bptt};
 
@@ -89,19 +89,14 @@ impl DaeLstm {
     }
 
     /// The fine-tuning loss: eq. 2 on the filtered predictions of the (noisy) inputs, the last
-    /// `fed_back` of them made from the model's own predictions ([`Self::forward_fed_back`]),
-    /// plus eq. 1 on the window's poses with joints dropped by `mask` (`[batch * time, features]`).
-    pub fn loss(
-        &self,
-        clean: Tensor<3>,
-        input_noise: f64,
-        fed_back: usize,
-        mask: Tensor<2>,
-    ) -> Tensor<1> {
-        let prediction = next_pose_loss(clean.clone(), |x| {
-            self.forward_fed_back(add_noise(x, input_noise), fed_back)
-        });
-        prediction + self.reconstruction_loss(clean, mask)
+    /// `objective.fed_back` of them made from the model's own predictions
+    /// ([`Self::forward_fed_back`]), with [`Objective::speed`]'s term on those, plus eq. 1 on the
+    /// window's poses with joints dropped by `mask` (`[batch * time, features]`).
+    pub fn loss(&self, clean: Tensor<3>, objective: Objective, mask: Tensor<2>) -> Tensor<1> {
+        let (seen, target) = split_next_pose(clean.clone());
+        let predicted =
+            self.forward_fed_back(add_noise(seen, objective.input_noise), objective.fed_back);
+        objective.prediction_loss(predicted, target) + self.reconstruction_loss(clean, mask)
     }
 
     /// Eq. 1 on the window's poses with joints dropped by `mask`.
@@ -130,12 +125,12 @@ impl DaeLstm {
     pub fn loss_and_grads(
         &self,
         clean: Tensor<3>,
-        input_noise: f64,
-        fed_back: usize,
+        objective: Objective,
         mask: Tensor<2>,
     ) -> (Tensor<1>, GradientsParams) {
+        let fed_back = objective.fed_back;
         let (seen, target) = split_next_pose(clean.clone());
-        let seen = add_noise(seen, input_noise);
+        let seen = add_noise(seen, objective.input_noise);
         let layers = self.lstm.layers();
         let filter = |predicted: Tensor<3>| {
             let [batch, time, features] = predicted.dims();
@@ -155,15 +150,53 @@ impl DaeLstm {
             };
             return bptt::train_step_fed_back(self, &parts, seen, fed_back, |top, rolled| {
                 let seeded = filter(self.lstm.read_out(top, fed));
-                squared_error(Tensor::cat(vec![seeded, rolled], 1), target)
+                objective.prediction_loss(Tensor::cat(vec![seeded, rolled], 1), target)
                     + self.reconstruction_loss(clean, mask)
             });
         }
         let fed = seen.clone();
         bptt::train_step(self, layers, self.lstm.dropout_rate(), seen, |top| {
             let filtered = filter(self.lstm.read_out(top, fed));
-            squared_error(filtered, target) + self.reconstruction_loss(clean, mask)
+            objective.prediction_loss(filtered, target) + self.reconstruction_loss(clean, mask)
         })
+    }
+}
+
+/// What the fine-tuning loss asks of a window's predictions, besides its frames and mask.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Objective {
+    /// Standard deviation of the Gaussian noise on the inputs the data feeds.
+    pub input_noise: f64,
+    /// Last inputs of the window that are the model's own previous predictions.
+    pub fed_back: usize,
+    /// Weight of the speed term on the fed-back frames: the squared difference between each
+    /// predicted frame-to-frame step's length and the truth's. Eq. 2 alone rewards slowing down
+    /// where the direction of motion is uncertain, which is how a rollout fades into a frozen
+    /// mean pose (the energy ratio of `docs/results.md`); this term charges the lost speed
+    /// whatever the direction. Not in the paper (0).
+    pub speed: f64,
+}
+
+impl Objective {
+    /// Eq. 2 on `predicted` against `target` (`[batch, time, features]`), plus the speed term.
+    fn prediction_loss(&self, predicted: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
+        let [_, time, _] = predicted.dims();
+        // The rollout's steps, from the last seeded prediction on.
+        let from = time - (self.fed_back + 1).min(time);
+        if self.speed == 0.0 || time - from < 2 {
+            return squared_error(predicted, target);
+        }
+        let step_lengths = |x: Tensor<3>| {
+            let x = x.slice(s![.., from..time, ..]);
+            let n = time - from;
+            let steps = x.clone().slice(s![.., 1..n, ..]) - x.slice(s![.., 0..n - 1, ..]);
+            // Shifted off zero, where a length's gradient is undefined.
+            steps.powi_scalar(2).sum_dim(2).add_scalar(1e-8).sqrt()
+        };
+        let speed = (step_lengths(predicted.clone()) - step_lengths(target.clone()))
+            .powi_scalar(2)
+            .mean();
+        squared_error(predicted, target) + speed.mul_scalar(self.speed)
     }
 }
 
@@ -237,13 +270,20 @@ mod tests {
 
     /// Through fed-back frames too: the hand-written rollout (every layer frame by frame, the
     /// read-out and the D-AE, with the gradient of each fed-back pose passed to the frame before)
-    /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts.
+    /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts, with
+    /// and without the speed term.
     #[test]
     fn fed_back_gradients_equal_burns_autodiff_graph() {
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 12);
         let (batch, time, features) = (3, 10, 6);
-        for (residual, fed_back) in [(true, 4), (false, 6), (true, 1)] {
+        let cases = [
+            (true, 4, 0.0),
+            (false, 6, 0.0),
+            (true, 1, 0.0),
+            (true, 5, 3.0),
+        ];
+        for (residual, fed_back, speed) in cases {
             let config = DaeLstmConfig::new(
                 Lstm3Config::new(features)
                     .with_hidden(9)
@@ -266,13 +306,18 @@ mod tests {
                 Distribution::Bernoulli(0.8),
                 &device,
             );
-            let reference = model.loss(clean.clone(), 0.0, fed_back, mask.clone());
+            let objective = Objective {
+                fed_back,
+                speed,
+                ..Objective::default()
+            };
+            let reference = model.loss(clean.clone(), objective, mask.clone());
             let reference_value: f32 = reference.clone().into_scalar();
             let reference = GradientsParams::from_grads(reference.backward(), &model);
-            let step = model.loss_and_grads(clean, 0.0, fed_back, mask);
+            let step = model.loss_and_grads(clean, objective, mask);
             let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
-                "residual {residual}, {fed_back} fed back: worst relative gradient difference {worst:e}"
+                "residual {residual}, {fed_back} fed back, speed {speed}: worst relative gradient difference {worst:e}"
             );
         }
     }
@@ -346,7 +391,43 @@ mod tests {
         let diff: f32 = (stepped - out).abs().max().into_scalar();
         assert!(diff < 1e-5, "stepping differs by {diff}");
         let mask = Tensor::<2>::ones([8, 5], &device);
-        let loss: f32 = model.loss(poses, 0.0, 0, mask).into_scalar();
+        let loss: f32 = model.loss(poses, Objective::default(), mask).into_scalar();
         assert!(loss.is_finite() && loss > 0.0);
+    }
+
+    /// The speed term charges the step lengths the rollout loses or adds, on its frames only:
+    /// nothing for the truth itself or a copy of it moved off by a constant, the mean squared
+    /// step length for a frozen rollout.
+    #[test]
+    fn speed_term_charges_lost_speed_on_the_rollout() {
+        let device = Device::flex();
+        // One sequence of 6 frames in 2 features; its steps from frame 2 on are 3-4-5 triangles.
+        let truth: Vec<f32> = vec![9., 9., 0., 0., 0., 0., 3., 4., 6., 8., 9., 12.];
+        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, 2]), &device);
+        let objective = Objective {
+            fed_back: 3,
+            speed: 2.0,
+            ..Objective::default()
+        };
+        let loss = |predicted: Vec<f32>| -> f32 {
+            let target = frames(truth.clone());
+            let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
+            let total: f32 = objective
+                .prediction_loss(frames(predicted), target)
+                .into_scalar();
+            total - eq2
+        };
+        assert!(loss(truth.clone()).abs() < 1e-3);
+        let shifted = truth.iter().map(|x| x + 1.0).collect();
+        assert!(loss(shifted).abs() < 1e-3);
+        // Frozen from frame 2 (the last seeded prediction): three steps of length 5 lost. The
+        // jump of the seed (frames 0 to 1) is outside the rollout and not charged.
+        let mut frozen = truth.clone();
+        for f in 3..6 {
+            frozen[2 * f] = 0.0;
+            frozen[2 * f + 1] = 0.0;
+        }
+        let charged = loss(frozen);
+        assert!((charged - 2.0 * 25.0).abs() < 1e-2, "{charged}");
     }
 }

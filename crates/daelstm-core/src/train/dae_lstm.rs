@@ -11,7 +11,7 @@ use crate::dataset::numpy_random::RandomState;
 use crate::error::Result;
 use crate::model::bptt;
 use crate::model::dae::DaeConfig;
-use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig};
+use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig, Objective};
 use crate::model::joint_dropout::JointGroups;
 use crate::model::lstm::Lstm3Config;
 use crate::train::checkpoint::RunDir;
@@ -69,6 +69,12 @@ pub fn train_dae_lstm(
     let device = job.device;
     // Checked before the pre-training stages, which take long.
     let fed_back = recipe.finetune.fed_back;
+    if recipe.finetune.speed != 0.0 && fed_back == 0 {
+        return Err(crate::Error::invalid(
+            "--finetune-speed",
+            "weighs the speed of fed-back frames: add --fed-back",
+        ));
+    }
     if fed_back + 2 > recipe.finetune.window {
         return Err(crate::Error::invalid(
             "--fed-back",
@@ -142,10 +148,15 @@ pub fn train_dae_lstm(
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);
+        let objective = Objective {
+            input_noise: s.noise,
+            fed_back,
+            speed: recipe.finetune.speed,
+        };
         if bptt::is_worthwhile(device) && model.hand_written_backward(time, fed_back) {
-            model.loss_and_grads(clean, s.noise, fed_back, mask).into()
+            model.loss_and_grads(clean, objective, mask).into()
         } else {
-            BatchStep::from(model.loss(clean, s.noise, fed_back, mask))
+            BatchStep::from(model.loss(clean, objective, mask))
         }
     };
     // Validated as trained: with fed-back frames the validation loss includes rollout error.

@@ -43,6 +43,15 @@ pub struct TrainConfig {
     /// sampling-based loss; not in the paper, which feeds the data: 0).
     #[serde(default)]
     pub fed_back: usize,
+    /// DAE-LSTM fine-tuning: weight of the speed term on the fed-back frames
+    /// ([`crate::model::dae_lstm::Objective::speed`]; not in the paper: 0). Runs saved before
+    /// it existed read as 0, and keep reading back as they were written.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub speed: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl TrainConfig {
@@ -61,6 +70,7 @@ impl TrainConfig {
             dropout: vec![0.01, 0.02, 0.04, 0.08, 0.1],
             layer_dropout: 0.5,
             fed_back: 0,
+            speed: 0.0,
         }
     }
 
@@ -81,6 +91,7 @@ impl TrainConfig {
             dropout: vec![],
             layer_dropout: 0.5,
             fed_back: 0,
+            speed: 0.0,
         }
     }
 }
