@@ -719,9 +719,31 @@ fn score_rolls_out_a_trained_model() {
         arg(&out),
         "--actions",
         "walking",
+        "--metrics",
+        "euler,joints",
+        "--json",
+        arg(&tmp.join("score.json")),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
+    assert!(text.contains("Euler-angle error by joint"), "{text}");
+    // No joint's error exceeds the whole pose's (its dimensions are some of the pose's), and the
+    // root, whose rotation and position the protocol ignores, has none.
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.join("score.json")).unwrap()).unwrap();
+    for method in report["groups"][0]["protocol"].as_array().unwrap() {
+        let first = |v: &serde_json::Value| v["values"][0][1].as_f64().unwrap();
+        let pose = first(&method["euler"]);
+        let joints = method["joints"].as_array().unwrap();
+        assert!(joints.len() > 10, "{joints:?}");
+        assert!(joints.iter().all(|j| j["joint"] != "Hips"));
+        assert!(
+            joints.iter().all(|j| first(j) <= pose + 1e-12),
+            "{joints:?}"
+        );
+        let squares: f64 = joints.iter().map(|j| first(j).powi(2)).sum();
+        assert!(squares > 0.1 * pose * pose, "{squares} against {pose}");
+    }
     let rows = table_rows(&text, "| lstm3lr (");
     let numbers = rows
         .first()

@@ -48,7 +48,8 @@ pub struct ScoreArgs {
     /// per file (CMU, BVH).
     #[arg(long, default_value_t = 8)]
     windows: usize,
-    /// What to measure, comma-separated: euler, mpjpe, f1, classifier, npss, energy.
+    /// What to measure, comma-separated: euler, joints (the Euler error joint by joint), mpjpe,
+    /// f1, classifier, npss, energy.
     #[arg(long, value_delimiter = ',', default_values_t = [Metric::Euler, Metric::Mpjpe])]
     metrics: Vec<Metric>,
     /// How far to predict for the long-horizon measures: `12s`, `4000ms` or frames (`300`).
@@ -343,7 +344,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
     let long_metrics = args
         .metrics
         .iter()
-        .any(|m| !matches!(m, Metric::Euler | Metric::Mpjpe));
+        .any(|m| !matches!(m, Metric::Euler | Metric::Joints | Metric::Mpjpe));
     let classifier = match (&args.classifier, args.metrics.contains(&Metric::Classifier)) {
         (Some(p), _) => Some(ActionClassifier::load(p)?),
         (None, true) => bail!(
@@ -402,7 +403,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         .metrics
         .iter()
         .copied()
-        .filter(|m| matches!(m, Metric::Euler | Metric::Mpjpe))
+        .filter(|m| matches!(m, Metric::Euler | Metric::Joints | Metric::Mpjpe))
         .collect();
     // Long windows report at whole seconds (and, off Human3.6M, where no protocol table comes
     // first, at the protocol's horizons too), up to their last frame.

@@ -39,25 +39,56 @@ pub fn to_euler(skeleton: &Skeleton, frames: ArrayView2<f64>) -> Array2<f64> {
     out
 }
 
-/// Per-frame Euclidean distance between ground-truth and predicted Euler frames, over the dimensions
-/// whose ground-truth standard deviation in this window exceeds [`MIN_STD`].
-pub fn frame_errors(gt_euler: ArrayView2<f64>, pred_euler: ArrayView2<f64>) -> Vec<f64> {
+/// The Euler dimensions the protocol scores: those whose ground-truth standard deviation in this
+/// window exceeds [`MIN_STD`].
+fn used_dimensions(gt_euler: ArrayView2<f64>) -> Vec<usize> {
+    (0..gt_euler.ncols())
+        .filter(|&d| gt_euler.column(d).std(0.0) > MIN_STD)
+        .collect()
+}
+
+/// Per-frame Euclidean distance between `dims` of ground-truth and predicted Euler frames.
+fn distance(gt_euler: ArrayView2<f64>, pred_euler: ArrayView2<f64>, dims: &[usize]) -> Vec<f64> {
     assert_eq!(
         gt_euler.dim(),
         pred_euler.dim(),
         "ground truth and prediction differ in shape"
     );
-    let used: Vec<usize> = (0..gt_euler.ncols())
-        .filter(|&d| gt_euler.column(d).std(0.0) > MIN_STD)
-        .collect();
     gt_euler
         .outer_iter()
         .zip(pred_euler.outer_iter())
         .map(|(g, p)| {
-            used.iter()
+            dims.iter()
                 .map(|&d| (g[d] - p[d]).powi(2))
                 .sum::<f64>()
                 .sqrt()
+        })
+        .collect()
+}
+
+/// Per-frame Euclidean distance between ground-truth and predicted Euler frames, over the dimensions
+/// whose ground-truth standard deviation in this window exceeds [`MIN_STD`].
+pub fn frame_errors(gt_euler: ArrayView2<f64>, pred_euler: ArrayView2<f64>) -> Vec<f64> {
+    distance(gt_euler, pred_euler, &used_dimensions(gt_euler))
+}
+
+/// [`frame_errors`] split by joint: for every joint of `skeleton` with an exp-map rotation, the
+/// per-frame distance over its own scored dimensions (all zero where the window holds it still).
+/// The squares of a frame's joint errors sum to the square of its [`frame_errors`], so they say
+/// which joints a frame's error comes from.
+pub fn joint_errors(
+    skeleton: &Skeleton,
+    gt_euler: ArrayView2<f64>,
+    pred_euler: ArrayView2<f64>,
+) -> Vec<(usize, Vec<f64>)> {
+    let used = used_dimensions(gt_euler);
+    (0..skeleton.len())
+        .filter_map(|j| match skeleton.rotation(j) {
+            JointRotation::ExpMap(cols) => {
+                let dims: Vec<usize> = cols.into_iter().filter(|c| used.contains(c)).collect();
+                Some((j, distance(gt_euler, pred_euler, &dims)))
+            }
+            _ => None,
         })
         .collect()
 }
@@ -99,6 +130,48 @@ mod tests {
         );
         for e in err {
             assert!((e - 0.1).abs() < 1e-6, "{e}");
+        }
+    }
+
+    #[test]
+    fn joint_errors_split_the_frame_error() {
+        // Two joints move in the truth; the prediction gets one of them wrong by a known angle
+        // and leaves the other frozen, so each joint's error is its own and their squares sum
+        // to the frame's.
+        let s = Skeleton::h36m();
+        let (arm, leg) = (s.find("RightArm").unwrap(), s.find("LeftUpLeg").unwrap());
+        let (JointRotation::ExpMap(a), JointRotation::ExpMap(l)) =
+            (s.rotation(arm), s.rotation(leg))
+        else {
+            panic!("Human3.6M joints are exp-map");
+        };
+        let gt = Array2::from_shape_fn((6, 99), |(t, c)| {
+            if c == a[0] || c == l[2] {
+                0.05 * t as f64
+            } else {
+                0.0
+            }
+        });
+        let mut pred = gt.clone();
+        pred.column_mut(a[0]).mapv_inplace(|v| v + 0.2);
+        pred.column_mut(l[2]).fill(0.0);
+        let (g, p) = (to_euler(&s, gt.view()), to_euler(&s, pred.view()));
+        let joints = joint_errors(&s, g.view(), p.view());
+        let total = frame_errors(g.view(), p.view());
+        for (t, &e) in total.iter().enumerate() {
+            let squares: f64 = joints.iter().map(|(_, v)| v[t] * v[t]).sum();
+            assert!(
+                (squares - e * e).abs() < 1e-12,
+                "frame {t}: {squares} vs {e}"
+            );
+        }
+        for (j, errors) in &joints {
+            let last = errors[5];
+            match *j {
+                j if j == arm => assert!((last - 0.2).abs() < 1e-6, "arm {last}"),
+                j if j == leg => assert!((last - 0.25).abs() < 1e-6, "leg {last}"),
+                _ => assert_eq!(last, 0.0, "joint {j}"),
+            }
         }
     }
 }

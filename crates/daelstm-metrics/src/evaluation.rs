@@ -13,7 +13,7 @@ use std::sync::Arc;
 use crate::classifier::ActionClassifier;
 use crate::dependency::{Graph, MainJoints, PAPER_HORIZONS_S, dependency_f1, horizon_frames};
 use crate::energy::energy;
-use crate::euler::{frame_errors, to_euler};
+use crate::euler::{frame_errors, joint_errors, to_euler};
 use crate::mpjpe::mpjpe;
 use crate::npss::{Spectrum, euler_features, npss_batch};
 use crate::position::cm_per_joint;
@@ -24,6 +24,8 @@ use crate::position::cm_per_joint;
 pub enum Metric {
     /// Martinez et al.'s Euler-angle error (exp-map data).
     Euler,
+    /// The same error joint by joint: which joints it comes from.
+    Joints,
     /// Joint-position error: MPJPE in the skeleton's unit (mm for Human3.6M) on exp-map data, the
     /// paper's cm per joint at 1.7 m on BVH data.
     Mpjpe,
@@ -38,8 +40,9 @@ pub enum Metric {
 }
 
 /// Every metric, in report order.
-pub const ALL_METRICS: [Metric; 6] = [
+pub const ALL_METRICS: [Metric; 7] = [
     Metric::Euler,
+    Metric::Joints,
     Metric::Mpjpe,
     Metric::F1,
     Metric::Classifier,
@@ -56,7 +59,7 @@ impl FromStr for Metric {
             .ok_or_else(|| {
                 Error::invalid(
                     format!("metric `{s}`"),
-                    "use euler, mpjpe, f1, classifier, npss or energy",
+                    "use euler, joints, mpjpe, f1, classifier, npss or energy",
                 )
             })
     }
@@ -66,6 +69,7 @@ impl fmt::Display for Metric {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             Metric::Euler => "euler",
+            Metric::Joints => "joints",
             Metric::Mpjpe => "mpjpe",
             Metric::F1 => "f1",
             Metric::Classifier => "classifier",
@@ -122,6 +126,15 @@ pub struct AtHorizons {
     pub per_frame: Vec<f64>,
 }
 
+/// The Euler-angle error of one joint (see [`joint_errors`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct JointScore {
+    /// The joint's name.
+    pub joint: String,
+    /// `(milliseconds, error in rad)`, the mean over the windows.
+    pub values: Vec<(u32, f64)>,
+}
+
 /// Energy of one second of horizon, over all windows.
 #[derive(Clone, Debug, Serialize)]
 pub struct EnergySecond {
@@ -146,6 +159,8 @@ pub struct GroupScore {
     pub windows: usize,
     /// Euler-angle error.
     pub euler: Option<AtHorizons>,
+    /// Euler-angle error of each joint that moves in some window.
+    pub joints: Option<Vec<JointScore>>,
     /// Joint-position error.
     pub position: Option<AtHorizons>,
     /// Dependency F1 (diagonal included, the paper's Table 4) `(seconds, mean F1)`.
@@ -241,6 +256,35 @@ impl Evaluation<'_> {
                 })
                 .collect();
             Some(at("rad", mean_curve(per))?)
+        } else {
+            None
+        };
+        let joints = if self.wants(Metric::Joints) && self.has_euler() {
+            let mut per_joint: Vec<(usize, Vec<Vec<f64>>)> = Vec::new();
+            for (c, p) in &pairs {
+                let errors = joint_errors(
+                    sk,
+                    to_euler(sk, c.target.view()).view(),
+                    to_euler(sk, p.view()).view(),
+                );
+                if per_joint.is_empty() {
+                    per_joint = errors.iter().map(|(j, _)| (*j, Vec::new())).collect();
+                }
+                for ((_, all), (_, e)) in per_joint.iter_mut().zip(errors) {
+                    all.push(e);
+                }
+            }
+            let mut scores = Vec::new();
+            for (j, per) in per_joint {
+                let curve = at("rad", mean_curve(per))?;
+                if curve.per_frame.iter().any(|&e| e > 0.0) {
+                    scores.push(JointScore {
+                        joint: sk.joints()[j].name.clone(),
+                        values: curve.values,
+                    });
+                }
+            }
+            Some(scores)
         } else {
             None
         };
@@ -341,6 +385,7 @@ impl Evaluation<'_> {
             group: group.label.clone(),
             windows: pairs.len(),
             euler,
+            joints,
             position,
             f1,
             graphs,
@@ -471,7 +516,9 @@ mod tests {
         for second in perfect.energy.unwrap() {
             assert!((second.ratio.unwrap() - 1.0).abs() < 1e-12);
         }
-        assert!(perfect.euler.is_none() && perfect.classifier.is_none());
+        assert!(
+            perfect.euler.is_none() && perfect.joints.is_none() && perfect.classifier.is_none()
+        );
 
         let frozen = ev
             .score("zero-velocity", &group, |seeds, n| {

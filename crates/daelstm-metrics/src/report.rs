@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::plot::{GraphPanel, Series, curves, dependency_graphs};
 
-use crate::evaluation::{AtHorizons, GroupScore};
+use crate::evaluation::{AtHorizons, GroupScore, JointScore};
 
 /// What a report says of one scored model.
 #[derive(Clone, Debug, Serialize)]
@@ -84,7 +84,17 @@ pub struct ScoreReport {
 
 /// A markdown table: `title`, then a header row and one row per method.
 fn table(title: &str, columns: &[String], rows: &[(String, Vec<String>)]) -> String {
-    let mut out = format!("\n{title}\n\n| method |");
+    labelled_table(title, "method", columns, rows)
+}
+
+/// [`table`] with rows of `what` instead of methods.
+fn labelled_table(
+    title: &str,
+    what: &str,
+    columns: &[String],
+    rows: &[(String, Vec<String>)],
+) -> String {
+    let mut out = format!("\n{title}\n\n| {what} |");
     for c in columns {
         out.push_str(&format!(" {c} |"));
     }
@@ -134,6 +144,61 @@ fn rows_of<'a>(
         }
     }
     (columns, rows)
+}
+
+/// The Euler-angle error of each joint (rows) for each method (columns), all horizons in a cell,
+/// as in the paper's Table 2; `None` when no method was scored by joint.
+fn joint_table(scores: &[GroupScore], about: &str) -> Option<String> {
+    let by_joint: Vec<(&str, &[JointScore])> = scores
+        .iter()
+        .filter_map(|s| s.joints.as_deref().map(|j| (s.method.as_str(), j)))
+        .collect();
+    let horizons: Vec<String> = by_joint
+        .iter()
+        .find_map(|(_, joints)| joints.first())?
+        .values
+        .iter()
+        .map(|(ms, _)| ms.to_string())
+        .collect();
+    // Every joint that moves in any method's windows, in skeleton order.
+    let mut names: Vec<&str> = Vec::new();
+    for (_, joints) in &by_joint {
+        for j in joints.iter() {
+            if !names.contains(&j.joint.as_str()) {
+                names.push(&j.joint);
+            }
+        }
+    }
+    let rows: Vec<(String, Vec<String>)> = names
+        .iter()
+        .map(|&name| {
+            let cells = by_joint
+                .iter()
+                .map(
+                    |(_, joints)| match joints.iter().find(|j| j.joint == name) {
+                        Some(j) => j
+                            .values
+                            .iter()
+                            .map(|(_, v)| format!("{v:.2}"))
+                            .collect::<Vec<_>>()
+                            .join(" "),
+                        None => "-".into(),
+                    },
+                )
+                .collect();
+            (name.to_string(), cells)
+        })
+        .collect();
+    let columns: Vec<String> = by_joint.iter().map(|(m, _)| m.to_string()).collect();
+    Some(labelled_table(
+        &format!(
+            "Euler-angle error by joint (rad) at {} ms, {about}",
+            horizons.join(" / ")
+        ),
+        "joint",
+        &columns,
+        &rows,
+    ))
 }
 
 impl ScoreReport {
@@ -210,6 +275,9 @@ impl ScoreReport {
                             &rows,
                         ));
                     }
+                }
+                if let Some(t) = joint_table(scores, &about) {
+                    out.push_str(&t);
                 }
                 if kind == "protocol" {
                     continue;
