@@ -723,10 +723,19 @@ fn score_rolls_out_a_trained_model() {
         "euler,joints",
         "--json",
         arg(&tmp.join("score.json")),
+        "--plots",
+        arg(&tmp.join("plots")),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     assert!(text.contains("Euler-angle error by joint"), "{text}");
+    for ms in [80, 1000] {
+        let png = std::fs::read(tmp.join(format!("plots/walking-joints-protocol-{ms}ms.png")));
+        assert!(
+            png.unwrap().starts_with(b"\x89PNG"),
+            "no joint bars at {ms} ms"
+        );
+    }
     // No joint's error exceeds the whole pose's (its dimensions are some of the pose's), and the
     // root, whose rotation and position the protocol ignores, has none.
     let report: serde_json::Value =

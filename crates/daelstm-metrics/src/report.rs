@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use daelstm_core::{Error, Result};
 use serde::Serialize;
 
-use crate::plot::{GraphPanel, Series, curves, dependency_graphs};
+use crate::plot::{GraphPanel, Series, bars, curves, dependency_graphs};
 
 use crate::evaluation::{AtHorizons, GroupScore, JointScore};
 
@@ -201,6 +201,57 @@ fn joint_table(scores: &[GroupScore], about: &str) -> Option<String> {
     ))
 }
 
+/// Bars of each joint's Euler-angle error for every method scored by joint, at the first and the
+/// last horizon, into `dir/{label}-joints-{kind}-{ms}ms.png`. Returns the files written.
+fn joint_bars(scores: &[GroupScore], label: &str, kind: &str, dir: &Path) -> Result<Vec<PathBuf>> {
+    let by_joint: Vec<(&str, &[JointScore])> = scores
+        .iter()
+        .filter_map(|s| s.joints.as_deref().map(|j| (s.method.as_str(), j)))
+        .collect();
+    let Some(first) = by_joint.iter().find_map(|(_, j)| j.first()) else {
+        return Ok(Vec::new());
+    };
+    let mut names: Vec<String> = Vec::new();
+    for (_, joints) in &by_joint {
+        for j in joints.iter() {
+            if !names.contains(&j.joint) {
+                names.push(j.joint.clone());
+            }
+        }
+    }
+    let horizons: Vec<usize> = match first.values.len() {
+        0 => Vec::new(),
+        1 => vec![0],
+        n => vec![0, n - 1],
+    };
+    let mut written = Vec::new();
+    for h in horizons {
+        let ms = first.values[h].0;
+        let series: Vec<(String, Vec<f64>)> = by_joint
+            .iter()
+            .map(|(method, joints)| {
+                let value = |name: &String| {
+                    joints
+                        .iter()
+                        .find(|j| &j.joint == name)
+                        .map_or(f64::NAN, |j| j.values[h].1)
+                };
+                (method.to_string(), names.iter().map(value).collect())
+            })
+            .collect();
+        let out = dir.join(format!("{label}-joints-{kind}-{ms}ms.png"));
+        bars(
+            &format!("{label}: Euler-angle error by joint at {ms} ms, {kind} windows"),
+            "rad",
+            &names,
+            &series,
+            &out,
+        )?;
+        written.push(out);
+    }
+    Ok(written)
+}
+
 impl ScoreReport {
     /// A markdown section per group in the layout of the paper's tables (horizons across).
     pub fn to_markdown(&self) -> String {
@@ -378,6 +429,9 @@ impl ScoreReport {
                     )?;
                     written.push(out);
                 }
+            }
+            for (scores, kind) in [(&g.protocol, "protocol"), (&g.long, "long")] {
+                written.extend(joint_bars(scores, &g.label, kind, dir)?);
             }
             let energy: Vec<Series> = g
                 .long

@@ -1,7 +1,7 @@
 //! Pictures of motion and of how well it is predicted, drawn without Python: the paper's pose
 //! strips (Fig. 3 and 7, [`strip`]), curves against a horizon or an epoch (error, loss, class
 //! probability, D-AE error against dropout rate: Fig. 2, 5, 6, [`curves`]), dependency graphs of the
-//! five main joints (Fig. 4, [`graph`]), an animated GIF of truth beside predictions
+//! five main joints (Fig. 4, [`graph`]), bars of the error joint by joint ([`bars`]), an animated GIF of truth beside predictions
 //! ([`animation`]) and a self-contained HTML viewer that plays sequences in 3D ([`viewer`]).
 //!
 //! Still pictures are PNG or SVG, chosen by the output's extension ([`Format`]). Everything is
@@ -10,6 +10,7 @@
 //! (`plot/font/`, with its licence): the same picture on every machine, and no system font library.
 
 pub mod animation;
+pub mod bars;
 pub mod curves;
 pub mod figure;
 pub mod graph;
@@ -25,6 +26,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
+pub use bars::bars;
 pub use curves::{Chart, Series, curves};
 pub use graph::{GraphPanel, dependency_graphs};
 
