@@ -146,13 +146,26 @@ fn rows_of<'a>(
     (columns, rows)
 }
 
-/// The Euler-angle error of each joint (rows) for each method (columns), all horizons in a cell,
-/// as in the paper's Table 2; `None` when no method was scored by joint.
-fn joint_table(scores: &[GroupScore], about: &str) -> Option<String> {
+/// The methods scored by joint, with their joint errors, and every joint that moves in any of
+/// their windows, in skeleton order.
+fn by_joint(scores: &[GroupScore]) -> (Vec<(&str, &[JointScore])>, Vec<String>) {
     let by_joint: Vec<(&str, &[JointScore])> = scores
         .iter()
         .filter_map(|s| s.joints.as_deref().map(|j| (s.method.as_str(), j)))
         .collect();
+    let mut names: Vec<String> = Vec::new();
+    for j in by_joint.iter().flat_map(|(_, joints)| joints.iter()) {
+        if !names.contains(&j.joint) {
+            names.push(j.joint.clone());
+        }
+    }
+    (by_joint, names)
+}
+
+/// The Euler-angle error of each joint (rows) for each method (columns), all horizons in a cell,
+/// as in the paper's Table 2; `None` when no method was scored by joint.
+fn joint_table(scores: &[GroupScore], about: &str) -> Option<String> {
+    let (by_joint, names) = by_joint(scores);
     let horizons: Vec<String> = by_joint
         .iter()
         .find_map(|(_, joints)| joints.first())?
@@ -160,22 +173,13 @@ fn joint_table(scores: &[GroupScore], about: &str) -> Option<String> {
         .iter()
         .map(|(ms, _)| ms.to_string())
         .collect();
-    // Every joint that moves in any method's windows, in skeleton order.
-    let mut names: Vec<&str> = Vec::new();
-    for (_, joints) in &by_joint {
-        for j in joints.iter() {
-            if !names.contains(&j.joint.as_str()) {
-                names.push(&j.joint);
-            }
-        }
-    }
     let rows: Vec<(String, Vec<String>)> = names
         .iter()
-        .map(|&name| {
+        .map(|name| {
             let cells = by_joint
                 .iter()
                 .map(
-                    |(_, joints)| match joints.iter().find(|j| j.joint == name) {
+                    |(_, joints)| match joints.iter().find(|j| &j.joint == name) {
                         Some(j) => j
                             .values
                             .iter()
@@ -186,7 +190,7 @@ fn joint_table(scores: &[GroupScore], about: &str) -> Option<String> {
                     },
                 )
                 .collect();
-            (name.to_string(), cells)
+            (name.clone(), cells)
         })
         .collect();
     let columns: Vec<String> = by_joint.iter().map(|(m, _)| m.to_string()).collect();
@@ -204,21 +208,10 @@ fn joint_table(scores: &[GroupScore], about: &str) -> Option<String> {
 /// Bars of each joint's Euler-angle error for every method scored by joint, at the first and the
 /// last horizon, into `dir/{label}-joints-{kind}-{ms}ms.png`. Returns the files written.
 fn joint_bars(scores: &[GroupScore], label: &str, kind: &str, dir: &Path) -> Result<Vec<PathBuf>> {
-    let by_joint: Vec<(&str, &[JointScore])> = scores
-        .iter()
-        .filter_map(|s| s.joints.as_deref().map(|j| (s.method.as_str(), j)))
-        .collect();
+    let (by_joint, names) = by_joint(scores);
     let Some(first) = by_joint.iter().find_map(|(_, j)| j.first()) else {
         return Ok(Vec::new());
     };
-    let mut names: Vec<String> = Vec::new();
-    for (_, joints) in &by_joint {
-        for j in joints.iter() {
-            if !names.contains(&j.joint) {
-                names.push(j.joint.clone());
-            }
-        }
-    }
     let horizons: Vec<usize> = match first.values.len() {
         0 => Vec::new(),
         1 => vec![0],

@@ -8,7 +8,7 @@ use plotters::coord::Shift;
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::prelude::*;
 
-use super::{DrawResult, PALETTE, Picture, save, text};
+use super::{DrawResult, PALETTE, Picture, legend, save, text};
 
 /// Draws, for every category (a row, first at the top), one horizontal bar per series of
 /// `(name, values)` (a value per category each), titled `title`, the values' axis described by
@@ -38,7 +38,7 @@ pub fn bars(
     if !high.is_finite() {
         return Err(invalid("nothing to draw (no finite value)".into()));
     }
-    // A band of bars per category, and room on the right for the legend.
+    // A band of bars per category.
     let band = 8 + 7 * series.len() as u32;
     let size = (800, 110 + band * categories.len() as u32);
     let picture = Bars {
@@ -46,6 +46,7 @@ pub fn bars(
         x_label: x_label.into(),
         categories: categories.to_vec(),
         series: series.to_vec(),
+        // Room on the right for the legend.
         x_max: if high > 0.0 { 1.3 * high } else { 1.0 },
     };
     save(out, size, &picture)
@@ -105,14 +106,7 @@ impl Picture for Bars {
                     Rectangle::new([(x, y - 5), (x + 18, y + 5)], color.filled())
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(180, 180, 180))
-            .label_font(text(13.0, BLACK))
-            .draw()?;
-        Ok(())
+        legend(&mut chart)
     }
 }
 

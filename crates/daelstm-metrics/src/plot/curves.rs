@@ -8,7 +8,7 @@ use daelstm_core::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{DrawResult, PALETTE, Picture, save, text};
+use super::{DrawResult, PALETTE, Picture, legend, save, text};
 
 /// One named line: `(x, y)` points in the order they are joined. Points that are not finite
 /// (a `NaN` error, say) are left out.
@@ -179,13 +179,6 @@ impl Picture for Curves {
                 });
             chart.draw_series(s.points.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(180, 180, 180))
-            .label_font(text(13.0, BLACK))
-            .draw()?;
-        Ok(())
+        legend(&mut chart)
     }
 }

@@ -1,13 +1,14 @@
 //! Pictures of motion and of how well it is predicted, drawn without Python: the paper's pose
 //! strips (Fig. 3 and 7, [`strip`]), curves against a horizon or an epoch (error, loss, class
-//! probability, D-AE error against dropout rate: Fig. 2, 5, 6, [`curves`]), dependency graphs of the
-//! five main joints (Fig. 4, [`graph`]), bars of the error joint by joint ([`bars`]), an animated GIF of truth beside predictions
-//! ([`animation`]) and a self-contained HTML viewer that plays sequences in 3D ([`viewer`]).
+//! probability, D-AE error against dropout rate: Fig. 2, 5, 6, [`curves`]), dependency graphs of
+//! the five main joints (Fig. 4, [`graph`]), bars of the error joint by joint ([`bars`]), an
+//! animated GIF of truth beside predictions ([`animation`]) and a self-contained HTML viewer that
+//! plays sequences in 3D ([`viewer`]).
 //!
 //! Still pictures are PNG or SVG, chosen by the output's extension ([`Format`]). Everything is
 //! drawn by plotters into memory and written with [`write_atomically`], so a failed or interrupted
-//! drawing never leaves half a file. Text uses DejaVu Sans, which ships in the crate
-//! (`plot/font/`, with its licence): the same picture on every machine, and no system font library.
+//! drawing never leaves half a file. Text uses DejaVu Sans, which ships in the crate (`plot/font/`,
+//! with its licence): the same picture on every machine, and no system font library.
 
 pub mod animation;
 pub mod bars;
@@ -22,7 +23,7 @@ use std::sync::Once;
 
 use daelstm_core::io::write_atomically;
 use daelstm_core::{Error, Motion, Result};
-use plotters::coord::Shift;
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
@@ -105,6 +106,19 @@ pub(crate) trait Picture {
 /// What drawing on a backend returns.
 pub(crate) type DrawResult<DB> =
     std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// The legend of every chart: the series' names in the upper right, on a white box.
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> DrawResult<DB> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(text(13.0, BLACK))
+        .draw()
+}
 
 /// An error about the picture being written to `out`.
 pub(crate) fn failed(out: &Path, what: impl std::fmt::Display) -> Error {
