@@ -245,28 +245,29 @@ impl Evaluation<'_> {
             })
         };
         let sk = &*self.skeleton;
-        let euler = if self.wants(Metric::Euler) && self.has_euler() {
-            let per = pairs
+        // Both Euler measures read the same angles: convert each window once.
+        let angles: Vec<(Array2<f64>, Array2<f64>)> =
+            if (self.wants(Metric::Euler) || self.wants(Metric::Joints)) && self.has_euler() {
+                pairs
+                    .iter()
+                    .map(|(c, p)| (to_euler(sk, c.target.view()), to_euler(sk, p.view())))
+                    .collect()
+            } else {
+                Vec::new()
+            };
+        let euler = if self.wants(Metric::Euler) && !angles.is_empty() {
+            let per = angles
                 .iter()
-                .map(|(c, p)| {
-                    frame_errors(
-                        to_euler(sk, c.target.view()).view(),
-                        to_euler(sk, p.view()).view(),
-                    )
-                })
+                .map(|(g, p)| frame_errors(g.view(), p.view()))
                 .collect();
             Some(at("rad", mean_curve(per))?)
         } else {
             None
         };
-        let joints = if self.wants(Metric::Joints) && self.has_euler() {
+        let joints = if self.wants(Metric::Joints) && !angles.is_empty() {
             let mut per_joint: Vec<(usize, Vec<Vec<f64>>)> = Vec::new();
-            for (c, p) in &pairs {
-                let errors = joint_errors(
-                    sk,
-                    to_euler(sk, c.target.view()).view(),
-                    to_euler(sk, p.view()).view(),
-                );
+            for (g, p) in &angles {
+                let errors = joint_errors(sk, g.view(), p.view());
                 if per_joint.is_empty() {
                     per_joint = errors.iter().map(|(j, _)| (*j, Vec::new())).collect();
                 }
