@@ -535,14 +535,15 @@ fn sequence_models_train_on_real_windows() {
     };
     let tmp = scratch("sequence");
     let data = format!("bvh:{}", dir.display());
-    for model in ["lstm3lr", "erd"] {
+    // The ERD's error in radians, the LSTM's in features (the default, not written).
+    for (model, loss_in) in [("lstm3lr", None), ("erd", Some("radians"))] {
         let out = tmp.join(model);
-        let o = train(
-            model,
-            &data,
-            &out,
-            "--epochs 3 --batches-per-epoch 15 --hidden 32 --window 30",
-        );
+        let options = "--epochs 3 --batches-per-epoch 15 --hidden 32 --window 30";
+        let options = match loss_in {
+            Some(l) => format!("{options} --loss-in {l}"),
+            None => options.to_string(),
+        };
+        let o = train(model, &data, &out, &options);
         assert!(o.status.success(), "{model}: {}", stderr(&o));
         assert!(
             stdout(&o).contains("validation loss of zero-velocity"),
@@ -564,6 +565,10 @@ fn sequence_models_train_on_real_windows() {
             serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
         assert_eq!(state["model"], model);
         assert_eq!(state["train"]["window"], 30);
+        assert_eq!(
+            state["train"].get("loss_in").and_then(|l| l.as_str()),
+            loss_in
+        );
         assert!(
             state["command"]
                 .as_array()
@@ -942,6 +947,13 @@ fn training_curricula_are_chosen_and_recorded() {
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("--joint-dropout applies to"),
+        "{}",
+        stderr(&o)
+    );
+    let o = train("dae", &data, &tmp.join("d"), "--loss-in radians");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("--loss-in applies to"),
         "{}",
         stderr(&o)
     );

@@ -97,6 +97,13 @@ pub struct TrainArgs {
     /// in the paper.
     #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
     finetune_speed: f64,
+    /// LSTM-3LR / ERD / DAE-LSTM (both its LSTM's pre-training and its fine-tuning): what eq. 2's
+    /// squared error is measured in. `features`: the normalised features, each scaled into
+    /// [0, 1] (the paper), so that a joint spanning 6 radians pays 1/36 of what one spanning 1
+    /// radian pays for the same error. `radians`: each feature weighted by its scale, so that
+    /// every radian costs the same, as in the Euler-angle error of Table 2 (not in the paper).
+    #[arg(long, value_enum, default_value_t = LossIn::Features)]
+    loss_in: LossIn,
     /// DAE-LSTM: take the D-AE from this finished `--model dae` run instead of pre-training one.
     #[arg(long)]
     from_dae: Option<PathBuf>,
@@ -127,6 +134,24 @@ pub struct TrainArgs {
     /// Where to train: flex (CPU), or wgpu / cuda in a build with that cargo feature.
     #[arg(long, default_value = "flex")]
     backend: Backend,
+}
+
+/// What eq. 2 measures (mirrors the library's [`daelstm_core::train::LossIn`]).
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum LossIn {
+    /// The normalised features (the paper).
+    Features,
+    /// Radians of every angle alike.
+    Radians,
+}
+
+impl From<LossIn> for daelstm_core::train::LossIn {
+    fn from(l: LossIn) -> Self {
+        match l {
+            LossIn::Features => Self::Features,
+            LossIn::Radians => Self::Radians,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -259,6 +284,19 @@ pub fn run(args: TrainArgs) -> Result<()> {
         t.dropout = args.joint_dropout.clone().unwrap_or(t.dropout);
         t
     };
+    if args.loss_in != LossIn::Features
+        && !matches!(
+            args.model,
+            ModelKind::Lstm3lr | ModelKind::Erd | ModelKind::DaeLstm
+        )
+    {
+        bail!("--loss-in applies to --model lstm3lr, erd and dae-lstm");
+    }
+    // What a sequence model's eq. 2 measures.
+    let sequence = |t: TrainConfig| TrainConfig {
+        loss_in: args.loss_in.into(),
+        ..t
+    };
     if args.joint_dropout.is_some() && !matches!(args.model, ModelKind::Dae | ModelKind::DaeLstm) {
         bail!("--joint-dropout applies to --model dae and dae-lstm");
     }
@@ -269,7 +307,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         ModelKind::Dae => curricula(apply(TrainConfig::dae_paper(), args.epochs)),
         ModelKind::Classifier => apply(classifier::recipe(), args.epochs),
         ModelKind::Lstm3lr | ModelKind::Erd => {
-            curricula(apply(TrainConfig::sequence_paper(), args.epochs))
+            sequence(curricula(apply(TrainConfig::sequence_paper(), args.epochs)))
         }
         ModelKind::DaeLstm => apply(TrainConfig::sequence_paper(), args.epochs),
     };
@@ -344,7 +382,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             let paper_recipe = DaeLstmRecipe::paper();
             let recipe = DaeLstmRecipe {
                 dae: curricula(apply(paper_recipe.dae, args.epochs)),
-                lstm: apply(paper_recipe.lstm, args.epochs),
+                lstm: sequence(apply(paper_recipe.lstm, args.epochs)),
                 // Fine-tuning keeps no layer dropout and its own rate (the paper's unless --finetune-lr).
                 finetune: TrainConfig {
                     learning_rate: args
@@ -356,7 +394,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                         .map_or(paper_recipe.finetune.noise.clone(), |n| vec![n]),
                     fed_back: args.fed_back,
                     speed: args.finetune_speed,
-                    ..apply(paper_recipe.finetune, Some(args.finetune_epochs))
+                    ..sequence(apply(paper_recipe.finetune, Some(args.finetune_epochs)))
                 },
                 from_dae: args.from_dae.clone(),
                 from_lstm: args.from_lstm.clone(),

@@ -805,7 +805,7 @@ pub(crate) mod tests {
                 x = x * m[l].clone().autodiff();
             }
         }
-        squared_error(model.output().forward(x), target)
+        squared_error(model.output().forward(x), target, None)
     }
 
     #[test]
@@ -828,7 +828,7 @@ pub(crate) mod tests {
             let reference = GradientsParams::from_grads(reference.backward(), &model);
             let tape = StackTape::forward(model.layers(), seen.inner(), masks.as_deref());
             let (loss, ours) = train_step_with(&model, model.layers(), tape, &device, |top| {
-                squared_error(model.output().forward(top), target)
+                squared_error(model.output().forward(top), target, None)
             });
             let value: f32 = loss.into_scalar();
             assert!(

@@ -163,7 +163,7 @@ impl DaeLstm {
 }
 
 /// What the fine-tuning loss asks of a window's predictions, besides its frames and mask.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default)]
 pub struct Objective {
     /// Standard deviation of the Gaussian noise on the inputs the data feeds.
     pub input_noise: f64,
@@ -175,16 +175,26 @@ pub struct Objective {
     /// mean pose (the energy ratio of `docs/results.md`); this term charges the lost speed
     /// whatever the direction. Not in the paper (0).
     pub speed: f64,
+    /// Each feature's weight in both terms (`[features]`;
+    /// [`crate::features::Normalizer::radian_weights`]), or none: every feature alike (eq. 2).
+    pub weights: Option<Tensor<1>>,
 }
 
 impl Objective {
     /// Eq. 2 on `predicted` against `target` (`[batch, time, features]`), plus the speed term.
     fn prediction_loss(&self, predicted: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
+        let (predicted, target) = match &self.weights {
+            Some(w) => {
+                let w = w.clone().unsqueeze::<3>();
+                (predicted * w.clone(), target * w)
+            }
+            None => (predicted, target),
+        };
         let [_, time, _] = predicted.dims();
         // The rollout's steps, from the last seeded prediction on.
         let from = time - (self.fed_back + 1).min(time);
         if self.speed == 0.0 || time - from < 2 {
-            return squared_error(predicted, target);
+            return squared_error(predicted, target, None);
         }
         let step_lengths = |x: Tensor<3>| {
             let x = x.slice(s![.., from..time, ..]);
@@ -196,7 +206,7 @@ impl Objective {
         let speed = (step_lengths(predicted.clone()) - step_lengths(target.clone()))
             .powi_scalar(2)
             .mean();
-        squared_error(predicted, target) + speed.mul_scalar(self.speed)
+        squared_error(predicted, target, None) + speed.mul_scalar(self.speed)
     }
 }
 
@@ -228,7 +238,7 @@ mod tests {
         let head = |top: Tensor<3>| {
             let predicted = model.lstm.output().forward(top);
             let filtered = model.dae.forward(predicted.reshape([28, features]));
-            squared_error(filtered.reshape([4, 7, features]), target.clone())
+            squared_error(filtered.reshape([4, 7, features]), target.clone(), None)
                 + model.reconstruction_loss(clean.clone(), mask.clone())
         };
         let mut x = seen.clone();
@@ -271,19 +281,20 @@ mod tests {
     /// Through fed-back frames too: the hand-written rollout (every layer frame by frame, the
     /// read-out and the D-AE, with the gradient of each fed-back pose passed to the frame before)
     /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts, with
-    /// and without the speed term.
+    /// and without the speed term and feature weights.
     #[test]
     fn fed_back_gradients_equal_burns_autodiff_graph() {
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 12);
         let (batch, time, features) = (3, 10, 6);
         let cases = [
-            (true, 4, 0.0),
-            (false, 6, 0.0),
-            (true, 1, 0.0),
-            (true, 5, 3.0),
+            (true, 4, 0.0, false),
+            (false, 6, 0.0, false),
+            (true, 1, 0.0, false),
+            (true, 5, 3.0, false),
+            (true, 4, 2.0, true),
         ];
-        for (residual, fed_back, speed) in cases {
+        for (residual, fed_back, speed, weighted) in cases {
             let config = DaeLstmConfig::new(
                 Lstm3Config::new(features)
                     .with_hidden(9)
@@ -306,18 +317,21 @@ mod tests {
                 Distribution::Bernoulli(0.8),
                 &device,
             );
+            let weights = weighted
+                .then(|| Tensor::<1>::random([features], Distribution::Uniform(0.2, 2.0), &device));
             let objective = Objective {
                 fed_back,
                 speed,
+                weights,
                 ..Objective::default()
             };
-            let reference = model.loss(clean.clone(), objective, mask.clone());
+            let reference = model.loss(clean.clone(), objective.clone(), mask.clone());
             let reference_value: f32 = reference.clone().into_scalar();
             let reference = GradientsParams::from_grads(reference.backward(), &model);
             let step = model.loss_and_grads(clean, objective, mask);
             let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
-                "residual {residual}, {fed_back} fed back, speed {speed}: worst relative gradient difference {worst:e}"
+                "residual {residual}, {fed_back} fed back, speed {speed}, weighted {weighted}: worst relative gradient difference {worst:e}"
             );
         }
     }
@@ -411,7 +425,8 @@ mod tests {
         };
         let loss = |predicted: Vec<f32>| -> f32 {
             let target = frames(truth.clone());
-            let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
+            let eq2: f32 =
+                squared_error(frames(predicted.clone()), target.clone(), None).into_scalar();
             let total: f32 = objective
                 .prediction_loss(frames(predicted), target)
                 .into_scalar();

@@ -145,6 +145,11 @@ pub fn train_dae_lstm(
 
     let groups = JointGroups::new(&job.data.skeleton, &job.data.normalizer);
     let dim = job.data.normalizer.feature_dim();
+    let finetune = TrainJob {
+        train: &recipe.finetune,
+        ..*job
+    };
+    let weights = finetune.loss_weights(device);
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);
@@ -152,6 +157,7 @@ pub fn train_dae_lstm(
             input_noise: s.noise,
             fed_back,
             speed: recipe.finetune.speed,
+            weights: weights.clone(),
         };
         if bptt::is_worthwhile(device) && model.hand_written_backward(time, fed_back) {
             model.loss_and_grads(clean, objective, mask).into()
@@ -166,10 +172,6 @@ pub fn train_dae_lstm(
         config: serde_json::to_value(&config).expect("configs serialise"),
     };
     progress.stage("3/3 fine-tuning end to end");
-    let finetune = TrainJob {
-        train: &recipe.finetune,
-        ..*job
-    };
     train_windows(
         &finetune,
         id,

@@ -48,10 +48,46 @@ pub struct TrainConfig {
     /// it existed read as 0, and keep reading back as they were written.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub speed: f64,
+    /// LSTM-3LR / ERD / DAE-LSTM fine-tuning: what eq. 2's error is measured in. Runs saved
+    /// before it existed read as [`LossIn::Features`].
+    #[serde(default, skip_serializing_if = "LossIn::is_features")]
+    pub loss_in: LossIn,
 }
 
 fn is_zero(x: &f64) -> bool {
     *x == 0.0
+}
+
+/// What a sequence model's squared error (eq. 2) is measured in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LossIn {
+    /// The normalised features, each scaled into `[0, 1]` (the paper).
+    #[default]
+    Features,
+    /// The angles themselves: each feature weighted by its scale in radians
+    /// ([`crate::features::Normalizer::radian_weights`]), as the Euler-angle error of Table 2
+    /// charges them. Not in the paper.
+    Radians,
+}
+
+impl LossIn {
+    fn is_features(&self) -> bool {
+        *self == LossIn::Features
+    }
+}
+
+impl TrainJob<'_> {
+    /// The feature weights of [`TrainConfig::loss_in`] on `device`; none for the features.
+    pub fn loss_weights(&self, device: &burn::prelude::Device) -> Option<burn::prelude::Tensor<1>> {
+        match self.train.loss_in {
+            LossIn::Features => None,
+            LossIn::Radians => {
+                let w = self.data.normalizer.radian_weights(&self.data.skeleton);
+                Some(burn::prelude::Tensor::from_floats(w.as_slice(), device))
+            }
+        }
+    }
 }
 
 impl TrainConfig {
@@ -71,6 +107,7 @@ impl TrainConfig {
             layer_dropout: 0.5,
             fed_back: 0,
             speed: 0.0,
+            loss_in: LossIn::Features,
         }
     }
 
@@ -92,6 +129,7 @@ impl TrainConfig {
             layer_dropout: 0.5,
             fed_back: 0,
             speed: 0.0,
+            loss_in: LossIn::Features,
         }
     }
 }
