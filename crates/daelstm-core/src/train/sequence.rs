@@ -78,8 +78,8 @@ fn windows(
 }
 
 /// Trains (or resumes) a next-pose predictor; `predict` maps poses `[batch, time, features]` to
-/// the predicted next poses. Its loss is eq. 2 ([`crate::train::TrainConfig::loss_in`]) on inputs with the
-/// epoch's noise added.
+/// the predicted next poses. Its loss is eq. 2 ([`crate::train::TrainConfig::loss_in`]) on
+/// inputs with the epoch's noise added.
 pub fn train_sequence<M: SequenceModel>(
     job: &TrainJob,
     id: ModelId,
