@@ -141,8 +141,8 @@ impl Erd {
     /// One training batch: eq. 2 on `poses` (autodiff device) with Gaussian noise of standard
     /// deviation `input_noise` on the inputs, features weighted by `weights` if given, and every
     /// parameter's gradient. The encoder and decoder are burn's graph; the LSTM stack between
-    /// them back-propagates by hand ([`bptt::train_step_above`]). Equal (within rounding) to the noisy [`Self::loss`] and
-    /// burn's `backward` on it.
+    /// them back-propagates by hand ([`bptt::train_step_above`]). Equal (within rounding) to the
+    /// noisy [`Self::loss`] and burn's `backward` on it.
     pub fn loss_and_grads(
         &self,
         poses: Tensor<3>,
