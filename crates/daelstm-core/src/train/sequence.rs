@@ -32,29 +32,24 @@ pub trait SequenceModel: Module + LayerDropout {
     }
 }
 
-impl SequenceModel for Lstm3 {
-    fn loss_and_grads(
-        &self,
-        clean: Tensor<3>,
-        noise: f64,
-        weights: Option<&Tensor<1>>,
-    ) -> Option<(Tensor<1>, GradientsParams)> {
-        bptt::is_worthwhile(&clean.device())
-            .then(|| Lstm3::loss_and_grads(self, clean, noise, weights))
-    }
+/// Models with their own hand-written `loss_and_grads`, used where it pays ([`bptt::is_worthwhile`]).
+macro_rules! back_propagated_by_hand {
+    ($($model:ty),*) => {$(
+        impl SequenceModel for $model {
+            fn loss_and_grads(
+                &self,
+                clean: Tensor<3>,
+                noise: f64,
+                weights: Option<&Tensor<1>>,
+            ) -> Option<(Tensor<1>, GradientsParams)> {
+                bptt::is_worthwhile(&clean.device())
+                    .then(|| <$model>::loss_and_grads(self, clean, noise, weights))
+            }
+        }
+    )*};
 }
 
-impl SequenceModel for Erd {
-    fn loss_and_grads(
-        &self,
-        clean: Tensor<3>,
-        noise: f64,
-        weights: Option<&Tensor<1>>,
-    ) -> Option<(Tensor<1>, GradientsParams)> {
-        bptt::is_worthwhile(&clean.device())
-            .then(|| Erd::loss_and_grads(self, clean, noise, weights))
-    }
-}
+back_propagated_by_hand!(Lstm3, Erd);
 use crate::train::{Progress, TrainJob};
 
 /// `[windows, frames, features]` from `clips` at the given `(clip, start)` positions.
