@@ -172,7 +172,7 @@ fn dae_lstm(c: &mut Criterion) {
                     input_noise: 0.03,
                     ..Objective::default()
                 };
-                m.loss_and_grads(windows.clone(), paper, mask.clone())
+                m.loss_and_grads(windows.clone(), paper.clone(), mask.clone())
             })
         });
         if preset == "cpu" {
@@ -185,11 +185,11 @@ fn dae_lstm(c: &mut Criterion) {
                     };
                     bench_steps(b, model.clone(), |m| {
                         if name == "graph-fed-back-24" {
-                            let loss = m.loss(windows.clone(), rollout, mask.clone());
+                            let loss = m.loss(windows.clone(), rollout.clone(), mask.clone());
                             let grads = GradientsParams::from_grads(loss.backward(), m);
                             (loss, grads)
                         } else {
-                            m.loss_and_grads(windows.clone(), rollout, mask.clone())
+                            m.loss_and_grads(windows.clone(), rollout.clone(), mask.clone())
                         }
                     })
                 });
