@@ -119,7 +119,7 @@ impl DaeLstm {
 
     /// [`Self::loss`] and the gradient of every parameter: the LSTM stack back-propagated by hand
     /// ([`bptt`]), and with `fed_back` frames the read-out and the D-AE of the rollout too
-    /// ([`bptt::train_step_fed_back`]); the rest and both losses by burn's graph. Equal (within
+    /// (`bptt::train_step_fed_back`); the rest and both losses by burn's graph. Equal (within
     /// rounding) to burn's `backward` on [`Self::loss`], several times faster on the CPU. See
     /// [`Self::hand_written_backward`] for what it covers.
     pub fn loss_and_grads(

@@ -128,7 +128,7 @@ impl Lstm3 {
 
     /// One training batch: eq. 2 on `poses` `[batch, time, features]` (on an autodiff device) with
     /// Gaussian noise of standard deviation `input_noise` on the inputs, features weighted by
-    /// `weights` if given ([`squared_error`]), and the gradient of every parameter, by the
+    /// `weights` if given ([`next_pose_loss`]), and the gradient of every parameter, by the
     /// hand-written back-propagation of [`bptt`]. Equal (within rounding) to the noisy
     /// [`Self::loss`] and burn's `backward` on it, several times faster on the CPU.
     pub fn loss_and_grads(
