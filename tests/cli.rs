@@ -550,6 +550,10 @@ fn sequence_models_train_on_real_windows() {
             "{}",
             stdout(&o)
         );
+        assert_eq!(
+            stdout(&o).contains("(--loss-in radians)"),
+            loss_in.is_some()
+        );
         let log = std::fs::read_to_string(out.join("log.jsonl")).unwrap();
         let valid: Vec<f64> = log
             .lines()

@@ -320,6 +320,11 @@ pub fn run(args: TrainArgs) -> Result<()> {
         None => TrainData::load(&spec, args.fps, Scaling::MinMax, args.seed)?,
     };
     println!("data: {}", data.description);
+    if args.loss_in == LossIn::Radians {
+        // Its losses, validation and zero-velocity's included, are then not comparable with a
+        // run in features.
+        println!("loss: eq. 2 with each feature weighted into radians (--loss-in radians)");
+    }
     let command: Vec<String> = std::env::args().collect();
     let device = args.backend.device()?.autodiff();
     let run = RunDir::new(&args.out);
