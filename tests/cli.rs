@@ -929,24 +929,35 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
     assert!(a.frames != b.frames, "the D-AE filter changes the rollout");
 }
 
-/// The D-AE's noise and joint-dropout curricula come from the command line (Fig. 2's schemes) and
-/// are saved in run.json; joint dropout is refused for a model that has none.
+/// The D-AE's noise and joint-dropout curricula and the plateau rule come from the command line
+/// (Fig. 2's schemes; longer schedules) and are saved in run.json; joint dropout is refused for a
+/// model that has none.
 #[test]
 fn training_curricula_are_chosen_and_recorded() {
     let tmp = scratch("curricula");
     let data = format!("bvh:{}", arg(&common::fixture("cmu")));
     let out = tmp.join("dae");
+    // Only a 90% gain counts as progress, so the second epoch is flat and, with a patience of
+    // one epoch, halves the rate and the layer dropout.
     let o = train(
         "dae",
         &data,
         &out,
-        "--epochs 2 --batches-per-epoch 2 --hidden 16 --fps 30 --noise 0 --joint-dropout 0,0.2",
+        "--epochs 2 --batches-per-epoch 2 --hidden 16 --fps 30 --noise 0 --joint-dropout 0,0.2 \
+         --patience 1 --min-gain 0.9",
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let state: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
     assert_eq!(state["train"]["noise"], serde_json::json!([0.0]));
     assert_eq!(state["train"]["dropout"], serde_json::json!([0.0, 0.2]));
+    assert_eq!(state["train"]["patience"], 1);
+    assert_eq!(state["train"]["min_gain"], 0.9);
+    assert_eq!(state["plateau"]["lr"], 2.5e-4);
+    assert_eq!(state["plateau"]["layer_dropout"], 0.25);
+    let o = train("dae", &data, &tmp.join("p"), "--patience 0");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--patience: 0"), "{}", stderr(&o));
     let o = train("lstm3lr", &data, &tmp.join("l"), "--joint-dropout 0.1");
     assert_eq!(o.status.code(), Some(1));
     assert!(

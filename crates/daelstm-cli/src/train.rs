@@ -49,6 +49,13 @@ pub struct TrainArgs {
     /// Initial learning rate.
     #[arg(long)]
     lr: Option<f64>,
+    /// Epochs without a validation gain of --min-gain before the learning rate and layer
+    /// dropout are halved (the paper: 2), in every stage a model trains.
+    #[arg(long)]
+    patience: Option<usize>,
+    /// Relative validation gain an epoch needs to count as progress (the paper: 0.01).
+    #[arg(long)]
+    min_gain: Option<f64>,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 1)]
     seed: u32,
@@ -263,6 +270,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if let Some(bad) = noises.into_iter().find(|n| !(**n >= 0.0 && n.is_finite())) {
         bail!("--noise / --finetune-noise: {bad} is not a standard deviation (use 0 or more)");
     }
+    if args.patience == Some(0) {
+        bail!("--patience: 0 would halve the learning rate after every epoch (use 1 or more)");
+    }
+    if let Some(bad) = args.min_gain.filter(|g| !(0.0..1.0).contains(g)) {
+        bail!("--min-gain: {bad} is not a relative gain (use 0 or more, below 1)");
+    }
     let spec: DataSpec = args.data.parse()?;
     // Command-line overrides apply to every recipe a model uses.
     let apply = |mut t: TrainConfig, epochs: Option<usize>| {
@@ -275,6 +288,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
         t.batches_per_epoch = args.batches_per_epoch.or(t.batches_per_epoch);
         t.learning_rate = args.lr.unwrap_or(t.learning_rate);
         t.layer_dropout = args.layer_dropout.unwrap_or(t.layer_dropout);
+        t.patience = args.patience.unwrap_or(t.patience);
+        t.min_gain = args.min_gain.unwrap_or(t.min_gain);
         t
     };
     // A D-AE's curricula (a DAE-LSTM's pre-training D-AE's too), or an LSTM-3LR / ERD's input

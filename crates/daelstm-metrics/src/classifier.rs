@@ -50,6 +50,7 @@ pub fn recipe() -> TrainConfig {
         batches_per_epoch: Some(100),
         learning_rate: 1e-3,
         patience: 2,
+        min_gain: daelstm_core::train::schedule::PAPER_MIN_GAIN,
         grad_clip: Some(10.0),
         seed: 1,
         noise: vec![],

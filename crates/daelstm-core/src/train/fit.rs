@@ -282,7 +282,8 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
             root: data.root,
             normalizer: data.normalizer.clone(),
             epoch: 0,
-            plateau: Plateau::new(train.learning_rate, train.layer_dropout, train.patience),
+            plateau: Plateau::new(train.learning_rate, train.layer_dropout, train.patience)
+                .with_min_gain(train.min_gain),
             checksums: Default::default(),
             exported_from: None,
         },

@@ -23,8 +23,12 @@ pub struct TrainConfig {
     pub batches_per_epoch: Option<usize>,
     /// Initial learning rate (the paper: 5e-4), halved when validation flattens.
     pub learning_rate: f64,
-    /// Epochs without 1% validation gain before the learning rate is halved.
+    /// Epochs without a validation gain of `min_gain` before the learning rate is halved.
     pub patience: usize,
+    /// Relative validation gain an epoch needs to count as progress (the paper's plateaus: 1%).
+    /// Runs saved before it existed read as 1%.
+    #[serde(default = "paper_min_gain", skip_serializing_if = "is_paper_min_gain")]
+    pub min_gain: f64,
     /// Clip each parameter's gradient to this norm.
     pub grad_clip: Option<f32>,
     /// Seed of every random choice (batches, masks, noise, initial weights).
@@ -56,6 +60,14 @@ pub struct TrainConfig {
 
 fn is_zero(x: &f64) -> bool {
     *x == 0.0
+}
+
+fn paper_min_gain() -> f64 {
+    schedule::PAPER_MIN_GAIN
+}
+
+fn is_paper_min_gain(x: &f64) -> bool {
+    *x == schedule::PAPER_MIN_GAIN
 }
 
 /// What a sequence model's squared error (eq. 2) is measured in.
@@ -100,6 +112,7 @@ impl TrainConfig {
             batches_per_epoch: None,
             learning_rate: 5e-4,
             patience: 2,
+            min_gain: schedule::PAPER_MIN_GAIN,
             grad_clip: Some(10.0),
             seed: 1,
             noise: vec![0.01, 0.05, 0.1],
@@ -122,6 +135,7 @@ impl TrainConfig {
             batches_per_epoch: None,
             learning_rate: 5e-4,
             patience: 2,
+            min_gain: schedule::PAPER_MIN_GAIN,
             grad_clip: Some(10.0),
             seed: 1,
             noise: vec![0.0, 0.005, 0.01, 0.02, 0.03],

@@ -12,6 +12,9 @@ pub fn curriculum(stages: &[f64], epoch: usize, epochs: usize) -> f64 {
     }
 }
 
+/// The relative validation gain below which an epoch counts as flat (section 4.2's plateaus).
+pub const PAPER_MIN_GAIN: f64 = 0.01;
+
 /// Halves the learning rate and the layer-dropout rate when the validation loss has not improved
 /// by `min_gain` (relative) for `patience` epochs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,8 +43,13 @@ impl Plateau {
             best: None,
             stale: 0,
             patience,
-            min_gain: 0.01,
+            min_gain: PAPER_MIN_GAIN,
         }
+    }
+
+    /// Counts an epoch as progress only when it improves the best loss by `min_gain` (relative).
+    pub fn with_min_gain(self, min_gain: f64) -> Self {
+        Plateau { min_gain, ..self }
     }
 
     /// Records an epoch's validation loss; returns the learning rate for the next epoch.
@@ -93,5 +101,10 @@ mod tests {
         assert_eq!(p.observe(0.3), 2e-4);
         assert_eq!(p.observe(f64::NAN), 2e-4);
         assert_eq!(p.best, Some(0.3));
+        // With no gain required, any improvement is progress.
+        let mut p = Plateau::new(4e-4, 0.5, 1).with_min_gain(0.0);
+        p.observe(1.0);
+        assert_eq!(p.observe(0.999), 4e-4);
+        assert_eq!(p.observe(0.999), 2e-4);
     }
 }
