@@ -594,14 +594,14 @@ fn bad_models_seeds_and_outputs_are_refused_by_name() {
 }
 
 /// The fine-tuning options are refused, before any training, for a model without fine-tuning,
-/// `--fed-back` for windows it would leave without a seed frame, a speed term without fed-back
-/// frames to weigh, and noise or weights below zero.
+/// `--fed-back` for windows it would leave without a seed frame, a speed term or frame weights
+/// without fed-back frames to weigh, and noise, weights or exponents below zero.
 #[test]
 fn finetuning_options_are_checked_before_training() {
     let tmp = scratch("bad-finetuning");
     let data = format!("bvh:{}", common::fixture("cmu").display());
     let run = tmp.join("run");
-    let not_dae_lstm = "--fed-back, --finetune-lr, --finetune-noise and --finetune-speed apply to --model dae-lstm";
+    let not_dae_lstm = "--fed-back, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative apply to --model dae-lstm";
     for (model, option, value, error) in [
         ("lstm3lr", "--fed-back", "24", not_dae_lstm),
         ("erd", "--finetune-noise", "0", not_dae_lstm),
@@ -612,6 +612,19 @@ fn finetuning_options_are_checked_before_training() {
             "--finetune-speed",
             "1",
             "--finetune-speed: weighs the speed of fed-back frames: add --fed-back",
+        ),
+        ("erd", "--finetune-relative", "1", not_dae_lstm),
+        (
+            "dae-lstm",
+            "--finetune-relative",
+            "1",
+            "--finetune-relative: weighs a rollout's frames against zero-velocity's: add --fed-back",
+        ),
+        (
+            "dae-lstm",
+            "--finetune-relative=-1",
+            "",
+            "--finetune-relative: -1 is not an exponent",
         ),
         (
             "dae-lstm",

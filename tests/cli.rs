@@ -890,8 +890,9 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
         "{third}"
     );
     assert!(!reused.join("pretrain-dae").exists());
-    // Fine-tuning on rollouts (the hand-written backward pass through the fed-back frames) from
-    // both parts: only stage 3 runs, and its validation losses are those of rollouts.
+    // Fine-tuning on rollouts (the hand-written backward pass through the fed-back frames), its
+    // frames weighed against zero-velocity, from both parts: only stage 3 runs, its validation
+    // losses are those of rollouts, and the weighting is saved with the run.
     let rolled = tmp.join("fed-back");
     let lstm = out.join("pretrain-lstm");
     let parts = format!(
@@ -899,11 +900,18 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
         dae.display(),
         lstm.display()
     );
-    let fourth = run(&rolled, &format!("{parts} --fed-back 8"));
+    let fourth = run(
+        &rolled,
+        &format!("{parts} --fed-back 8 --finetune-relative 1"),
+    );
     assert!(
         !fourth.contains("stage 2/3") && fourth.contains("epoch   2:"),
         "{fourth}"
     );
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rolled.join("run.json")).unwrap()).unwrap();
+    assert_eq!(state["train"]["relative"], 1.0);
+    assert_eq!(state["train"]["fed_back"], 8);
     let log = std::fs::read_to_string(rolled.join("log.jsonl")).unwrap();
     for line in log.lines() {
         let epoch: serde_json::Value = serde_json::from_str(line).unwrap();

@@ -28,7 +28,7 @@ enum Command {
     /// Score trained models and baselines on the Human3.6M benchmark.
     Score(score::ScoreArgs),
     /// Train a model into a run folder (resumes an interrupted run in the same folder).
-    Train(train::TrainArgs),
+    Train(Box<train::TrainArgs>),
     /// Predict the motion that follows a seed, with one or more trained models.
     Predict(predict::PredictArgs),
     /// Draw pictures: pose strips, GIFs, an HTML viewer, loss, dropout and error curves, graphs.
@@ -48,7 +48,7 @@ fn main() -> std::process::ExitCode {
         Command::Score(args) => score::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Export(args) => export::run(args),
-        Command::Train(args) => train::run(args),
+        Command::Train(args) => train::run(*args),
         Command::Predict(args) => predict::run(args),
         Command::Render(cmd) => render::run(cmd),
     };

@@ -104,6 +104,13 @@ pub struct TrainArgs {
     /// in the paper.
     #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
     finetune_speed: f64,
+    /// DAE-LSTM with `--fed-back`: weigh each predicted frame's squared error by zero-velocity's
+    /// at that frame (the last true pose held) to the power -EXPONENT. 0: every frame alike (eq.
+    /// 2, the paper), so that a rollout's first frames, whose errors are a tenth of its last
+    /// ones', get almost none of the gradient; 1: every frame counts by its ratio to
+    /// zero-velocity's, as Table 2 reads each horizon. Not in the paper.
+    #[arg(long, value_name = "EXPONENT", default_value_t = 0.0)]
+    finetune_relative: f64,
     /// LSTM-3LR / ERD / DAE-LSTM (both its LSTM's pre-training and its fine-tuning): what eq. 2's
     /// squared error is measured in. `features`: the normalised features, each scaled into
     /// [0, 1] (the paper), so that a joint spanning 6 radians pays 1/36 of what one spanning 1
@@ -253,11 +260,18 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if (args.fed_back > 0
         || args.finetune_noise.is_some()
         || args.finetune_lr.is_some()
-        || args.finetune_speed != 0.0)
+        || args.finetune_speed != 0.0
+        || args.finetune_relative != 0.0)
         && !matches!(args.model, ModelKind::DaeLstm)
     {
         bail!(
-            "--fed-back, --finetune-lr, --finetune-noise and --finetune-speed apply to --model dae-lstm (its fine-tuning)"
+            "--fed-back, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative apply to --model dae-lstm (its fine-tuning)"
+        );
+    }
+    if !(0.0..=2.0).contains(&args.finetune_relative) {
+        bail!(
+            "--finetune-relative: {} is not an exponent from 0 (eq. 2) to 2",
+            args.finetune_relative
         );
     }
     if !(args.finetune_speed >= 0.0 && args.finetune_speed.is_finite()) {
@@ -414,6 +428,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                         .map_or(paper_recipe.finetune.noise.clone(), |n| vec![n]),
                     fed_back: args.fed_back,
                     speed: args.finetune_speed,
+                    relative: args.finetune_relative,
                     ..sequence(apply(paper_recipe.finetune, Some(args.finetune_epochs)))
                 },
                 from_dae: args.from_dae.clone(),

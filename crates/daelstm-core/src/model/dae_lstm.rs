@@ -94,9 +94,11 @@ impl DaeLstm {
     /// window's poses with joints dropped by `mask` (`[batch * time, features]`).
     pub fn loss(&self, clean: Tensor<3>, objective: Objective, mask: Tensor<2>) -> Tensor<1> {
         let (seen, target) = split_next_pose(clean.clone());
-        let predicted =
-            self.forward_fed_back(add_noise(seen, objective.input_noise), objective.fed_back);
-        objective.prediction_loss(predicted, target) + self.reconstruction_loss(clean, mask)
+        let predicted = self.forward_fed_back(
+            add_noise(seen.clone(), objective.input_noise),
+            objective.fed_back,
+        );
+        objective.prediction_loss(predicted, target, seen) + self.reconstruction_loss(clean, mask)
     }
 
     /// Eq. 1 on the window's poses with joints dropped by `mask`.
@@ -129,8 +131,8 @@ impl DaeLstm {
         mask: Tensor<2>,
     ) -> (Tensor<1>, GradientsParams) {
         let fed_back = objective.fed_back;
-        let (seen, target) = split_next_pose(clean.clone());
-        let seen = add_noise(seen, objective.input_noise);
+        let (clean_seen, target) = split_next_pose(clean.clone());
+        let seen = add_noise(clean_seen.clone(), objective.input_noise);
         let layers = self.lstm.layers();
         let filter = |predicted: Tensor<3>| {
             let [batch, time, features] = predicted.dims();
@@ -150,14 +152,16 @@ impl DaeLstm {
             };
             return bptt::train_step_fed_back(self, &parts, seen, fed_back, |top, rolled| {
                 let seeded = filter(self.lstm.read_out(top, fed));
-                objective.prediction_loss(Tensor::cat(vec![seeded, rolled], 1), target)
+                let predicted = Tensor::cat(vec![seeded, rolled], 1);
+                objective.prediction_loss(predicted, target, clean_seen)
                     + self.reconstruction_loss(clean, mask)
             });
         }
         let fed = seen.clone();
         bptt::train_step(self, layers, self.lstm.dropout_rate(), seen, |top| {
             let filtered = filter(self.lstm.read_out(top, fed));
-            objective.prediction_loss(filtered, target) + self.reconstruction_loss(clean, mask)
+            objective.prediction_loss(filtered, target, clean_seen)
+                + self.reconstruction_loss(clean, mask)
         })
     }
 }
@@ -175,26 +179,49 @@ pub struct Objective {
     /// mean pose (the energy ratio of `docs/results.md`); this term charges the lost speed
     /// whatever the direction. Not in the paper (0).
     pub speed: f64,
+    /// Exponent of each predicted frame's weight against zero-velocity's error at that frame
+    /// over the batch (the last clean pose held: a seed frame's own input, or on the rollout the
+    /// seed's last frame). 0 weighs every frame alike (eq. 2, the paper). 1 charges each frame by
+    /// its error's ratio to zero-velocity's, so that a rollout's first frames, whose errors are
+    /// a tenth of its last ones', count as much: eq. 2 leaves them almost nothing of the
+    /// gradient, while Table 2 scores them as much as the others. Not in the paper.
+    pub relative: f64,
     /// Each feature's weight in both terms (`[features]`;
     /// [`crate::features::Normalizer::radian_weights`]), or none: every feature alike (eq. 2).
     pub weights: Option<Tensor<1>>,
 }
 
 impl Objective {
-    /// Eq. 2 on `predicted` against `target` (`[batch, time, features]`), plus the speed term.
-    fn prediction_loss(&self, predicted: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
-        let (predicted, target) = match &self.weights {
+    /// Eq. 2 on `predicted` against `target` (`[batch, time, features]`; frames weighed by
+    /// [`Self::relative`] against the clean inputs `seen`), plus the speed term.
+    fn prediction_loss(
+        &self,
+        predicted: Tensor<3>,
+        target: Tensor<3>,
+        seen: Tensor<3>,
+    ) -> Tensor<1> {
+        let (predicted, target, seen) = match &self.weights {
             Some(w) => {
                 let w = w.clone().unsqueeze::<3>();
-                (predicted * w.clone(), target * w)
+                (predicted * w.clone(), target * w.clone(), seen * w)
             }
-            None => (predicted, target),
+            None => (predicted, target, seen),
         };
         let [_, time, _] = predicted.dims();
         // The rollout's steps, from the last seeded prediction on.
         let from = time - (self.fed_back + 1).min(time);
+        let eq2 = if self.relative == 0.0 {
+            squared_error(predicted.clone(), target.clone(), None)
+        } else {
+            let frames = self.frame_weights(&target, &seen, from);
+            ((predicted.clone() - target.clone())
+                .powi_scalar(2)
+                .sum_dim(2)
+                * frames)
+                .mean()
+        };
         if self.speed == 0.0 || time - from < 2 {
-            return squared_error(predicted, target, None);
+            return eq2;
         }
         let step_lengths = |x: Tensor<3>| {
             let x = x.slice(s![.., from..time, ..]);
@@ -206,7 +233,50 @@ impl Objective {
         let speed = (step_lengths(predicted.clone()) - step_lengths(target.clone()))
             .powi_scalar(2)
             .mean();
-        squared_error(predicted, target, None) + speed.mul_scalar(self.speed)
+        eq2 + speed.mul_scalar(self.speed)
+    }
+
+    /// Each predicted frame's weight under [`Self::relative`] (`[1, time, 1]`), scaled so that
+    /// zero-velocity's own loss is eq. 2's: a model no better than it sees the same loss.
+    fn frame_weights(&self, target: &Tensor<3>, seen: &Tensor<3>, from: usize) -> Tensor<3> {
+        let [batch, time, features] = target.dims();
+        let device = target.device();
+        let values = |x: &Tensor<3>| -> Vec<f32> {
+            x.clone()
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec()
+                .expect("f32 values")
+        };
+        let (target, seen) = (values(target), values(seen));
+        let mut held = vec![0.0f64; time];
+        for b in 0..batch {
+            for (t, held) in held.iter_mut().enumerate() {
+                let truth = &target[(b * time + t) * features..][..features];
+                let last = &seen[(b * time + t.min(from)) * features..][..features];
+                *held += truth
+                    .iter()
+                    .zip(last)
+                    .map(|(x, y)| f64::from(x - y).powi(2))
+                    .sum::<f64>();
+            }
+        }
+        let mean = held.iter().sum::<f64>() / time as f64;
+        let weights: Vec<f64> = if mean > 0.0 {
+            // Floored, so that frames held still across the whole batch cannot take every weight.
+            held.iter()
+                .map(|e| e.max(1e-3 * mean).powf(-self.relative))
+                .collect()
+        } else {
+            vec![1.0; time]
+        };
+        let scale = mean * time as f64 / held.iter().zip(&weights).map(|(e, w)| e * w).sum::<f64>();
+        let scale = if scale.is_finite() { scale } else { 1.0 };
+        let weights: Vec<f32> = weights.iter().map(|w| (w * scale) as f32).collect();
+        Tensor::from_data(
+            burn::tensor::TensorData::new(weights, [1, time, 1]),
+            &device,
+        )
     }
 }
 
@@ -281,20 +351,22 @@ mod tests {
     /// Through fed-back frames too: the hand-written rollout (every layer frame by frame, the
     /// read-out and the D-AE, with the gradient of each fed-back pose passed to the frame before)
     /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts, with
-    /// and without the speed term and feature weights.
+    /// and without the speed term, feature weights and the frames' weights.
     #[test]
     fn fed_back_gradients_equal_burns_autodiff_graph() {
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 12);
         let (batch, time, features) = (3, 10, 6);
         let cases = [
-            (true, 4, 0.0, false),
-            (false, 6, 0.0, false),
-            (true, 1, 0.0, false),
-            (true, 5, 3.0, false),
-            (true, 4, 2.0, true),
+            (true, 4, 0.0, false, 0.0),
+            (false, 6, 0.0, false, 0.0),
+            (true, 1, 0.0, false, 0.0),
+            (true, 5, 3.0, false, 0.0),
+            (true, 4, 2.0, true, 0.0),
+            (true, 4, 0.0, false, 1.0),
+            (false, 3, 2.0, true, 0.5),
         ];
-        for (residual, fed_back, speed, weighted) in cases {
+        for (residual, fed_back, speed, weighted, relative) in cases {
             let config = DaeLstmConfig::new(
                 Lstm3Config::new(features)
                     .with_hidden(9)
@@ -323,6 +395,7 @@ mod tests {
                 fed_back,
                 speed,
                 weights,
+                relative,
                 ..Objective::default()
             };
             let reference = model.loss(clean.clone(), objective.clone(), mask.clone());
@@ -331,7 +404,7 @@ mod tests {
             let step = model.loss_and_grads(clean, objective, mask);
             let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
-                "residual {residual}, {fed_back} fed back, speed {speed}, weighted {weighted}: worst relative gradient difference {worst:e}"
+                "residual {residual}, {fed_back} fed back, speed {speed}, weighted {weighted}, relative {relative}: worst relative gradient difference {worst:e}"
             );
         }
     }
@@ -428,7 +501,7 @@ mod tests {
             let eq2: f32 =
                 squared_error(frames(predicted.clone()), target.clone(), None).into_scalar();
             let total: f32 = objective
-                .prediction_loss(frames(predicted), target)
+                .prediction_loss(frames(predicted), target.clone(), target)
                 .into_scalar();
             total - eq2
         };
@@ -444,5 +517,43 @@ mod tests {
         }
         let charged = loss(frozen);
         assert!((charged - 2.0 * 25.0).abs() < 1e-2, "{charged}");
+    }
+
+    /// `relative` charges each frame by its ratio to zero-velocity's error there: the clean
+    /// poses 0, 1, 3, 6, 10 with the last two inputs fed back hold zero-velocity's squared errors
+    /// at 1, 4 (the seed's own inputs), 25 and 81 (the seed's last pose, 1, held).
+    #[test]
+    fn relative_weighs_each_frame_against_zero_velocity() {
+        let device = Device::flex();
+        let frames =
+            |v: [f32; 4]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [1, 4, 1]), &device);
+        let (seen, target) = (frames([0., 1., 3., 6.]), frames([1., 3., 6., 10.]));
+        let loss = |relative: f64, predicted: [f32; 4]| -> f32 {
+            let objective = Objective {
+                fed_back: 2,
+                relative,
+                ..Objective::default()
+            };
+            objective
+                .prediction_loss(frames(predicted), target.clone(), seen.clone())
+                .into_scalar()
+        };
+        let held = [0., 1., 1., 1.];
+        let eq2 = (1. + 4. + 25. + 81.) / 4.;
+        for relative in [0.0, 0.5, 1.0] {
+            let l = loss(relative, held);
+            assert!(
+                (l - eq2).abs() < 1e-3,
+                "zero-velocity at {relative}: {l} against {eq2}"
+            );
+        }
+        // One unit of error on the first frame against one on the last.
+        let (first, last) = ([2., 3., 6., 10.], [1., 3., 6., 11.]);
+        assert!((loss(0.0, first) - loss(0.0, last)).abs() < 1e-6);
+        let ratio = loss(1.0, first) / loss(1.0, last);
+        assert!((ratio - 81.0).abs() < 1e-2, "{ratio}");
+        let ratio = loss(0.5, first) / loss(0.5, last);
+        assert!((ratio - 9.0).abs() < 1e-3, "{ratio}");
+        assert!((loss(1.0, first) - eq2 / 4.0).abs() < 1e-3);
     }
 }

@@ -75,6 +75,12 @@ pub fn train_dae_lstm(
             "weighs the speed of fed-back frames: add --fed-back",
         ));
     }
+    if recipe.finetune.relative != 0.0 && fed_back == 0 {
+        return Err(crate::Error::invalid(
+            "--finetune-relative",
+            "weighs a rollout's frames against zero-velocity's: add --fed-back",
+        ));
+    }
     if fed_back + 2 > recipe.finetune.window {
         return Err(crate::Error::invalid(
             "--fed-back",
@@ -157,6 +163,7 @@ pub fn train_dae_lstm(
             input_noise: s.noise,
             fed_back,
             speed: recipe.finetune.speed,
+            relative: recipe.finetune.relative,
             weights: weights.clone(),
         };
         if bptt::is_worthwhile(device) && model.hand_written_backward(time, fed_back) {

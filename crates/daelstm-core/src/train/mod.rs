@@ -52,6 +52,11 @@ pub struct TrainConfig {
     /// it existed read as 0, and keep reading back as they were written.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub speed: f64,
+    /// DAE-LSTM fine-tuning: exponent of each predicted frame's weight against zero-velocity's
+    /// error at that frame ([`crate::model::dae_lstm::Objective::relative`]; not in the paper:
+    /// 0). Runs saved before it existed read as 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub relative: f64,
     /// LSTM-3LR / ERD / DAE-LSTM fine-tuning: what eq. 2's error is measured in. Runs saved
     /// before it existed read as [`LossIn::Features`].
     #[serde(default, skip_serializing_if = "LossIn::is_features")]
@@ -120,6 +125,7 @@ impl TrainConfig {
             layer_dropout: 0.5,
             fed_back: 0,
             speed: 0.0,
+            relative: 0.0,
             loss_in: LossIn::Features,
         }
     }
@@ -143,6 +149,7 @@ impl TrainConfig {
             layer_dropout: 0.5,
             fed_back: 0,
             speed: 0.0,
+            relative: 0.0,
             loss_in: LossIn::Features,
         }
     }
