@@ -106,9 +106,10 @@ pub struct TrainArgs {
     finetune_speed: f64,
     /// DAE-LSTM with `--fed-back`: weigh each predicted frame's squared error by zero-velocity's
     /// at that frame (the last true pose held) to the power -EXPONENT. 0: every frame alike (eq.
-    /// 2, the paper), so that a rollout's first frames, whose errors are a tenth of its last
-    /// ones', get almost none of the gradient; 1: every frame counts by its ratio to
-    /// zero-velocity's, as Table 2 reads each horizon. Not in the paper.
+    /// 2, the paper), so that a rollout's first frames, whose squared errors are a tenth to a
+    /// fortieth of its last ones' (zero-velocity's at 80 ms against 1 s), get almost none of the
+    /// gradient; 1: every frame counts by its ratio to zero-velocity's, as Table 2 reads each
+    /// horizon. Not in the paper.
     #[arg(long, value_name = "EXPONENT", default_value_t = 0.0)]
     finetune_relative: f64,
     /// LSTM-3LR / ERD / DAE-LSTM (both its LSTM's pre-training and its fine-tuning): what eq. 2's
