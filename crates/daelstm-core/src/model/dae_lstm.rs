@@ -242,14 +242,7 @@ impl Objective {
     fn frame_weights(&self, target: &Tensor<3>, seen: &Tensor<3>, from: usize) -> Tensor<3> {
         let [batch, time, features] = target.dims();
         let device = target.device();
-        let values = |x: &Tensor<3>| -> Vec<f32> {
-            x.clone()
-                .into_data()
-                .convert::<f32>()
-                .try_into_vec()
-                .expect("f32 values")
-        };
-        let (target, seen) = (values(target), values(seen));
+        let (target, seen) = (bptt::values(target.clone()), bptt::values(seen.clone()));
         let mut held = vec![0.0f64; time];
         for b in 0..batch {
             for (t, held) in held.iter_mut().enumerate() {
