@@ -255,17 +255,18 @@ impl Objective {
                     .sum::<f64>();
             }
         }
-        let mean = held.iter().sum::<f64>() / time as f64;
-        let weights: Vec<f64> = if mean > 0.0 {
-            // Floored, so that frames held still across the whole batch cannot take every weight.
-            held.iter()
-                .map(|e| e.max(1e-3 * mean).powf(-self.relative))
-                .collect()
-        } else {
-            vec![1.0; time]
-        };
-        let scale = mean * time as f64 / held.iter().zip(&weights).map(|(e, w)| e * w).sum::<f64>();
-        let scale = if scale.is_finite() { scale } else { 1.0 };
+        let total = held.iter().sum::<f64>();
+        if total == 0.0 {
+            // A batch of frozen windows: nothing to weigh against.
+            return Tensor::ones([1, time, 1], &device);
+        }
+        // Floored, so that frames held still across the whole batch cannot take every weight.
+        let floor = 1e-3 * total / time as f64;
+        let weights: Vec<f64> = held
+            .iter()
+            .map(|e| e.max(floor).powf(-self.relative))
+            .collect();
+        let scale = total / held.iter().zip(&weights).map(|(e, w)| e * w).sum::<f64>();
         let weights: Vec<f32> = weights.iter().map(|w| (w * scale) as f32).collect();
         Tensor::from_data(
             burn::tensor::TensorData::new(weights, [1, time, 1]),
