@@ -891,7 +891,7 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
     );
     assert!(!reused.join("pretrain-dae").exists());
     // Fine-tuning on rollouts (the hand-written backward pass through the fed-back frames), its
-    // frames weighed against zero-velocity, from both parts: only stage 3 runs, its validation
+    // features weighed against zero-velocity's, from both parts: only stage 3 runs, its validation
     // losses are those of rollouts, and the weighting is saved with the run.
     let rolled = tmp.join("fed-back");
     let lstm = out.join("pretrain-lstm");
@@ -902,7 +902,7 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
     );
     let fourth = run(
         &rolled,
-        &format!("{parts} --fed-back 8 --finetune-relative 1"),
+        &format!("{parts} --fed-back 8 --finetune-relative 1 --finetune-relative-unit feature"),
     );
     assert!(
         !fourth.contains("stage 2/3") && fourth.contains("epoch   2:"),
@@ -911,6 +911,7 @@ fn dae_lstm_recipe_runs_resumes_and_reuses_parts() {
     let state: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(rolled.join("run.json")).unwrap()).unwrap();
     assert_eq!(state["train"]["relative"], 1.0);
+    assert_eq!(state["train"]["relative_unit"], "feature");
     assert_eq!(state["train"]["fed_back"], 8);
     let log = std::fs::read_to_string(rolled.join("log.jsonl")).unwrap();
     for line in log.lines() {

@@ -112,6 +112,13 @@ pub struct TrainArgs {
     /// horizon. Not in the paper.
     #[arg(long, value_name = "EXPONENT", default_value_t = 0.0)]
     finetune_relative: f64,
+    /// With --finetune-relative: what each weight covers. `frame`: one per frame, zero-velocity's
+    /// error pooled over the batch (the horizons weighed against each other). `window-frame`: one
+    /// per frame of each window, so that a window zero-velocity predicts well (a still actor)
+    /// counts as much as a walk. `feature`: one per feature of each window's frame, so that a
+    /// joint held still pays for drifting as much as a moving one for missing its motion.
+    #[arg(long, value_enum, default_value_t = RelativeUnit::Frame)]
+    finetune_relative_unit: RelativeUnit,
     /// LSTM-3LR / ERD / DAE-LSTM (both its LSTM's pre-training and its fine-tuning): what eq. 2's
     /// squared error is measured in. `features`: the normalised features, each scaled into
     /// [0, 1] (the paper), so that a joint spanning 6 radians pays 1/36 of what one spanning 1
@@ -165,6 +172,28 @@ impl From<LossIn> for daelstm_core::train::LossIn {
         match l {
             LossIn::Features => Self::Features,
             LossIn::Radians => Self::Radians,
+        }
+    }
+}
+
+/// What a weight of --finetune-relative covers (mirrors the library's
+/// [`daelstm_core::model::dae_lstm::RelativeUnit`]).
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum RelativeUnit {
+    /// One per frame, over the batch.
+    Frame,
+    /// One per frame of each window.
+    WindowFrame,
+    /// One per feature of each window's frame.
+    Feature,
+}
+
+impl From<RelativeUnit> for daelstm_core::model::dae_lstm::RelativeUnit {
+    fn from(u: RelativeUnit) -> Self {
+        match u {
+            RelativeUnit::Frame => Self::Frame,
+            RelativeUnit::WindowFrame => Self::WindowFrame,
+            RelativeUnit::Feature => Self::Feature,
         }
     }
 }
@@ -262,11 +291,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
         || args.finetune_noise.is_some()
         || args.finetune_lr.is_some()
         || args.finetune_speed != 0.0
-        || args.finetune_relative != 0.0)
+        || args.finetune_relative != 0.0
+        || args.finetune_relative_unit != RelativeUnit::Frame)
         && !matches!(args.model, ModelKind::DaeLstm)
     {
         bail!(
-            "--fed-back, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative apply to --model dae-lstm (its fine-tuning)"
+            "--fed-back, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative[-unit] apply to --model dae-lstm (its fine-tuning)"
         );
     }
     if !(0.0..=2.0).contains(&args.finetune_relative) {
@@ -430,6 +460,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                     fed_back: args.fed_back,
                     speed: args.finetune_speed,
                     relative: args.finetune_relative,
+                    relative_unit: args.finetune_relative_unit.into(),
                     ..sequence(apply(paper_recipe.finetune, Some(args.finetune_epochs)))
                 },
                 from_dae: args.from_dae.clone(),

@@ -59,6 +59,7 @@ pub fn recipe() -> TrainConfig {
         fed_back: 0,
         speed: 0.0,
         relative: 0.0,
+        relative_unit: Default::default(),
         loss_in: Default::default(),
     }
 }

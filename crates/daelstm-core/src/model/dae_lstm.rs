@@ -187,9 +187,35 @@ pub struct Objective {
     /// count as much: eq. 2 leaves them almost nothing of the gradient, while Table 2 scores them
     /// as much as the others. Not in the paper.
     pub relative: f64,
+    /// What each of those weights covers, and so what zero-velocity's error is pooled over.
+    pub relative_unit: RelativeUnit,
     /// Each feature's weight in both terms (`[features]`;
     /// [`crate::features::Normalizer::radian_weights`]), or none: every feature alike (eq. 2).
     pub weights: Option<Tensor<1>>,
+}
+
+/// What one weight of [`Objective::relative`] covers: the finer, the more a window (or joint)
+/// that zero-velocity predicts well pays for each unit of error there.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RelativeUnit {
+    /// One weight per frame of the window, zero-velocity's error pooled over the batch: the
+    /// rollout's horizons weighed against each other.
+    #[default]
+    Frame,
+    /// One per frame of each window: a window held nearly still (smoking, a pause in a
+    /// discussion) counts as much as a walk, as Table 2's average over actions counts it.
+    WindowFrame,
+    /// One per feature of each window's frame: a joint the actor holds still pays for drifting
+    /// as a moving one pays for missing its motion.
+    Feature,
+}
+
+impl RelativeUnit {
+    /// Whether this is [`RelativeUnit::Frame`], which runs saved before the others existed use.
+    pub fn is_frame(&self) -> bool {
+        *self == RelativeUnit::Frame
+    }
 }
 
 impl Objective {
@@ -214,12 +240,12 @@ impl Objective {
         let eq2 = if self.relative == 0.0 {
             squared_error(predicted.clone(), target.clone(), None)
         } else {
-            let frames = self.frame_weights(&target, &seen, from);
-            ((predicted.clone() - target.clone())
-                .powi_scalar(2)
-                .sum_dim(2)
-                * frames)
-                .mean()
+            let units = self.unit_weights(&target, &seen, from);
+            let squared = (predicted.clone() - target.clone()).powi_scalar(2);
+            match self.relative_unit {
+                RelativeUnit::Feature => (squared * units).sum_dim(2).mean(),
+                _ => (squared.sum_dim(2) * units).mean(),
+            }
         };
         if self.speed == 0.0 || time - from < 2 {
             return eq2;
@@ -237,41 +263,52 @@ impl Objective {
         eq2 + speed.mul_scalar(self.speed)
     }
 
-    /// Each predicted frame's weight under [`Self::relative`] (`[1, time, 1]`), scaled so that
-    /// zero-velocity's own loss is eq. 2's: a model no better than it sees the same loss.
-    fn frame_weights(&self, target: &Tensor<3>, seen: &Tensor<3>, from: usize) -> Tensor<3> {
+    /// Each predicted unit's weight under [`Self::relative`] (`[1, time, 1]`, `[batch, time, 1]`
+    /// or `[batch, time, features]` by [`Self::relative_unit`]), scaled so that zero-velocity's
+    /// own loss is eq. 2's: a model no better than it sees the same loss.
+    fn unit_weights(&self, target: &Tensor<3>, seen: &Tensor<3>, from: usize) -> Tensor<3> {
         let [batch, time, features] = target.dims();
         let device = target.device();
+        let shape = match self.relative_unit {
+            RelativeUnit::Frame => [1, time, 1],
+            RelativeUnit::WindowFrame => [batch, time, 1],
+            RelativeUnit::Feature => [batch, time, features],
+        };
         let (target, seen) = (bptt::values(target.clone()), bptt::values(seen.clone()));
-        let mut held = vec![0.0f64; time];
+        let mut held = vec![0.0f64; shape.iter().product()];
         for b in 0..batch {
-            for (t, held) in held.iter_mut().enumerate() {
+            for t in 0..time {
                 let truth = &target[(b * time + t) * features..][..features];
                 let last = &seen[(b * time + t.min(from)) * features..][..features];
-                *held += truth
+                let squared = truth
                     .iter()
                     .zip(last)
-                    .map(|(x, y)| f64::from(x - y).powi(2))
-                    .sum::<f64>();
+                    .map(|(x, y)| f64::from(x - y).powi(2));
+                match self.relative_unit {
+                    RelativeUnit::Frame => held[t] += squared.sum::<f64>(),
+                    RelativeUnit::WindowFrame => held[b * time + t] += squared.sum::<f64>(),
+                    RelativeUnit::Feature => {
+                        for (f, e) in squared.enumerate() {
+                            held[(b * time + t) * features + f] = e;
+                        }
+                    }
+                }
             }
         }
         let total = held.iter().sum::<f64>();
         if total == 0.0 {
             // A batch of frozen windows: nothing to weigh against.
-            return Tensor::ones([1, time, 1], &device);
+            return Tensor::ones(shape, &device);
         }
-        // Floored, so that frames held still across the whole batch cannot take every weight.
-        let floor = 1e-3 * total / time as f64;
+        // Floored, so that units held still across the batch cannot take every weight.
+        let floor = 1e-3 * total / held.len() as f64;
         let weights: Vec<f64> = held
             .iter()
             .map(|e| e.max(floor).powf(-self.relative))
             .collect();
         let scale = total / held.iter().zip(&weights).map(|(e, w)| e * w).sum::<f64>();
         let weights: Vec<f32> = weights.iter().map(|w| (w * scale) as f32).collect();
-        Tensor::from_data(
-            burn::tensor::TensorData::new(weights, [1, time, 1]),
-            &device,
-        )
+        Tensor::from_data(burn::tensor::TensorData::new(weights, shape), &device)
     }
 }
 
@@ -352,16 +389,19 @@ mod tests {
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 12);
         let (batch, time, features) = (3, 10, 6);
+        use RelativeUnit::{Feature, Frame, WindowFrame};
         let cases = [
-            (true, 4, 0.0, false, 0.0),
-            (false, 6, 0.0, false, 0.0),
-            (true, 1, 0.0, false, 0.0),
-            (true, 5, 3.0, false, 0.0),
-            (true, 4, 2.0, true, 0.0),
-            (true, 4, 0.0, false, 1.0),
-            (false, 3, 2.0, true, 0.5),
+            (true, 4, 0.0, false, 0.0, Frame),
+            (false, 6, 0.0, false, 0.0, Frame),
+            (true, 1, 0.0, false, 0.0, Frame),
+            (true, 5, 3.0, false, 0.0, Frame),
+            (true, 4, 2.0, true, 0.0, Frame),
+            (true, 4, 0.0, false, 1.0, Frame),
+            (false, 3, 2.0, true, 0.5, Frame),
+            (true, 4, 0.0, true, 1.0, Feature),
+            (false, 5, 1.0, false, 0.5, WindowFrame),
         ];
-        for (residual, fed_back, speed, weighted, relative) in cases {
+        for (residual, fed_back, speed, weighted, relative, relative_unit) in cases {
             let config = DaeLstmConfig::new(
                 Lstm3Config::new(features)
                     .with_hidden(9)
@@ -391,6 +431,7 @@ mod tests {
                 speed,
                 weights,
                 relative,
+                relative_unit,
                 ..Objective::default()
             };
             let reference = model.loss(clean.clone(), objective.clone(), mask.clone());
@@ -399,7 +440,7 @@ mod tests {
             let step = model.loss_and_grads(clean, objective, mask);
             let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
-                "residual {residual}, {fed_back} fed back, speed {speed}, weighted {weighted}, relative {relative}: worst relative gradient difference {worst:e}"
+                "residual {residual}, {fed_back} fed back, speed {speed}, weighted {weighted}, relative {relative} per {relative_unit:?}: worst relative gradient difference {worst:e}"
             );
         }
     }
@@ -550,5 +591,70 @@ mod tests {
         let ratio = loss(0.5, first) / loss(0.5, last);
         assert!((ratio - 9.0).abs() < 1e-3, "{ratio}");
         assert!((loss(1.0, first) - eq2 / 4.0).abs() < 1e-3);
+    }
+
+    /// The finer units weigh windows and features apart: of two motions, the second twice as
+    /// far each step (zero-velocity's squared errors four times the first's), the second pays a
+    /// quarter as much for one unit of error on its first frame at P = 1 when each has its own
+    /// weights, and as much when they are pooled. Zero-velocity's loss stays eq. 2's in each.
+    #[test]
+    fn relative_units_weigh_windows_and_features_apart() {
+        let device = Device::flex();
+        let (seen, target) = ([0f32, 1., 3., 6.], [1f32, 3., 6., 10.]);
+        // As two windows of one feature, or one window of two features.
+        let layouts = [(true, [2, 4, 1]), (false, [1, 4, 2])];
+        for (as_windows, shape) in layouts {
+            let tensor = |first: [f32; 4], second: [f32; 4]| {
+                let values: Vec<f32> = if as_windows {
+                    first.into_iter().chain(second).collect()
+                } else {
+                    first
+                        .into_iter()
+                        .zip(second)
+                        .flat_map(|(a, b)| [a, b])
+                        .collect()
+                };
+                Tensor::<3>::from_data(TensorData::new(values, shape), &device)
+            };
+            let double = |x: [f32; 4]| x.map(|v| 2.0 * v);
+            let loss = |unit: RelativeUnit, first: [f32; 4], second: [f32; 4]| -> f32 {
+                let objective = Objective {
+                    fed_back: 2,
+                    relative: 1.0,
+                    relative_unit: unit,
+                    ..Objective::default()
+                };
+                objective
+                    .prediction_loss(
+                        tensor(first, second),
+                        tensor(target, double(target)),
+                        tensor(seen, double(seen)),
+                    )
+                    .into_scalar()
+            };
+            let held = [0., 1., 1., 1.];
+            let eq2 = 5.0 * (1. + 4. + 25. + 81.) / (shape[0] * 4) as f32;
+            let off = [2., 3., 6., 10.];
+            for unit in [
+                RelativeUnit::Frame,
+                RelativeUnit::WindowFrame,
+                RelativeUnit::Feature,
+            ] {
+                let l = loss(unit, held, double(held));
+                assert!((l - eq2).abs() < 1e-3 * eq2, "{unit:?}: {l} against {eq2}");
+                let apart = match unit {
+                    RelativeUnit::Frame => false,
+                    RelativeUnit::WindowFrame => as_windows,
+                    RelativeUnit::Feature => true,
+                };
+                let ratio =
+                    loss(unit, off, double(target)) / loss(unit, target, [3., 6., 12., 20.]);
+                let expected = if apart { 4.0 } else { 1.0 };
+                assert!(
+                    (ratio - expected).abs() < 1e-3,
+                    "{unit:?}, as windows {as_windows}: {ratio}"
+                );
+            }
+        }
     }
 }

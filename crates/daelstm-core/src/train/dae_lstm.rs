@@ -81,6 +81,12 @@ pub fn train_dae_lstm(
             "weighs a rollout's frames against zero-velocity's: add --fed-back",
         ));
     }
+    if !recipe.finetune.relative_unit.is_frame() && recipe.finetune.relative == 0.0 {
+        return Err(crate::Error::invalid(
+            "--finetune-relative-unit",
+            "chooses what each weight of --finetune-relative covers: add --finetune-relative",
+        ));
+    }
     if fed_back + 2 > recipe.finetune.window {
         return Err(crate::Error::invalid(
             "--fed-back",
@@ -164,6 +170,7 @@ pub fn train_dae_lstm(
             fed_back,
             speed: recipe.finetune.speed,
             relative: recipe.finetune.relative,
+            relative_unit: recipe.finetune.relative_unit,
             weights: weights.clone(),
         };
         if bptt::is_worthwhile(device) && model.hand_written_backward(time, fed_back) {

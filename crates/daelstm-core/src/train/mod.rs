@@ -8,6 +8,7 @@ pub mod fit;
 pub mod schedule;
 pub mod sequence;
 
+use crate::model::dae_lstm::RelativeUnit;
 use serde::{Deserialize, Serialize};
 
 /// How a model is trained. Saved in every run folder.
@@ -57,6 +58,11 @@ pub struct TrainConfig {
     /// 0). Runs saved before it existed read as 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub relative: f64,
+    /// DAE-LSTM fine-tuning: what each of those weights covers
+    /// ([`crate::model::dae_lstm::RelativeUnit`]). Runs saved before it existed read as one
+    /// weight per frame.
+    #[serde(default, skip_serializing_if = "RelativeUnit::is_frame")]
+    pub relative_unit: RelativeUnit,
     /// LSTM-3LR / ERD / DAE-LSTM fine-tuning: what eq. 2's error is measured in. Runs saved
     /// before it existed read as [`LossIn::Features`].
     #[serde(default, skip_serializing_if = "LossIn::is_features")]
@@ -126,6 +132,7 @@ impl TrainConfig {
             fed_back: 0,
             speed: 0.0,
             relative: 0.0,
+            relative_unit: RelativeUnit::Frame,
             loss_in: LossIn::Features,
         }
     }
@@ -150,6 +157,7 @@ impl TrainConfig {
             fed_back: 0,
             speed: 0.0,
             relative: 0.0,
+            relative_unit: RelativeUnit::Frame,
             loss_in: LossIn::Features,
         }
     }
