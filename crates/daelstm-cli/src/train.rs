@@ -117,6 +117,8 @@ pub struct TrainArgs {
     /// per frame of each window, so that a window zero-velocity predicts well (a still actor)
     /// counts as much as a walk. `feature`: one per feature of each window's frame, so that a
     /// joint held still pays for drifting as much as a moving one for missing its motion.
+    /// `window-feature`: one per frame as `frame`, times one per feature of each window (its
+    /// zero-velocity error over the window), so that a joint still through the window pays more.
     #[arg(long, value_enum, default_value_t = RelativeUnit::Frame)]
     finetune_relative_unit: RelativeUnit,
     /// LSTM-3LR / ERD / DAE-LSTM (both its LSTM's pre-training and its fine-tuning): what eq. 2's
@@ -186,6 +188,8 @@ enum RelativeUnit {
     WindowFrame,
     /// One per feature of each window's frame.
     Feature,
+    /// One per frame, times one per feature of each window.
+    WindowFeature,
 }
 
 impl From<RelativeUnit> for daelstm_core::model::dae_lstm::RelativeUnit {
@@ -194,6 +198,7 @@ impl From<RelativeUnit> for daelstm_core::model::dae_lstm::RelativeUnit {
             RelativeUnit::Frame => Self::Frame,
             RelativeUnit::WindowFrame => Self::WindowFrame,
             RelativeUnit::Feature => Self::Feature,
+            RelativeUnit::WindowFeature => Self::WindowFeature,
         }
     }
 }

@@ -209,6 +209,11 @@ pub enum RelativeUnit {
     /// One per feature of each window's frame: a joint the actor holds still pays for drifting
     /// as a moving one pays for missing its motion.
     Feature,
+    /// One per frame as [`RelativeUnit::Frame`], times one per feature of each window (its
+    /// zero-velocity error over the window's frames): a joint still through the window pays more
+    /// for drifting, without the single frames where a moving joint passes its start again
+    /// taking the weight.
+    WindowFeature,
 }
 
 impl RelativeUnit {
@@ -243,8 +248,10 @@ impl Objective {
             let units = self.unit_weights(&target, &seen, from);
             let squared = (predicted.clone() - target.clone()).powi_scalar(2);
             match self.relative_unit {
-                RelativeUnit::Feature => (squared * units).sum_dim(2).mean(),
-                _ => (squared.sum_dim(2) * units).mean(),
+                RelativeUnit::Frame | RelativeUnit::WindowFrame => {
+                    (squared.sum_dim(2) * units).mean()
+                }
+                _ => (squared * units).sum_dim(2).mean(),
             }
         };
         if self.speed == 0.0 || time - from < 2 {
@@ -269,46 +276,95 @@ impl Objective {
     fn unit_weights(&self, target: &Tensor<3>, seen: &Tensor<3>, from: usize) -> Tensor<3> {
         let [batch, time, features] = target.dims();
         let device = target.device();
-        let shape = match self.relative_unit {
-            RelativeUnit::Frame => [1, time, 1],
-            RelativeUnit::WindowFrame => [batch, time, 1],
-            RelativeUnit::Feature => [batch, time, features],
-        };
         let (target, seen) = (bptt::values(target.clone()), bptt::values(seen.clone()));
-        let mut held = vec![0.0f64; shape.iter().product()];
+        // Zero-velocity's squared error at each window, frame and feature.
+        let mut held = Vec::with_capacity(batch * time * features);
         for b in 0..batch {
             for t in 0..time {
                 let truth = &target[(b * time + t) * features..][..features];
                 let last = &seen[(b * time + t.min(from)) * features..][..features];
-                let squared = truth
-                    .iter()
-                    .zip(last)
-                    .map(|(x, y)| f64::from(x - y).powi(2));
-                match self.relative_unit {
-                    RelativeUnit::Frame => held[t] += squared.sum::<f64>(),
-                    RelativeUnit::WindowFrame => held[b * time + t] += squared.sum::<f64>(),
-                    RelativeUnit::Feature => {
-                        for (f, e) in squared.enumerate() {
-                            held[(b * time + t) * features + f] = e;
-                        }
-                    }
-                }
+                held.extend(
+                    truth
+                        .iter()
+                        .zip(last)
+                        .map(|(x, y)| f64::from(x - y).powi(2)),
+                );
             }
         }
-        let total = held.iter().sum::<f64>();
+        let frame = |b: usize, t: usize| {
+            held[(b * time + t) * features..][..features]
+                .iter()
+                .sum::<f64>()
+        };
+        let per_frame = || {
+            let mut sums = vec![0.0; time];
+            for b in 0..batch {
+                for (t, sum) in sums.iter_mut().enumerate() {
+                    *sum += frame(b, t);
+                }
+            }
+            sums
+        };
+        let (shape, units, weights) = match self.relative_unit {
+            RelativeUnit::Frame => {
+                let sums = per_frame();
+                let weights = self.against(&sums);
+                ([1, time, 1], sums, weights)
+            }
+            RelativeUnit::WindowFrame => {
+                let sums: Vec<f64> = (0..batch * time)
+                    .map(|i| frame(i / time, i % time))
+                    .collect();
+                let weights = self.against(&sums);
+                ([batch, time, 1], sums, weights)
+            }
+            RelativeUnit::Feature => {
+                let weights = self.against(&held);
+                ([batch, time, features], held, weights)
+            }
+            RelativeUnit::WindowFeature => {
+                // Each feature's stillness over its window, every frame counted by its own
+                // weight, so that the first frames' small errors are not drowned by the last.
+                let frames = self.against(&per_frame());
+                let mut still = vec![0.0; batch * features];
+                for (i, e) in held.iter().enumerate() {
+                    let (b, t, f) = (i / (time * features), i / features % time, i % features);
+                    still[b * features + f] += e * frames[t];
+                }
+                let still = self.against(&still);
+                let weights = (0..held.len())
+                    .map(|i| {
+                        frames[i / features % time]
+                            * still[i / (time * features) * features + i % features]
+                    })
+                    .collect();
+                ([batch, time, features], held, weights)
+            }
+        };
+        let total = units.iter().sum::<f64>();
         if total == 0.0 {
             // A batch of frozen windows: nothing to weigh against.
             return Tensor::ones(shape, &device);
         }
-        // Floored, so that units held still across the batch cannot take every weight.
-        let floor = 1e-3 * total / held.len() as f64;
-        let weights: Vec<f64> = held
-            .iter()
-            .map(|e| e.max(floor).powf(-self.relative))
-            .collect();
-        let scale = total / held.iter().zip(&weights).map(|(e, w)| e * w).sum::<f64>();
+        let scale = total / units.iter().zip(&weights).map(|(e, w)| e * w).sum::<f64>();
         let weights: Vec<f32> = weights.iter().map(|w| (w * scale) as f32).collect();
         Tensor::from_data(burn::tensor::TensorData::new(weights, shape), &device)
+    }
+
+    /// Each of zero-velocity's errors `held` to the power -[`Self::relative`], unscaled; floored,
+    /// so that units held still across the batch cannot take every weight.
+    fn against(&self, held: &[f64]) -> Vec<f64> {
+        let total = held.iter().sum::<f64>();
+        let floor = 1e-3 * total / held.len() as f64;
+        held.iter()
+            .map(|e| {
+                if total == 0.0 {
+                    1.0
+                } else {
+                    e.max(floor).powf(-self.relative)
+                }
+            })
+            .collect()
     }
 }
 
@@ -389,7 +445,7 @@ mod tests {
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 12);
         let (batch, time, features) = (3, 10, 6);
-        use RelativeUnit::{Feature, Frame, WindowFrame};
+        use RelativeUnit::{Feature, Frame, WindowFeature, WindowFrame};
         let cases = [
             (true, 4, 0.0, false, 0.0, Frame),
             (false, 6, 0.0, false, 0.0, Frame),
@@ -400,6 +456,7 @@ mod tests {
             (false, 3, 2.0, true, 0.5, Frame),
             (true, 4, 0.0, true, 1.0, Feature),
             (false, 5, 1.0, false, 0.5, WindowFrame),
+            (true, 3, 0.0, false, 1.0, WindowFeature),
         ];
         for (residual, fed_back, speed, weighted, relative, relative_unit) in cases {
             let config = DaeLstmConfig::new(
@@ -635,17 +692,14 @@ mod tests {
             let held = [0., 1., 1., 1.];
             let eq2 = 5.0 * (1. + 4. + 25. + 81.) / (shape[0] * 4) as f32;
             let off = [2., 3., 6., 10.];
-            for unit in [
-                RelativeUnit::Frame,
-                RelativeUnit::WindowFrame,
-                RelativeUnit::Feature,
-            ] {
+            use RelativeUnit::{Feature, Frame, WindowFeature, WindowFrame};
+            for unit in [Frame, WindowFrame, Feature, WindowFeature] {
                 let l = loss(unit, held, double(held));
                 assert!((l - eq2).abs() < 1e-3 * eq2, "{unit:?}: {l} against {eq2}");
                 let apart = match unit {
-                    RelativeUnit::Frame => false,
-                    RelativeUnit::WindowFrame => as_windows,
-                    RelativeUnit::Feature => true,
+                    Frame => false,
+                    WindowFrame => as_windows,
+                    Feature | WindowFeature => true,
                 };
                 let ratio =
                     loss(unit, off, double(target)) / loss(unit, target, [3., 6., 12., 20.]);
