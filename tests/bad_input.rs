@@ -629,7 +629,7 @@ fn finetuning_options_are_checked_before_training() {
         (
             "dae-lstm",
             "--finetune-relative-unit",
-            "window-frame",
+            "feature",
             "--finetune-relative-unit: chooses what each weight of --finetune-relative covers: add --finetune-relative",
         ),
         (

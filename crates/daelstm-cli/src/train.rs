@@ -113,12 +113,9 @@ pub struct TrainArgs {
     #[arg(long, value_name = "EXPONENT", default_value_t = 0.0)]
     finetune_relative: f64,
     /// With --finetune-relative: what each weight covers. `frame`: one per frame, zero-velocity's
-    /// error pooled over the batch (the horizons weighed against each other). `window-frame`: one
-    /// per frame of each window, so that a window zero-velocity predicts well (a still actor)
-    /// counts as much as a walk. `feature`: one per feature of each window's frame, so that a
-    /// joint held still pays for drifting as much as a moving one for missing its motion.
-    /// `window-feature`: one per frame as `frame`, times one per feature of each window (its
-    /// zero-velocity error over the window), so that a joint still through the window pays more.
+    /// error pooled over the batch (the horizons weighed against each other). `feature`: one per
+    /// feature of each window's frame, so that a joint the actor holds still pays for drifting
+    /// as a moving one pays for missing its motion.
     #[arg(long, value_enum, default_value_t = RelativeUnit::Frame)]
     finetune_relative_unit: RelativeUnit,
     /// LSTM-3LR / ERD / DAE-LSTM (both its LSTM's pre-training and its fine-tuning): what eq. 2's
@@ -184,21 +181,15 @@ impl From<LossIn> for daelstm_core::train::LossIn {
 enum RelativeUnit {
     /// One per frame, over the batch.
     Frame,
-    /// One per frame of each window.
-    WindowFrame,
     /// One per feature of each window's frame.
     Feature,
-    /// One per frame, times one per feature of each window.
-    WindowFeature,
 }
 
 impl From<RelativeUnit> for daelstm_core::model::dae_lstm::RelativeUnit {
     fn from(u: RelativeUnit) -> Self {
         match u {
             RelativeUnit::Frame => Self::Frame,
-            RelativeUnit::WindowFrame => Self::WindowFrame,
             RelativeUnit::Feature => Self::Feature,
-            RelativeUnit::WindowFeature => Self::WindowFeature,
         }
     }
 }

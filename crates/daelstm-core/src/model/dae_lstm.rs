@@ -194,8 +194,8 @@ pub struct Objective {
     pub weights: Option<Tensor<1>>,
 }
 
-/// What one weight of [`Objective::relative`] covers: the finer, the more a window (or joint)
-/// that zero-velocity predicts well pays for each unit of error there.
+/// What one weight of [`Objective::relative`] covers: per feature, a joint that zero-velocity
+/// predicts well in one window pays more for each unit of error there.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RelativeUnit {
@@ -203,29 +203,21 @@ pub enum RelativeUnit {
     /// rollout's horizons weighed against each other.
     #[default]
     Frame,
-    /// One per frame of each window: a window held nearly still (smoking, a pause in a
-    /// discussion) counts as much as a walk, as Table 2's average over actions counts it.
-    WindowFrame,
     /// One per feature of each window's frame: a joint the actor holds still pays for drifting
     /// as a moving one pays for missing its motion.
     Feature,
-    /// One per frame as [`RelativeUnit::Frame`], times one per feature of each window (its
-    /// zero-velocity error over the window's frames): a joint still through the window pays more
-    /// for drifting, without the single frames where a moving joint passes its start again
-    /// taking the weight.
-    WindowFeature,
 }
 
 impl RelativeUnit {
-    /// Whether this is [`RelativeUnit::Frame`], which runs saved before the others existed use.
+    /// Whether this is [`RelativeUnit::Frame`], which runs saved before the unit existed use.
     pub fn is_frame(&self) -> bool {
         *self == RelativeUnit::Frame
     }
 }
 
 impl Objective {
-    /// Eq. 2 on `predicted` against `target` (`[batch, time, features]`; frames weighed by
-    /// [`Self::relative`] against the clean inputs `seen`), plus the speed term.
+    /// Eq. 2 on `predicted` against `target` (`[batch, time, features]`; frames or features
+    /// weighed by [`Self::relative`] against the clean inputs `seen`), plus the speed term.
     fn prediction_loss(
         &self,
         predicted: Tensor<3>,
@@ -248,10 +240,8 @@ impl Objective {
             let units = self.unit_weights(&target, &seen, from);
             let squared = (predicted.clone() - target.clone()).powi_scalar(2);
             match self.relative_unit {
-                RelativeUnit::Frame | RelativeUnit::WindowFrame => {
-                    (squared.sum_dim(2) * units).mean()
-                }
-                _ => (squared * units).sum_dim(2).mean(),
+                RelativeUnit::Frame => (squared.sum_dim(2) * units).mean(),
+                RelativeUnit::Feature => (squared * units).sum_dim(2).mean(),
             }
         };
         if self.speed == 0.0 || time - from < 2 {
@@ -270,8 +260,8 @@ impl Objective {
         eq2 + speed.mul_scalar(self.speed)
     }
 
-    /// Each predicted unit's weight under [`Self::relative`] (`[1, time, 1]`, `[batch, time, 1]`
-    /// or `[batch, time, features]` by [`Self::relative_unit`]), scaled so that zero-velocity's
+    /// Each predicted unit's weight under [`Self::relative`] (`[1, time, 1]` or
+    /// `[batch, time, features]` by [`Self::relative_unit`]), scaled so that zero-velocity's
     /// own loss is eq. 2's: a model no better than it sees the same loss.
     fn unit_weights(&self, target: &Tensor<3>, seen: &Tensor<3>, from: usize) -> Tensor<3> {
         let [batch, time, features] = target.dims();
@@ -291,80 +281,30 @@ impl Objective {
                 );
             }
         }
-        let frame = |b: usize, t: usize| {
-            held[(b * time + t) * features..][..features]
-                .iter()
-                .sum::<f64>()
-        };
-        let per_frame = || {
-            let mut sums = vec![0.0; time];
-            for b in 0..batch {
-                for (t, sum) in sums.iter_mut().enumerate() {
-                    *sum += frame(b, t);
-                }
-            }
-            sums
-        };
-        let (shape, units, weights) = match self.relative_unit {
+        let (shape, units) = match self.relative_unit {
             RelativeUnit::Frame => {
-                let sums = per_frame();
-                let weights = self.against(&sums);
-                ([1, time, 1], sums, weights)
-            }
-            RelativeUnit::WindowFrame => {
-                let sums: Vec<f64> = (0..batch * time)
-                    .map(|i| frame(i / time, i % time))
-                    .collect();
-                let weights = self.against(&sums);
-                ([batch, time, 1], sums, weights)
-            }
-            RelativeUnit::Feature => {
-                let weights = self.against(&held);
-                ([batch, time, features], held, weights)
-            }
-            RelativeUnit::WindowFeature => {
-                // Each feature's stillness over its window, every frame counted by its own
-                // weight, so that the first frames' small errors are not drowned by the last.
-                let frames = self.against(&per_frame());
-                let mut still = vec![0.0; batch * features];
-                for (i, e) in held.iter().enumerate() {
-                    let (b, t, f) = (i / (time * features), i / features % time, i % features);
-                    still[b * features + f] += e * frames[t];
+                let mut frames = vec![0.0; time];
+                for (i, window_frame) in held.chunks(features).enumerate() {
+                    frames[i % time] += window_frame.iter().sum::<f64>();
                 }
-                let still = self.against(&still);
-                let weights = (0..held.len())
-                    .map(|i| {
-                        frames[i / features % time]
-                            * still[i / (time * features) * features + i % features]
-                    })
-                    .collect();
-                ([batch, time, features], held, weights)
+                ([1, time, 1], frames)
             }
+            RelativeUnit::Feature => ([batch, time, features], held),
         };
         let total = units.iter().sum::<f64>();
         if total == 0.0 {
             // A batch of frozen windows: nothing to weigh against.
             return Tensor::ones(shape, &device);
         }
+        // Floored, so that units held still across the batch cannot take every weight.
+        let floor = 1e-3 * total / units.len() as f64;
+        let weights: Vec<f64> = units
+            .iter()
+            .map(|e| e.max(floor).powf(-self.relative))
+            .collect();
         let scale = total / units.iter().zip(&weights).map(|(e, w)| e * w).sum::<f64>();
         let weights: Vec<f32> = weights.iter().map(|w| (w * scale) as f32).collect();
         Tensor::from_data(burn::tensor::TensorData::new(weights, shape), &device)
-    }
-
-    /// Each of zero-velocity's errors `held` to the power -[`Self::relative`], unscaled; floored,
-    /// so that units held still across the batch cannot take every weight.
-    fn against(&self, held: &[f64]) -> Vec<f64> {
-        let total = held.iter().sum::<f64>();
-        let floor = 1e-3 * total / held.len() as f64;
-        held.iter()
-            .map(|e| {
-                if total == 0.0 {
-                    1.0
-                } else {
-                    e.max(floor).powf(-self.relative)
-                }
-            })
-            .collect()
     }
 }
 
@@ -445,7 +385,7 @@ mod tests {
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 12);
         let (batch, time, features) = (3, 10, 6);
-        use RelativeUnit::{Feature, Frame, WindowFeature, WindowFrame};
+        use RelativeUnit::{Feature, Frame};
         let cases = [
             (true, 4, 0.0, false, 0.0, Frame),
             (false, 6, 0.0, false, 0.0, Frame),
@@ -455,8 +395,7 @@ mod tests {
             (true, 4, 0.0, false, 1.0, Frame),
             (false, 3, 2.0, true, 0.5, Frame),
             (true, 4, 0.0, true, 1.0, Feature),
-            (false, 5, 1.0, false, 0.5, WindowFrame),
-            (true, 3, 0.0, false, 1.0, WindowFeature),
+            (false, 5, 1.0, false, 0.5, Feature),
         ];
         for (residual, fed_back, speed, weighted, relative, relative_unit) in cases {
             let config = DaeLstmConfig::new(
@@ -692,15 +631,10 @@ mod tests {
             let held = [0., 1., 1., 1.];
             let eq2 = 5.0 * (1. + 4. + 25. + 81.) / (shape[0] * 4) as f32;
             let off = [2., 3., 6., 10.];
-            use RelativeUnit::{Feature, Frame, WindowFeature, WindowFrame};
-            for unit in [Frame, WindowFrame, Feature, WindowFeature] {
+            for unit in [RelativeUnit::Frame, RelativeUnit::Feature] {
                 let l = loss(unit, held, double(held));
                 assert!((l - eq2).abs() < 1e-3 * eq2, "{unit:?}: {l} against {eq2}");
-                let apart = match unit {
-                    Frame => false,
-                    WindowFrame => as_windows,
-                    Feature | WindowFeature => true,
-                };
+                let apart = unit == RelativeUnit::Feature;
                 let ratio =
                     loss(unit, off, double(target)) / loss(unit, target, [3., 6., 12., 20.]);
                 let expected = if apart { 4.0 } else { 1.0 };
