@@ -589,12 +589,13 @@ mod tests {
         assert!((loss(1.0, first) - eq2 / 4.0).abs() < 1e-3);
     }
 
-    /// The finer units weigh windows and features apart: of two motions, the second twice as
-    /// far each step (zero-velocity's squared errors four times the first's), the second pays a
-    /// quarter as much for one unit of error on its first frame at P = 1 when each has its own
-    /// weights, and as much when they are pooled. Zero-velocity's loss stays eq. 2's in each.
+    /// Per feature, windows and features are weighed apart: of two motions, the second twice as
+    /// far each step (zero-velocity's squared errors four times the first's), held as two
+    /// windows or as two features of one, the second pays a quarter as much for one unit of
+    /// error on its first frame at P = 1; per frame, pooled, as much. Zero-velocity's loss
+    /// stays eq. 2's in each.
     #[test]
-    fn relative_units_weigh_windows_and_features_apart() {
+    fn relative_per_feature_weighs_windows_and_features_apart() {
         let device = Device::flex();
         let (seen, target) = ([0f32, 1., 3., 6.], [1f32, 3., 6., 10.]);
         // As two windows of one feature, or one window of two features.
