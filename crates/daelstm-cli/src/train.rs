@@ -109,7 +109,7 @@ pub struct TrainArgs {
     /// 2, the paper), so that a rollout's first frames, whose squared errors are a tenth to a
     /// fortieth of its last ones' (zero-velocity's at 80 ms against 1 s), get almost none of the
     /// gradient; 1: every frame counts by its ratio to zero-velocity's, as Table 2 reads each
-    /// horizon. Not in the paper.
+    /// horizon. --finetune-relative-unit feature weighs each joint angle instead. Not in the paper.
     #[arg(long, value_name = "EXPONENT", default_value_t = 0.0)]
     finetune_relative: f64,
     /// With --finetune-relative: what each weight covers. `frame`: one per frame, zero-velocity's

@@ -180,8 +180,9 @@ pub struct Objective {
     /// whatever the direction. Not in the paper (0).
     pub speed: f64,
     /// Exponent of each predicted frame's weight against zero-velocity's error at that frame
-    /// over the batch (the last clean pose held: a seed frame's own input, or on the rollout the
-    /// seed's last frame). 0 weighs every frame alike (eq. 2, the paper). 1 charges each frame by
+    /// over the batch, or of each feature's of each window's frame ([`Self::relative_unit`];
+    /// the last clean pose held: a seed frame's own input, or on the rollout the seed's last
+    /// frame). 0 weighs every frame alike (eq. 2, the paper). 1 charges each frame by
     /// its error's ratio to zero-velocity's, so that a rollout's first frames, whose squared
     /// errors are a tenth to a fortieth of its last ones' (zero-velocity's at 80 ms against 1 s),
     /// count as much: eq. 2 leaves them almost nothing of the gradient, while Table 2 scores them

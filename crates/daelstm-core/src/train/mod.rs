@@ -53,8 +53,8 @@ pub struct TrainConfig {
     /// it existed read as 0, and keep reading back as they were written.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub speed: f64,
-    /// DAE-LSTM fine-tuning: exponent of each predicted frame's weight against zero-velocity's
-    /// error at that frame ([`crate::model::dae_lstm::Objective::relative`]; not in the paper:
+    /// DAE-LSTM fine-tuning: exponent of each predicted frame's (or feature's) weight against
+    /// zero-velocity's error there ([`crate::model::dae_lstm::Objective::relative`]; not in the paper:
     /// 0). Runs saved before it existed read as 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub relative: f64,
