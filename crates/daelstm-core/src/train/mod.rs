@@ -54,8 +54,8 @@ pub struct TrainConfig {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub speed: f64,
     /// DAE-LSTM fine-tuning: exponent of each predicted frame's (or feature's) weight against
-    /// zero-velocity's error there ([`crate::model::dae_lstm::Objective::relative`]; not in the paper:
-    /// 0). Runs saved before it existed read as 0.
+    /// zero-velocity's error there ([`crate::model::dae_lstm::Objective::relative`]; not in the
+    /// paper: 0). Runs saved before it existed read as 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub relative: f64,
     /// DAE-LSTM fine-tuning: what each of those weights covers
