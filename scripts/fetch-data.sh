@@ -14,7 +14,8 @@ fi
 mkdir -p "$dest"
 # archive -> a path it creates, to tell whether it is unpacked already
 for pair in "h36m-expmap.tar.gz:h3.6m/dataset" "cmu-expmap.tar.gz:cmu_mocap" \
-            "cmu131-bvh.tar.gz:bvh11-cmu131" "bandai-namco-dataset1.tar.gz:dataset-1/data"; do
+            "cmu131-bvh.tar.gz:bvh11-cmu131" "bandai-namco-dataset1.tar.gz:dataset-1/data" \
+            "locomotion-bvh.tar.gz:locomotion/cmu"; do
   archive=${pair%%:*}; marker=${pair#*:}
   if [ -e "$dest/$marker" ]; then continue; fi
   if [ ! -f "$shared/$archive" ]; then echo "fetch-data: $shared/$archive missing, skipped" >&2; continue; fi

@@ -1,8 +1,9 @@
 //! `daelstm demo`: the main job, with nothing to download. The DAE-LSTM that ships in
-//! `models/cmu131-dae-lstm` (trained by `daelstm demo --train` on the three CMU clips embedded
-//! below) predicts 12 s from a 50-frame seed of the clip its training held out; the prediction is
-//! scored against the true continuation and the zero-velocity baseline, and written as BVH and
-//! pictures.
+//! `models/cmu-walk-dae-lstm` (trained by `daelstm demo --train` on CMU's walks in the shared
+//! locomotion archive) predicts 12 s from a 50-frame seed of a walk its training held out. The
+//! prediction is scored against the true continuation and the zero-velocity baseline, checked
+//! for what a viewer would see (does it keep walking, upright, without sliding feet?), and
+//! written as BVH and pictures.
 
 use std::path::{Path, PathBuf};
 
@@ -10,40 +11,32 @@ use anyhow::{Context, Result, bail};
 use burn::prelude::Device;
 use clap::{Args, Parser};
 use daelstm_core::Motion;
-use daelstm_core::io::bvh::{parse_bvh, save_bvh};
+use daelstm_core::io::bvh::{load_bvh, parse_bvh, save_bvh};
 use daelstm_core::predict::Trained;
 use daelstm_core::predict::predictor::{Model, Predictor};
-use daelstm_core::train::checkpoint::RunState;
-use daelstm_core::train::data::bvh_validation;
+use daelstm_core::train::checkpoint::{RANGE_FILE, RunState};
 use daelstm_metrics::baseline::zero_velocity;
 use daelstm_metrics::energy::energy;
+use daelstm_metrics::locomotion::{self, Verdict};
+use daelstm_metrics::plausibility::MotionRange;
 use daelstm_metrics::plot::curves::{Chart, Series};
 use daelstm_metrics::position::cm_per_joint;
 
-/// CMU subject 131 (cgspeed's 31-joint BVH, 120 fps): two "start walk stop" takes and one "start
-/// hop stop"; see tests/fixtures/README.md. Listed in path order, the order training sorts them in.
-const CLIPS: [(&str, &[u8]); 3] = [
-    (
-        "131_01.bvh",
-        include_bytes!("../../../tests/fixtures/cmu/131_01.bvh"),
-    ),
-    (
-        "131_02.bvh",
-        include_bytes!("../../../tests/fixtures/cmu/131_02.bvh"),
-    ),
-    (
-        "131_03.bvh",
-        include_bytes!("../../../tests/fixtures/cmu/131_03.bvh"),
-    ),
-];
+/// The walk the demo seeds from: a CMU take that the shipped model's training held out (120 fps;
+/// see tests/fixtures/README.md).
+const SEED_CLIP: (&str, &[u8]) = (
+    "35_33.bvh",
+    include_bytes!("../../../tests/fixtures/cmu-walk/35_33.bvh"),
+);
 
 /// The shipped model: `daelstm export` of the run `daelstm demo --train` writes (f16 weights).
-const MODEL: &str = "models/cmu131-dae-lstm";
-const MODEL_RUN: &[u8] = include_bytes!("../../../models/cmu131-dae-lstm/run.json");
-const MODEL_WEIGHTS: &[u8] = include_bytes!("../../../models/cmu131-dae-lstm/model-2.bpk");
+const MODEL: &str = "models/cmu-walk-dae-lstm";
+const MODEL_RUN: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/run.json");
+const MODEL_WEIGHTS: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/model-8.bpk");
+const MODEL_RANGE: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/range.json");
 
-/// What `--train` passes to `daelstm train`, after `--data` and `--out`: the small DAE-LSTM
-/// (D-AE 3 x 256, LSTM 3 x 256) at 30 fps, 10 pre-training epochs of 60 batches per part.
+/// What `--train` passes to `daelstm train`, after `--data` and `--out` (models/README.md says
+/// why each part is there).
 const RECIPE: &[&str] = &[
     "--model",
     "dae-lstm",
@@ -54,9 +47,15 @@ const RECIPE: &[&str] = &[
     "--dae-hidden",
     "256",
     "--epochs",
-    "10",
+    "20",
     "--batches-per-epoch",
     "60",
+    "--finetune-epochs",
+    "8",
+    "--fed-back",
+    "50",
+    "--finetune-noise",
+    "0",
     "--seed",
     "1",
 ];
@@ -69,15 +68,24 @@ pub struct DemoArgs {
     /// Where to write the demo's files.
     #[arg(long, default_value = "runs/demo")]
     out: PathBuf,
-    /// Retrain the small model on the embedded clips first (into OUT/model; a few minutes on two
-    /// cores; an interrupted training resumes), and predict with it instead of the shipped one.
+    /// Retrain the model on the CMU walks first (into OUT/model; minutes on two cores; an
+    /// interrupted training resumes), and predict with it instead of the shipped one.
     #[arg(long)]
     train: bool,
+    /// With --train: the CMU walks, as `scripts/fetch-data.sh` unpacks them.
+    #[arg(long, default_value = "data/locomotion/cmu")]
+    data: PathBuf,
+    /// Predict with this run folder (a walk model of CMU's skeleton) instead of the shipped one.
+    #[arg(long, conflicts_with = "train")]
+    model: Option<PathBuf>,
+    /// Seed from this BVH walk of CMU's skeleton instead of the embedded one (35_33).
+    #[arg(long)]
+    seed: Option<PathBuf>,
     /// Seconds to predict.
     #[arg(long, default_value_t = 12.0)]
     seconds: f64,
-    /// First seed frame, at the model's frame rate (the default starts mid-stride).
-    #[arg(long, default_value_t = 40)]
+    /// First seed frame, at the model's frame rate.
+    #[arg(long, default_value_t = 0)]
     start: usize,
 }
 
@@ -89,15 +97,19 @@ struct Train {
 }
 
 pub fn run(args: DemoArgs) -> Result<()> {
-    let data = args.out.join("data");
-    std::fs::create_dir_all(&data).with_context(|| format!("creating {}", data.display()))?;
-    for (name, bytes) in CLIPS {
-        daelstm_core::io::write_atomically(&data.join(name), bytes)?;
-    }
-    let (model, model_name) = if args.train {
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let (model, model_name, range) = if args.train {
+        if !args.data.is_dir() {
+            bail!(
+                "--train needs CMU's walks in {}: run scripts/fetch-data.sh (it unpacks \
+                 ../shared/data/locomotion-bvh.tar.gz), or point --data at them",
+                args.data.display()
+            );
+        }
         let run = args.out.join("model");
         let mut argv = vec!["train".to_string(), "--data".into()];
-        argv.push(format!("bvh:{}", data.display()));
+        argv.push(format!("bvh:{}", args.data.display()));
         argv.extend(["--out".to_string(), run.display().to_string()]);
         argv.extend(RECIPE.iter().map(|s| s.to_string()));
         if run.join("run.json").exists() {
@@ -105,28 +117,44 @@ pub fn run(args: DemoArgs) -> Result<()> {
         }
         println!("training: daelstm {}", argv.join(" "));
         crate::train::run(Train::try_parse_from(&argv)?.args)?;
-        let name = run.display().to_string();
-        (
-            Model::load(&run).with_context(|| format!("loading {name}"))?,
-            name,
-        )
+        load_run(&run)?
+    } else if let Some(run) = &args.model {
+        load_run(run)?
     } else {
         let state = RunState::from_json(MODEL_RUN, Path::new(MODEL))?;
         let trained = Trained::from_parts(state, MODEL_WEIGHTS.to_vec(), MODEL, &Device::flex())?;
-        (Model::from_trained(&trained), format!("{MODEL} (shipped)"))
+        let range: MotionRange = serde_json::from_slice(MODEL_RANGE)
+            .with_context(|| format!("reading {MODEL}/{RANGE_FILE}"))?;
+        let model = Model::from_trained(&trained);
+        (model, format!("{MODEL} (shipped)"), range)
     };
     let run = model.run();
-    let held_out = bvh_validation(CLIPS.len(), run.train.seed);
-    let (clip_name, clip_bytes) = CLIPS[held_out[0]];
     println!(
         "model: {model_name}: {}, trained on {}, {} epochs",
         run.model, run.data_description, run.epoch
     );
-    let clip = parse_bvh(clip_bytes, &data.join(clip_name))?.resample(model.fps())?;
+    let (clip_name, clip) = match &args.seed {
+        Some(path) => (
+            path.file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+            load_bvh(path)?,
+        ),
+        None => (
+            SEED_CLIP.0.to_string(),
+            parse_bvh(SEED_CLIP.1, Path::new(SEED_CLIP.0))?,
+        ),
+    };
+    let clip = clip.resample(model.fps())?;
+    if !clip.skeleton.same_layout(model.skeleton()) {
+        bail!(
+            "{model_name} was trained on another skeleton than {clip_name}'s: seed it with a \
+             walk of the skeleton it learnt"
+        );
+    }
     let fps = clip.fps;
     let frames = (args.seconds * fps).round() as usize;
     let seed_end = args.start + SEED_FRAMES;
-    if frames == 0 || seed_end >= clip.num_frames() {
+    if frames < 2 || seed_end > clip.num_frames() {
         bail!(
             "--start {} and --seconds {} leave nothing to predict: {clip_name} has {} frames at \
              {fps} fps, the seed takes {SEED_FRAMES}",
@@ -138,8 +166,13 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let seed = clip.slice(args.start..seed_end)?;
     let truth = clip.slice(seed_end..clip.num_frames().min(seed_end + frames))?;
     println!(
-        "seed: {clip_name} (CMU, held out of training), frames {}..{seed_end} at {fps} fps; \
+        "seed: {clip_name}{}, frames {}..{seed_end} at {fps} fps; \
          predicting {frames} frames ({:.1} s); the take goes on for {:.1} s after the seed",
+        if args.seed.is_none() {
+            " (CMU, held out of the shipped model's training)"
+        } else {
+            ""
+        },
         args.start,
         frames as f64 / fps,
         truth.num_frames() as f64 / fps
@@ -156,7 +189,10 @@ pub fn run(args: DemoArgs) -> Result<()> {
         zero_velocity(seed.frames.view(), frames),
     )?;
     let scored = [("DAE-LSTM", &predicted), ("zero-velocity", &frozen)];
-    report(&args.out, &truth, &scored)?;
+    if truth.num_frames() > 0 {
+        report(&args.out, &truth, &scored)?;
+    }
+    checks(&args.out, &range, &clip, &seed, &scored)?;
 
     let bvh = [
         ("prediction.bvh", &predicted),
@@ -176,8 +212,12 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let pictures = args.out.join("pictures");
     crate::render::prediction_plots(
         &pictures,
-        &format!("{clip_name}: 12 s after a 2 s seed"),
-        Some(&truth),
+        &format!(
+            "{clip_name}: {:.0} s after a {:.1} s seed",
+            args.seconds,
+            SEED_FRAMES as f64 / fps
+        ),
+        Some(&clip.slice(seed_end..clip.num_frames())?).filter(|t| t.num_frames() > 0),
         &[
             ("DAE-LSTM".into(), predicted.clone()),
             ("zero-velocity".into(), frozen.clone()),
@@ -188,6 +228,63 @@ pub fn run(args: DemoArgs) -> Result<()> {
          (File > Import > BVH)",
         pictures.join("viewer.html").display()
     );
+    Ok(())
+}
+
+/// A run folder's model and the range of its training motion.
+fn load_run(run: &Path) -> Result<(Model, String, MotionRange)> {
+    let name = run.display().to_string();
+    let model = Model::load(run).with_context(|| format!("loading {name}"))?;
+    let path = run.join(RANGE_FILE);
+    let text = std::fs::read(&path).with_context(|| {
+        format!(
+            "reading {}: runs trained before the long-term checks lack it; retrain",
+            path.display()
+        )
+    })?;
+    let range =
+        serde_json::from_slice(&text).with_context(|| format!("reading {}", path.display()))?;
+    Ok((model, name, range))
+}
+
+/// Prints the long-term checks of each motion and writes them to `checks.json`.
+fn checks(
+    out: &Path,
+    range: &MotionRange,
+    clip: &Motion,
+    seed: &Motion,
+    scored: &[(&str, &Motion)],
+) -> Result<()> {
+    // On the seed subject's own bones, as the files are written: the range's bounds are angles
+    // and heights, which hold across the training subjects.
+    let skeleton = &clip.skeleton;
+    let verdicts: Vec<(&str, Vec<Verdict>)> = scored
+        .iter()
+        .map(|(name, m)| {
+            let v = locomotion::judge(
+                range,
+                skeleton,
+                seed.frames.view(),
+                m.frames.view(),
+                clip.frames.view(),
+                m.fps,
+            )?;
+            Ok((*name, v))
+        })
+        .collect::<Result<_>>()?;
+    let columns: Vec<(&str, &[Verdict])> =
+        verdicts.iter().map(|(n, v)| (*n, v.as_slice())).collect();
+    println!(
+        "\nlong-term checks against the training walks and the seed (target pass / FAIL)\n\n{}",
+        locomotion::to_markdown(&columns)
+    );
+    let path = out.join("checks.json");
+    let json: serde_json::Map<String, serde_json::Value> = verdicts
+        .iter()
+        .map(|(n, v)| Ok((n.to_string(), serde_json::to_value(v)?)))
+        .collect::<Result<_>>()?;
+    daelstm_core::io::write_atomically(&path, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    println!("wrote {}", path.display());
     Ok(())
 }
 

@@ -474,7 +474,18 @@ pub fn prediction_plots(
     rows.extend(sequences(predictions));
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let strip = dir.join("strip.png");
-    pose_strip(title, &rows, &StripOptions::default(), &strip)?;
+    // The whole rollout, in about two dozen figures at most (one a second up to 24 s).
+    let seconds = predictions
+        .iter()
+        .map(|(_, m)| m.num_frames() as f64 / m.fps)
+        .fold(StripOptions::default().seconds, f64::max);
+    let fps = rows.first().map_or(30.0, |r| r.motion.fps);
+    let options = StripOptions {
+        seconds,
+        every_frames: Some((fps * (seconds / 24.0).max(1.0)).round() as usize),
+        ..StripOptions::default()
+    };
+    pose_strip(title, &rows, &options, &strip)?;
     let gif = dir.join("motion.gif");
     animation(&rows, &AnimationOptions::default(), &gif)?;
     let html = dir.join("viewer.html");

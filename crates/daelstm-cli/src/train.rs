@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use daelstm_core::backend::Backend;
 use daelstm_core::dataset::DataSpec;
@@ -12,7 +12,7 @@ use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::erd::{Erd, ErdConfig};
 use daelstm_core::model::lstm::{Lstm3, Lstm3Config};
-use daelstm_core::train::checkpoint::RunDir;
+use daelstm_core::train::checkpoint::{RANGE_FILE, RunDir};
 use daelstm_core::train::dae::train_dae;
 use daelstm_core::train::dae_lstm::{DaeLstmRecipe, train_dae_lstm};
 use daelstm_core::train::data::TrainData;
@@ -20,6 +20,7 @@ use daelstm_core::train::fit::ModelId;
 use daelstm_core::train::sequence::train_sequence;
 use daelstm_core::train::{EpochSummary, Progress, TrainConfig, TrainJob};
 use daelstm_metrics::classifier::{self, LabelledData};
+use daelstm_metrics::plausibility::MotionRange;
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Args)]
@@ -401,6 +402,18 @@ pub fn run(args: TrainArgs) -> Result<()> {
             args.out.display(),
             state.epoch
         );
+    }
+    if labelled.is_none() {
+        // Every run keeps the bounds of its training motion for the long-term checks.
+        let frames = data.train_frames()?;
+        let views: Vec<_> = frames.iter().map(|f| f.view()).collect();
+        let range = MotionRange::fit(&data.skeleton, &views, data.fps)?;
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("creating {}", args.out.display()))?;
+        daelstm_core::io::write_atomically(
+            &args.out.join(RANGE_FILE),
+            serde_json::to_string(&range)?.as_bytes(),
+        )?;
     }
     let job = TrainJob {
         run: &run,

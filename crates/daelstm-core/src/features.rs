@@ -212,6 +212,15 @@ impl Normalizer {
         }
     }
 
+    /// Writes dimension `d`'s feature of `value` into `features`, if `d` is kept. Allocates
+    /// nothing.
+    pub fn set_feature(&self, d: usize, value: f64, features: &mut [f32]) {
+        if let Some(k) = self.kept.iter().position(|&kept| kept == d) {
+            let (offset, scale) = self.scale(d);
+            features[k] = ((self.seen(d, value) - offset) / scale) as f32;
+        }
+    }
+
     /// Per model feature, the factor that turns its error back into the data's angle: its scale
     /// in radians for a rotation channel (an exp-map component, or a BVH Euler angle in
     /// degrees), and the root-mean-square of those for a position channel, which has no angle.
@@ -328,6 +337,14 @@ impl RootTrack {
             .map(|&c| last.map_or(0.0, |t| frames[[t, c]]))
             .collect();
         RootTrack { columns, at }
+    }
+
+    /// Moves the track's position in frame column `column` by `by` (a correction of the frame
+    /// last decoded, such as the foot plant's).
+    pub fn shift(&mut self, column: usize, by: f64) {
+        if let Some(k) = self.columns.iter().position(|&c| c == column) {
+            self.at[k] += by;
+        }
     }
 
     /// Rewrites the predicted `frame` as a recorded one, and moves the track on to it.

@@ -229,6 +229,22 @@ impl Skeleton {
         }
     }
 
+    /// The feet: the joints named like a toe, else a foot, else an ankle (end sites aside).
+    pub fn feet(&self) -> Vec<usize> {
+        for word in ["toe", "foot", "ankle"] {
+            let found: Vec<usize> = (0..self.len())
+                .filter(|&j| {
+                    let name = self.joints[j].name.to_lowercase();
+                    name.contains(word) && !name.contains("site")
+                })
+                .collect();
+            if !found.is_empty() {
+                return found;
+            }
+        }
+        Vec::new()
+    }
+
     /// Every frame column that holds a BVH Euler angle (degrees), joint by joint.
     pub fn euler_columns(&self) -> Vec<usize> {
         (0..self.len())

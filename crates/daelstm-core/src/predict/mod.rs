@@ -3,6 +3,7 @@
 //! the next input. Runs in inference mode, no autodiff, on any backend.
 
 pub mod engine;
+pub mod foot_plant;
 pub mod predictor;
 
 use std::path::Path;

@@ -13,6 +13,7 @@ use ndarray::{Array2, ArrayView1, ArrayView2};
 
 pub use super::engine::Precision;
 use super::engine::{Engine, EngineState};
+use super::foot_plant::FootPlant;
 use super::{SequenceModel, Trained};
 use crate::error::{Error, Result};
 use crate::features::RootTrack;
@@ -101,6 +102,8 @@ pub struct Predictor<'m> {
     frames: Vec<f64>,
     /// Each sequence's root, integrated from the seed on (see [`crate::features::RootMotion`]).
     tracks: Vec<RootTrack>,
+    /// Each sequence's foot plant, where its model's root travels by steps.
+    plants: Vec<Option<FootPlant>>,
     rotations: Vec<Quat>,
     roots: Vec<Vec3>,
     started: bool,
@@ -133,6 +136,10 @@ impl<'m> Predictor<'m> {
             .iter()
             .map(|s| RootTrack::after(root, skeleton, *s))
             .collect();
+        let plants = seeds
+            .iter()
+            .map(|s| FootPlant::new(skeleton, root, *s))
+            .collect();
         let engine = &model.engine;
         let mut state = engine.state(batch);
         let (mut fed, mut next) = (vec![0.0; batch * dim], vec![0.0; batch * dim]);
@@ -158,10 +165,19 @@ impl<'m> Predictor<'m> {
             fed,
             frames: vec![0.0; batch * frame_dim],
             tracks,
+            plants,
             rotations: vec![Quat::IDENTITY; batch * joints],
             roots: vec![Vec3::ZERO; batch],
             started: false,
         })
+    }
+
+    /// The same predictor with its root as the model predicts it, feet sliding where they
+    /// slide: for an engine that plants the feet itself, or to see what the model alone does.
+    /// See [`super::foot_plant`].
+    pub fn without_foot_plant(mut self) -> Self {
+        self.plants.iter_mut().for_each(|p| *p = None);
+        self
     }
 
     /// Sequences in the batch.
@@ -185,9 +201,20 @@ impl<'m> Predictor<'m> {
         let joints = run.skeleton.len();
         for b in 0..self.batch() {
             let frame = &mut self.frames[b * frame_dim..(b + 1) * frame_dim];
-            run.normalizer
-                .denormalize_into(&self.next[b * dim..(b + 1) * dim], frame);
+            let next = &mut self.next[b * dim..(b + 1) * dim];
+            run.normalizer.denormalize_into(next, frame);
+            let steps = self.plants[b]
+                .as_ref()
+                .map(|p| p.columns().map(|c| frame[c]));
             self.tracks[b].decode(frame);
+            if let (Some(plant), Some(steps)) = (&mut self.plants[b], steps) {
+                // The corrected step is what the model sees next, as if it had predicted it.
+                let shift = plant.apply(&run.skeleton, frame);
+                for ((c, step), by) in plant.columns().into_iter().zip(steps).zip(shift) {
+                    self.tracks[b].shift(c, -by);
+                    run.normalizer.set_feature(c, step - by, next);
+                }
+            }
             let view = ArrayView1::from(&*frame);
             for j in 0..joints {
                 self.rotations[b * joints + j] = local_rotation(&run.skeleton, j, view).as_quat();

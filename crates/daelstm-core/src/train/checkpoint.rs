@@ -33,6 +33,11 @@ use crate::train::schedule::Plateau;
 /// Version of the run-folder layout; bumped when it changes incompatibly (3: weight checksums).
 pub const FORMAT_VERSION: u32 = 3;
 
+/// The bounds of the training data's motion (`daelstm_metrics::plausibility::MotionRange` as
+/// JSON), written beside a run by `daelstm train` and carried along by [`RunDir::export`], so that
+/// a shipped model's rollouts can be checked against what it learnt from.
+pub const RANGE_FILE: &str = "range.json";
+
 /// The contents of `run.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunState {
@@ -327,6 +332,11 @@ impl RunDir {
         let path = to.weights("model", out.epoch);
         write_atomically(&path, &weights)?;
         out.checksums.insert(file_name(&path), sha256_hex(&weights));
+        let range = self.file(RANGE_FILE);
+        if range.exists() {
+            let bytes = std::fs::read(&range).map_err(|e| Error::io(&range, e))?;
+            write_atomically(&to.file(RANGE_FILE), &bytes)?;
+        }
         let json = serde_json::to_string_pretty(&out)
             .map_err(|e| Error::invalid("run.json", e.to_string()))?;
         write_atomically(&to.file("run.json"), json.as_bytes())?;

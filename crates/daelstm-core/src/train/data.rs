@@ -8,7 +8,7 @@ use ndarray::{Array2, s};
 use crate::dataset::numpy_random::RandomState;
 use crate::dataset::{DataSpec, DatasetKind, H36M_TRAIN_SUBJECTS};
 use crate::error::{Error, Result};
-use crate::features::{Normalizer, RootMotion, Scaling};
+use crate::features::{Normalizer, RootMotion, RootTrack, Scaling};
 use crate::skeleton::Skeleton;
 
 /// Share of each clip (Human3.6M, CMU) or of the files (BVH) held out for validation.
@@ -159,6 +159,23 @@ impl TrainData {
     /// Every training frame as one `[frames, features]` matrix (the D-AE ignores time).
     pub fn train_poses(&self) -> Array2<f32> {
         stack(&self.train)
+    }
+
+    /// The training clips as recorded full frames again (f32 features decoded, each clip's root
+    /// integrated from the origin): what range checks of a rollout compare with.
+    pub fn train_frames(&self) -> Result<Vec<Array2<f64>>> {
+        self.train
+            .iter()
+            .map(|clip| {
+                let mut frames = self.normalizer.denormalize(clip.view())?;
+                let mut track =
+                    RootTrack::after(self.root, &self.skeleton, frames.slice(s![..0, ..]));
+                for mut frame in frames.outer_iter_mut() {
+                    track.decode(frame.as_slice_mut().expect("a fresh array is contiguous"));
+                }
+                Ok(frames)
+            })
+            .collect()
     }
 
     /// Every validation frame as one matrix.

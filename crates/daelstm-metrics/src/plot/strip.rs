@@ -90,6 +90,27 @@ impl Strip {
             HEADER + self.row * self.scene.tracks.len() as u32 + 10,
         )
     }
+
+    /// The lowest and highest joint of every drawn pose, in display units above the floor.
+    fn heights(&self) -> (f64, f64) {
+        let fps = self.scene.tracks[0].fps;
+        let mut range = (0.0, BODY_HEIGHT);
+        for (r, track) in self.scene.tracks.iter().enumerate() {
+            for &f in self
+                .frames
+                .iter()
+                .filter(|&&f| (f as f64 / fps) < track.seconds())
+            {
+                for (_, y) in self
+                    .scene
+                    .side_view(r, track.frame_at(f as f64 / fps), true)
+                {
+                    range = (f64::min(range.0, y), f64::max(range.1, y));
+                }
+            }
+        }
+        range
+    }
 }
 
 impl Picture for Strip {
@@ -109,7 +130,12 @@ impl Picture for Strip {
             ))?;
         }
         // The figure fills most of the row; the same scale for every row keeps sizes comparable.
-        let scale = 0.8 * row as f64 / BODY_HEIGHT;
+        // A pose that rises or sinks beyond the row shrinks every row, so that each figure stays
+        // inside its own.
+        let (low, high) = self.heights();
+        let scale = (0.8 * row as f64 / BODY_HEIGHT)
+            .min(0.88 * row as f64 / high.max(1e-9))
+            .min(0.09 * row as f64 / (-low).max(1e-9));
         let line = (self.row / 75).max(1);
         for (r, track) in self.scene.tracks.iter().enumerate() {
             let top = HEADER as i32 + r as i32 * row;

@@ -1,0 +1,214 @@
+//! Foot plant: while a foot stands on the floor, the root travels so that the foot stays put.
+//!
+//! A BVH model predicts the root's step and the legs' angles as separate features, and nothing
+//! ties them together. A stride a little shorter than the step slides the standing foot over the
+//! floor, which a viewer notices at once. Engines take root motion from the feet for this reason;
+//! the predictor does the same before a pose is fed back, so the model walks on from the
+//! corrected root and learns nothing new.
+
+use glam::{DQuat, DVec3};
+use ndarray::{ArrayView1, ArrayView2};
+
+use crate::features::RootMotion;
+use crate::fk::{local_rotation, local_translation, pose};
+use crate::skeleton::Skeleton;
+
+/// A foot this close to the floor, in cm of a figure 1.7 m tall, stands on it.
+pub const CONTACT_CM: f64 = 5.0;
+
+/// One sequence's foot plant: where the standing foot is, and the scratch space to find it.
+#[derive(Clone, Debug)]
+pub struct FootPlant {
+    feet: Vec<usize>,
+    /// The travelling joint's x and z position columns.
+    columns: [usize; 2],
+    /// Below this height a foot stands on the floor.
+    contact: f64,
+    /// The standing foot and where it stands.
+    planted: Option<(usize, DVec3)>,
+    world: Vec<(DVec3, DQuat)>,
+}
+
+impl FootPlant {
+    /// A foot plant for rollouts after `seed` (full frames), or `None` when the model's root does
+    /// not travel by steps, the skeleton has no feet, or the seed never lifts one.
+    pub fn new(skeleton: &Skeleton, root: RootMotion, seed: ArrayView2<f64>) -> Option<Self> {
+        if root != RootMotion::Steps || seed.nrows() == 0 {
+            return None;
+        }
+        let feet = skeleton.feet();
+        // The travelling joint: the first whose horizontal position moves during the seed.
+        let columns = (0..skeleton.len()).find_map(|j| match skeleton.position_columns(j) {
+            [Some(x), _, Some(z)] => {
+                let moves = |c: usize| seed.column(c).iter().any(|v| *v != seed[[0, c]]);
+                (moves(x) || moves(z)).then_some([x, z])
+            }
+            _ => None,
+        })?;
+        if feet.is_empty() {
+            return None;
+        }
+        let (mut lowest, mut tall) = (Vec::new(), 0.0f64);
+        for frame in seed.outer_iter() {
+            let p = pose(skeleton, frame);
+            let (lo, hi) = p
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| {
+                    (a.min(q.0.y), b.max(q.0.y))
+                });
+            tall = tall.max(hi - lo);
+            lowest.extend(feet.iter().map(|&f| p[f].0.y));
+        }
+        lowest.sort_by(f64::total_cmp);
+        // The seed's floor: its feet's lowest heights, past the odd outlier.
+        let floor = lowest[(lowest.len() - 1) / 50];
+        if tall <= 0.0 {
+            return None;
+        }
+        Some(FootPlant {
+            feet,
+            columns,
+            contact: floor + CONTACT_CM * tall / 170.0,
+            planted: None,
+            world: vec![(DVec3::ZERO, DQuat::IDENTITY); skeleton.len()],
+        })
+    }
+
+    /// Moves the root of `frame` (a full frame, root decoded) so that a foot that stood on the
+    /// floor in the frame before stands where it stood. Returns the x and z moved. Allocates
+    /// nothing.
+    pub fn apply(&mut self, skeleton: &Skeleton, frame: &mut [f64]) -> [f64; 2] {
+        self.forward(skeleton, frame);
+        // The foot that stood keeps standing until it lifts; then the lowest one on the floor.
+        let on_floor = |f: usize| self.world[f].0.y < self.contact;
+        let kept = self.planted.map(|(f, _)| f).filter(|&f| on_floor(f));
+        let standing = kept
+            .or_else(|| {
+                self.feet
+                    .iter()
+                    .copied()
+                    .filter(|&f| on_floor(f))
+                    .min_by(|&a, &b| self.world[a].0.y.total_cmp(&self.world[b].0.y))
+            })
+            .map(|f| (f, self.world[f].0));
+        let Some((foot, at)) = standing else {
+            self.planted = None;
+            return [0.0; 2];
+        };
+        match self.planted {
+            Some((f, stood)) if f == foot => {
+                // The whole body moves with the root's translation channels (the joints above
+                // the travelling one are static in every skeleton this applies to).
+                let shift = [at.x - stood.x, at.z - stood.z];
+                frame[self.columns[0]] -= shift[0];
+                frame[self.columns[1]] -= shift[1];
+                shift
+            }
+            _ => {
+                self.planted = Some((foot, at));
+                [0.0; 2]
+            }
+        }
+    }
+
+    /// The travelling joint's x and z position columns.
+    pub fn columns(&self) -> [usize; 2] {
+        self.columns
+    }
+
+    /// World positions of `frame` into the scratch space (fk::pose, without allocating).
+    fn forward(&mut self, skeleton: &Skeleton, frame: &[f64]) {
+        let view = ArrayView1::from(frame);
+        for (j, joint) in skeleton.joints().iter().enumerate() {
+            let t = local_translation(skeleton, j, view);
+            let l = local_rotation(skeleton, j, view);
+            self.world[j] = match joint.parent {
+                None => (t, l),
+                Some(p) => {
+                    let (pp, pr) = self.world[p];
+                    (pp + pr * t, pr * l)
+                }
+            };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::bvh::load_bvh;
+
+    fn walk() -> crate::Motion {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/fixtures/cmu-walk/35_33.bvh"
+        );
+        load_bvh(path).unwrap().resample(30.0).unwrap()
+    }
+
+    /// The recorded walk barely moves: its standing feet already stay put.
+    #[test]
+    fn a_recorded_walk_needs_little_correction() {
+        let m = walk();
+        let mut plant = FootPlant::new(&m.skeleton, RootMotion::Steps, m.frames.view()).unwrap();
+        let (mut moved, mut travel) = (0.0, 0.0);
+        let root = plant.columns();
+        for t in 1..m.num_frames() {
+            let mut frame = m.frames.row(t).to_vec();
+            let [dx, dz] = plant.apply(&m.skeleton, &mut frame);
+            moved += dx.hypot(dz);
+            let step = |c: usize| m.frames[[t, c]] - m.frames[[t - 1, c]];
+            travel += step(root[0]).hypot(step(root[1]));
+        }
+        assert!(moved < 0.25 * travel, "moved {moved} of {travel}");
+    }
+
+    /// A walk whose root races ahead at twice its pace: the plant takes back the extra travel
+    /// while a foot stands.
+    #[test]
+    fn a_sliding_foot_is_held_in_place() {
+        let m = walk();
+        let mut plant = FootPlant::new(&m.skeleton, RootMotion::Steps, m.frames.view()).unwrap();
+        let [x, z] = plant.columns();
+        let mut fast = m.frames.clone();
+        for t in 0..m.num_frames() {
+            fast[[t, x]] = 2.0 * m.frames[[t, x]] - m.frames[[0, x]];
+            fast[[t, z]] = 2.0 * m.frames[[t, z]] - m.frames[[0, z]];
+        }
+        let (mut slide_before, mut slide_after) = (0.0, 0.0);
+        let mut corrected: Vec<Vec<f64>> = vec![fast.row(0).to_vec()];
+        let mut offset = [0.0; 2];
+        for t in 1..m.num_frames() {
+            let mut frame = fast.row(t).to_vec();
+            frame[x] -= offset[0];
+            frame[z] -= offset[1];
+            let [dx, dz] = plant.apply(&m.skeleton, &mut frame);
+            offset = [offset[0] + dx, offset[1] + dz];
+            corrected.push(frame);
+        }
+        // The standing foot's slide, before and after.
+        let feet = m.skeleton.feet();
+        let contact = plant.contact;
+        for t in 1..m.num_frames() {
+            for &f in &feet {
+                let at = |frames: &dyn Fn(usize) -> Vec<f64>, t: usize| {
+                    pose(&m.skeleton, ArrayView1::from(&frames(t)))[f].0
+                };
+                let before = |t: usize| fast.row(t).to_vec();
+                let after = |t: usize| corrected[t].clone();
+                let (a0, a1) = (at(&before, t - 1), at(&before, t));
+                if a0.y < contact && a1.y < contact {
+                    slide_before += (a1 - a0).with_y(0.0).length();
+                }
+                let (b0, b1) = (at(&after, t - 1), at(&after, t));
+                if b0.y < contact && b1.y < contact {
+                    slide_after += (b1 - b0).with_y(0.0).length();
+                }
+            }
+        }
+        assert!(
+            slide_after < 0.5 * slide_before,
+            "{slide_after} against {slide_before}"
+        );
+    }
+}
