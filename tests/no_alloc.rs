@@ -9,7 +9,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use burn::prelude::Device;
-use daelstm_core::features::{Normalizer, Scaling};
+use daelstm_core::features::{Normalizer, RootMotion, Scaling};
 use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::DaeLstmConfig;
@@ -44,13 +44,16 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn steps_allocate_nothing_once_primed() {
     let walk = load_bvh(common::fixture("cmu/131_01.bvh")).unwrap();
-    let normalizer = Normalizer::fit(Scaling::MinMax, &[walk.frames.view()]).unwrap();
+    // As `daelstm train` prepares BVH takes: horizontal positions as steps, so that every step
+    // also runs the foot plant's forward kinematics.
+    let encoded = RootMotion::Steps.encode(&walk.skeleton, walk.frames.view());
+    let normalizer = Normalizer::fit(Scaling::MinMax, &[encoded.view()]).unwrap();
     let dim = normalizer.feature_dim();
     let config = DaeLstmConfig::new(
         Lstm3Config::new(dim).with_hidden(256),
         DaeConfig::new(dim).with_hidden(512),
     );
-    let run = RunState::in_code(
+    let mut run = RunState::in_code(
         "dae-lstm",
         serde_json::to_value(&config).unwrap(),
         (*walk.skeleton).clone(),
@@ -58,6 +61,7 @@ fn steps_allocate_nothing_once_primed() {
         normalizer,
         "tests/fixtures/cmu/131_01.bvh",
     );
+    run.root = RootMotion::Steps;
     let model = Model::new(run, &SequenceModel::DaeLstm(config.init(&Device::flex())));
     let seed = walk.frames.slice(ndarray::s![0..50, ..]);
     let pool = rayon::ThreadPoolBuilder::new()

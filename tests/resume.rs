@@ -145,7 +145,13 @@ fn killed_mid_epoch_resumes_to_the_uninterrupted_checkpoint() {
     names.sort();
     assert_eq!(
         names,
-        ["log.jsonl", "model-6.bpk", "optimizer-6.bpk", "run.json"]
+        [
+            "log.jsonl",
+            "model-6.bpk",
+            "optimizer-6.bpk",
+            "range.json",
+            "run.json"
+        ]
     );
 }
 

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use daelstm_core::backend::Backend;
 use daelstm_core::dataset::DataSpec;
@@ -403,18 +403,16 @@ pub fn run(args: TrainArgs) -> Result<()> {
             state.epoch
         );
     }
-    if labelled.is_none() {
-        // Every run keeps the bounds of its training motion for the long-term checks.
-        let frames = data.train_frames()?;
-        let views: Vec<_> = frames.iter().map(|f| f.view()).collect();
-        let range = MotionRange::fit(&data.skeleton, &views, data.fps)?;
-        std::fs::create_dir_all(&args.out)
-            .with_context(|| format!("creating {}", args.out.display()))?;
-        daelstm_core::io::write_atomically(
-            &args.out.join(RANGE_FILE),
-            serde_json::to_string(&range)?.as_bytes(),
-        )?;
-    }
+    // Every run keeps the bounds of its training motion for the long-term checks; written once
+    // training has run, so that a refused command leaves no folder behind.
+    let range = match &labelled {
+        Some(_) => None,
+        None => {
+            let frames = data.train_frames()?;
+            let views: Vec<_> = frames.iter().map(|f| f.view()).collect();
+            Some(MotionRange::fit(&data.skeleton, &views, data.fps)?)
+        }
+    };
     let job = TrainJob {
         run: &run,
         data: &data,
@@ -513,8 +511,14 @@ pub fn run(args: TrainArgs) -> Result<()> {
             train_sequence(&job, id, config.init(&device), predict, bars)?;
         }
     }
+    if let Some(range) = range {
+        daelstm_core::io::write_atomically(
+            &args.out.join(RANGE_FILE),
+            serde_json::to_string(&range)?.as_bytes(),
+        )?;
+    }
     println!(
-        "run saved in {} (run.json, model-*.bpk, log.jsonl)",
+        "run saved in {} (run.json, model-*.bpk, log.jsonl, {RANGE_FILE})",
         args.out.display()
     );
     Ok(())

@@ -39,20 +39,25 @@ pub fn local_translation(skeleton: &Skeleton, j: usize, frame: ArrayView1<f64>) 
 
 /// World position and rotation of every joint for one frame.
 pub fn pose(skeleton: &Skeleton, frame: ArrayView1<f64>) -> Vec<(DVec3, DQuat)> {
-    let mut world: Vec<(DVec3, DQuat)> = Vec::with_capacity(skeleton.len());
+    let mut world = vec![(DVec3::ZERO, DQuat::IDENTITY); skeleton.len()];
+    pose_into(skeleton, frame, &mut world);
+    world
+}
+
+/// [`pose`] into `world` (one entry per joint), without allocating.
+pub fn pose_into(skeleton: &Skeleton, frame: ArrayView1<f64>, world: &mut [(DVec3, DQuat)]) {
     for (j, joint) in skeleton.joints().iter().enumerate() {
         let t = local_translation(skeleton, j, frame);
         let l = local_rotation(skeleton, j, frame);
         // Parents precede children (Skeleton::new checks it), so world[p] is already known.
-        world.push(match joint.parent {
+        world[j] = match joint.parent {
             None => (t, l),
             Some(p) => {
                 let (pp, pr) = world[p];
                 (pp + pr * t, pr * l)
             }
-        });
+        };
     }
-    world
 }
 
 /// Joint positions of every frame, `[frames, joints, 3]`, in the skeleton's unit.

@@ -61,7 +61,7 @@ pub struct MotionRange {
     root: usize,
     /// The root's rest-pose direction to the head, in its own axes.
     rest_up: DVec3,
-    /// The vertical: the training frames' mean root-to-head direction.
+    /// The vertical: the world axis nearest the training frames' mean root-to-head direction.
     up: DVec3,
     height: (f64, f64),
     tilt_deg: f64,
