@@ -25,6 +25,11 @@ const WIDEN: f64 = 0.1;
 /// knee never twists in the data, so its twist range is a point; a model that twists it by two
 /// degrees, which nobody can see, would otherwise fail every frame.
 const MIN_PAD: f64 = 0.087;
+/// A joint is checked when what it turns reaches this share of the figure's height. In CMU's
+/// skeleton that leaves out the toes, fingers, thumbs and the head, which barely show in a
+/// figure, and whose angles differ from subject to subject: subject 39's thumbs and finger bases
+/// lie outside the other subjects' range in a third of its frames.
+const VISIBLE: f64 = 0.08;
 /// At most this many training frames are kept for the angle ranges (evenly spaced).
 const MAX_FRAMES: usize = 50_000;
 
@@ -158,8 +163,10 @@ impl MotionRange {
         let total: usize = clips.iter().map(|c| c.nrows()).sum();
         let stride = total.div_ceil(MAX_FRAMES).max(1);
         let kept = || frames().step_by(stride);
+        let rest_height = rest_extent(skeleton);
         let joints = (root + 1..skeleton.len())
             .filter(|&j| !matches!(skeleton.rotation(j), JointRotation::None))
+            .filter(|&j| subtree_reach(skeleton, j) >= VISIBLE * rest_height)
             .map(|joint| {
                 let q = |f| local_rotation(skeleton, joint, f);
                 let first = kept().next().map_or(DQuat::IDENTITY, q);
@@ -342,6 +349,35 @@ impl MotionRange {
     pub fn tilt_limit_deg(&self) -> f64 {
         self.tilt_deg
     }
+}
+
+/// How far the joints below `j`, end sites included, lie from it in the rest pose.
+fn subtree_reach(skeleton: &Skeleton, j: usize) -> f64 {
+    let base = rest_position(skeleton, j);
+    let joints = skeleton.joints();
+    let mut below = vec![false; joints.len()];
+    below[j] = true;
+    let mut reach = joints[j].end_site.map_or(0.0, |e| e.length());
+    for k in j + 1..joints.len() {
+        if let Some(p) = joints[k].parent
+            && below[p]
+        {
+            below[k] = true;
+            let at = rest_position(skeleton, k);
+            let end = joints[k].end_site.map_or(at, |e| at + e);
+            reach = reach.max((at - base).length()).max((end - base).length());
+        }
+    }
+    reach
+}
+
+/// The rest pose's height along y: highest joint minus lowest.
+fn rest_extent(skeleton: &Skeleton) -> f64 {
+    let ys = (0..skeleton.len()).map(|j| rest_position(skeleton, j).y);
+    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+        (a.min(y), b.max(y))
+    });
+    hi - lo
 }
 
 fn rest_position(skeleton: &Skeleton, j: usize) -> DVec3 {
