@@ -4,8 +4,8 @@
 //! ties them together. A stride a little shorter than the step slides the standing foot over the
 //! floor, which a viewer notices at once. Engines take root motion from the feet for this reason;
 //! the predictor does the same before a pose is fed back, so the model walks on from the
-//! corrected root and learns nothing new. Heights are along y, as in BVH files, the only data
-//! whose root travels by steps.
+//! corrected root; it needs no retraining. It costs one forward-kinematics pass per step and
+//! sequence. Heights are along y, as in BVH files, the only data whose root travels by steps.
 
 use glam::{DQuat, DVec3};
 use ndarray::{ArrayView1, ArrayView2};
