@@ -72,9 +72,6 @@ pub struct DemoArgs {
     /// interrupted training resumes), and predict with it instead of the shipped one.
     #[arg(long)]
     train: bool,
-    /// With --train: the CMU walks, as `scripts/fetch-data.sh` unpacks them.
-    #[arg(long, default_value = "data/locomotion/cmu")]
-    data: PathBuf,
     /// Predict with this run folder (a walk model of CMU's skeleton) instead of the shipped one.
     #[arg(long, conflicts_with = "train")]
     model: Option<PathBuf>,
@@ -100,16 +97,21 @@ pub fn run(args: DemoArgs) -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let (model, model_name, range) = if args.train {
-        if !args.data.is_dir() {
+        // Where scripts/fetch-data.sh unpacks the archives, as the tests find them.
+        let data = std::env::var_os("DAELSTM_DATA")
+            .map_or_else(|| PathBuf::from("data"), PathBuf::from)
+            .join("locomotion/cmu");
+        if !data.is_dir() {
             bail!(
                 "--train needs CMU's walks in {}: run scripts/fetch-data.sh (it unpacks \
-                 ../shared/data/locomotion-bvh.tar.gz), or point --data at them",
-                args.data.display()
+                 ../shared/data/locomotion-bvh.tar.gz), or set DAELSTM_DATA to the folder it \
+                 unpacked into",
+                data.display()
             );
         }
         let run = args.out.join("model");
         let mut argv = vec!["train".to_string(), "--data".into()];
-        argv.push(format!("bvh:{}", args.data.display()));
+        argv.push(format!("bvh:{}", data.display()));
         argv.extend(["--out".to_string(), run.display().to_string()]);
         argv.extend(RECIPE.iter().map(|s| s.to_string()));
         if run.join("run.json").exists() {
