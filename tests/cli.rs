@@ -261,6 +261,50 @@ fn score_measures_12_seconds_with_a_trained_classifier() {
         p(truth),
         p(frozen)
     );
+
+    // The long-term table: a frozen pose keeps every joint in range and stays upright, but has
+    // no energy and no dependency graph.
+    let json = tmp.join("targets.json");
+    let o = daelstm(&[
+        "score",
+        "--data",
+        &data,
+        "--actions",
+        "walking,eating",
+        "--long",
+        "--classifier",
+        arg(&classifier),
+        "--json",
+        arg(&json),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("### The long-term targets"), "{text}");
+    assert!(text.contains("Plausible frames per second"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let verdict = |action: &str, target: &str| -> bool {
+        report["targets"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["action"] == action && v["target"].as_str().unwrap().starts_with(target))
+            .unwrap_or_else(|| panic!("no {action} {target} verdict in {text}"))["pass"]
+            .as_bool()
+            .unwrap()
+    };
+    assert!(!verdict("walking", "energy ratio"), "{text}");
+    assert!(!verdict("eating", "dependency F1"), "{text}");
+    assert!(verdict("walking", ">= 99% plausible"), "{text}");
+    let checks = report["groups"][0]["long"][0]["checks"].as_array().unwrap();
+    assert_eq!(checks.len(), 12);
+    // The truth of S5's walking has frames outside the training subjects' range, which is
+    // why the bar is the ground truth's row and not 100%.
+    assert!(
+        checks
+            .iter()
+            .all(|c| (0.5..=1.0).contains(&c["truth_plausible"].as_f64().unwrap()))
+    );
 }
 
 /// The main job on a fresh clone: the shipped walk model predicts 12 s from the CMU walk its
@@ -937,9 +981,28 @@ fn predict_continues_a_cmu_bvh_seed() {
         .iter()
         .fold(0.0f64, |m, d| m.max(d.abs()));
     assert!(worst < 1e-4, "{worst}");
+    // Nothing follows the file's last frames: no ground truth is written, seed or not.
+    let o = predict(
+        &[&out],
+        arg(&seed),
+        &tmp.join("end.bvh"),
+        "--frames 30 --include-seed --with-ground-truth",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("no ground truth written"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(!tmp.join("end.truth.bvh").exists());
     // A Bandai seed does not fit a CMU model.
     let bandai = common::fixture("bandai/dataset-1_walk_normal_002.bvh");
     let o = predict(&[&out], arg(&bandai), &tmp.join("x.bvh"), "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("another skeleton"), "{}", stderr(&o));
+    // Nor does a folder of Bandai files: score names the skeleton, not the horizon.
+    let bandai = format!("bvh:{}", common::fixture("bandai").display());
+    let o = daelstm(&["score", "--data", &bandai, "--model", arg(&out)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("another skeleton"), "{}", stderr(&o));
 }
@@ -1075,4 +1138,37 @@ fn training_curricula_are_chosen_and_recorded() {
         "{}",
         stderr(&o)
     );
+}
+
+/// A folder of one BVH file has no file to spare for validation: its last tenth validates, and
+/// every model trains on it with a finite validation loss (issue 30: it panicked, or logged NaN).
+#[test]
+fn a_folder_of_one_bvh_file_trains() {
+    let tmp = scratch("one-file");
+    let folder = tmp.join("walks");
+    std::fs::create_dir_all(&folder).unwrap();
+    std::fs::copy(common::fixture("cmu/131_01.bvh"), folder.join("131_01.bvh")).unwrap();
+    let data = format!("bvh:{}", folder.display());
+    for model in ["dae", "lstm3lr", "dae-lstm"] {
+        let out = tmp.join(model);
+        let o = train(
+            model,
+            &data,
+            &out,
+            "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --dae-hidden 16 \
+             --finetune-epochs 1 --window 30",
+        );
+        assert!(o.status.success(), "{model}: {}", stderr(&o));
+        assert!(
+            stdout(&o).contains("1 training and 1 validation clips"),
+            "{}",
+            stdout(&o)
+        );
+        let log = std::fs::read_to_string(out.join("log.jsonl")).unwrap();
+        let last: serde_json::Value = serde_json::from_str(log.lines().last().unwrap()).unwrap();
+        assert!(
+            last["valid_loss"].as_f64().is_some_and(f64::is_finite),
+            "{model}: {log}"
+        );
+    }
 }

@@ -25,7 +25,7 @@ enum Command {
     /// Inspect and convert motion files and datasets.
     #[command(subcommand)]
     Data(data::DataCommand),
-    /// Score trained models and baselines on the Human3.6M benchmark.
+    /// Score trained models and baselines on test windows of Human3.6M, CMU or a BVH folder.
     Score(score::ScoreArgs),
     /// Train a model into a run folder (resumes an interrupted run in the same folder).
     Train(Box<train::TrainArgs>),

@@ -135,17 +135,22 @@ pub fn run(args: PredictArgs) -> Result<()> {
                 args.frames
             );
         }
-        if args.include_seed {
-            truth = seed.concat(&truth)?;
+        if truth.num_frames() == 0 {
+            // The seed alone is no ground truth, with --include-seed or without.
+            println!("no ground truth written: the seed ends the clip");
+        } else {
+            if args.include_seed {
+                truth = seed.concat(&truth)?;
+            }
+            let out = output_path(&args.out, &args.model[0], false, Some("truth"));
+            write_motion(&truth, &out)?;
+            println!(
+                "ground truth: wrote {} ({} frames)",
+                out.display(),
+                truth.num_frames()
+            );
+            drawn_truth = Some(truth);
         }
-        let out = output_path(&args.out, &args.model[0], false, Some("truth"));
-        write_motion(&truth, &out)?;
-        println!(
-            "ground truth: wrote {} ({} frames)",
-            out.display(),
-            truth.num_frames()
-        );
-        drawn_truth = Some(truth);
     }
     if let Some(dir) = &args.plots {
         let seed_name = Path::new(&args.seed)

@@ -21,7 +21,9 @@ use daelstm_metrics::classifier::{ActionClassifier, label_of};
 use daelstm_metrics::euler::REPORT_FRAMES;
 use daelstm_metrics::evaluation::{Evaluation, Metric, TestCase, WindowGroup};
 use daelstm_metrics::h36m::Protocol;
+use daelstm_metrics::plausibility::MotionRange;
 use daelstm_metrics::report::{ClassifierInfo, GroupReport, ModelInfo, ScoreReport};
+use daelstm_metrics::targets;
 use ndarray::{ArrayView2, s};
 
 #[derive(Args)]
@@ -49,14 +51,19 @@ pub struct ScoreArgs {
     #[arg(long, default_value_t = 8)]
     windows: usize,
     /// What to measure, comma-separated: euler, joints (the Euler error joint by joint), mpjpe,
-    /// f1, classifier, npss, energy.
+    /// f1, classifier, npss, energy, plausible (joint angles, upright root and foot skating
+    /// against the training data's range).
     #[arg(long, value_delimiter = ',', default_values_t = [Metric::Euler, Metric::Mpjpe])]
     metrics: Vec<Metric>,
+    /// The long-term table: 12 s windows (unless --horizon says otherwise), every long-horizon
+    /// metric, and each target of the long-term issue marked pass or FAIL. Needs --classifier.
+    #[arg(long)]
+    long: bool,
     /// How far to predict for the long-horizon measures: `12s`, `4000ms` or frames (`300`).
     /// Beyond the protocol's 4 s (and for f1, classifier, npss, energy), long windows of 50 seed
     /// frames plus this many are drawn as the protocol draws its own.
-    #[arg(long, default_value = "4s")]
-    horizon: String,
+    #[arg(long)]
+    horizon: Option<String>,
     /// The action classifier (`daelstm train --model classifier`) for `--metrics classifier`.
     #[arg(long)]
     classifier: Option<PathBuf>,
@@ -81,6 +88,17 @@ enum Baseline {
     /// Models only.
     None,
 }
+
+/// What `--long` measures: every long-horizon metric, and the protocol's Euler error for the
+/// short-term target.
+const LONG_METRICS: [Metric; 6] = [
+    Metric::Euler,
+    Metric::F1,
+    Metric::Classifier,
+    Metric::Npss,
+    Metric::Energy,
+    Metric::Plausible,
+];
 
 /// Frames of `horizon` (`12s`, `4000ms`, `300`) at `fps`.
 fn horizon_frames(horizon: &str, fps: f64) -> Result<usize> {
@@ -108,18 +126,21 @@ struct TestSet {
     windows: String,
     files_used: usize,
     files_missing: Vec<String>,
+    /// The training data's bounds, for `--metrics plausible`.
+    range: Option<MotionRange>,
 }
 
 fn h36m_set(
     spec: &DataSpec,
     args: &ScoreArgs,
+    metrics: &[Metric],
     long: Option<usize>,
-    need_protocol: bool,
 ) -> Result<TestSet> {
     let count = match args.windows {
+        0 => bail!("--windows 0: score at least one window per action"),
         8 => WindowCount::Eight,
         256 => WindowCount::TwoFiftySix,
-        n => bail!("--windows {n}: the Human3.6M protocols have 8 or 256 windows"),
+        n => WindowCount::Drawn(n),
     };
     let protocol = Protocol::new(spec.index()?, count)?;
     let actions = if args.actions.is_empty() {
@@ -156,7 +177,7 @@ fn h36m_set(
             format!(" (on {subject}: S5 lacks it)")
         };
         groups.push((
-            need_protocol.then(|| group(TARGET_FRAMES)).transpose()?,
+            Some(group(TARGET_FRAMES)?),
             long.map(group).transpose()?,
             note,
         ));
@@ -177,6 +198,10 @@ fn h36m_set(
         ),
         files_used: protocol.index.clips.len(),
         files_missing: protocol.index.missing.clone(),
+        range: metrics
+            .contains(&Metric::Plausible)
+            .then(|| protocol.motion_range())
+            .transpose()?,
     })
 }
 
@@ -184,35 +209,70 @@ fn h36m_set(
 fn file_set(
     spec: &DataSpec,
     args: &ScoreArgs,
+    metrics: &[Metric],
+    model_skeleton: &Skeleton,
     fps: f64,
     split_seed: u32,
     target: usize,
 ) -> Result<TestSet> {
     let index: DatasetIndex = spec.index()?;
+    let plausible = metrics.contains(&Metric::Plausible);
     let mut motions: Vec<(String, String, Motion)> = Vec::new();
+    let mut train: Vec<Motion> = Vec::new();
     for clip in &index.clips {
-        if spec.kind == DatasetKind::CmuExpmap && clip.subject != "test" {
+        let cmu_train = spec.kind == DatasetKind::CmuExpmap && clip.subject != "test";
+        if cmu_train && !plausible {
             continue;
         }
         let m = index.load(clip)?.resample(fps)?;
+        if cmu_train {
+            train.push(m);
+            continue;
+        }
         let label = label_of(spec.kind, clip).unwrap_or_else(|| "all".into());
         motions.push((label, clip.path.display().to_string(), m));
     }
     let Some((_, _, first)) = motions.first() else {
         bail!("{}: no test clips", spec.dir.display());
     };
+    // The models' skeleton; training kept the files of its first file's, so that the
+    // validation files are the same ones.
+    if !first.skeleton.same_layout(model_skeleton) {
+        bail!(
+            "{}: its first file {} has another skeleton than the models' ({} joints, {} channels \
+             against {} and {}): score a model on the data it was trained on",
+            spec.dir.display(),
+            motions[0].1,
+            first.skeleton.len(),
+            first.skeleton.num_channels(),
+            model_skeleton.len(),
+            model_skeleton.num_channels()
+        );
+    }
     let skeleton = first.skeleton.clone();
-    // The same files as training kept, so that validation files are the same ones.
     motions.retain(|(_, _, m)| m.skeleton.same_layout(&skeleton));
     if spec.kind == DatasetKind::Bvh {
         let valid = bvh_validation(motions.len(), split_seed);
-        motions = motions
+        let (test, rest): (Vec<_>, Vec<_>) = motions
             .into_iter()
             .enumerate()
-            .filter(|(i, _)| valid.contains(i))
-            .map(|(_, m)| m)
-            .collect();
+            .partition(|(i, _)| valid.contains(i));
+        motions = test.into_iter().map(|(_, m)| m).collect();
+        if plausible {
+            train = rest.into_iter().map(|(_, (_, _, m))| m).collect();
+        }
     }
+    let range = if plausible {
+        let views: Vec<_> = train.iter().map(|m| m.frames.view()).collect();
+        Some(MotionRange::fit(&skeleton, &views, fps).with_context(|| {
+            format!(
+                "--metrics plausible: the training files of {}",
+                spec.dir.display()
+            )
+        })?)
+    } else {
+        None
+    };
     let span = SEED_FRAMES + target;
     let (long_enough, short): (Vec<_>, Vec<_>) = motions
         .into_iter()
@@ -263,7 +323,7 @@ fn file_set(
     }
     // One number per horizon for the whole set, as the paper's Table 3 gives: every window of
     // every action. (Not for the classifier, whose groups are the classes it must name.)
-    if labels.len() > 1 && !args.metrics.contains(&Metric::Classifier) {
+    if labels.len() > 1 && !metrics.contains(&Metric::Classifier) {
         let cases: Vec<_> = groups
             .iter()
             .flat_map(|(_, g, _)| g.iter().flat_map(|g| g.cases.clone()))
@@ -305,6 +365,7 @@ fn file_set(
         ),
         files_used: long_enough.len(),
         files_missing: short.into_iter().map(|(_, p, _)| p).collect(),
+        range,
     })
 }
 
@@ -341,11 +402,26 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             models.push((name, model));
         }
     }
-    let long_metrics = args
-        .metrics
+    let metrics: Vec<Metric> = if args.long {
+        LONG_METRICS.to_vec()
+    } else {
+        args.metrics.clone()
+    };
+    let horizon = args
+        .horizon
+        .clone()
+        .unwrap_or_else(|| if args.long { "12s" } else { "4s" }.into());
+    let long_metrics = metrics
         .iter()
         .any(|m| !matches!(m, Metric::Euler | Metric::Joints | Metric::Mpjpe));
-    let classifier = match (&args.classifier, args.metrics.contains(&Metric::Classifier)) {
+    if args.long && args.classifier.is_none() {
+        bail!(
+            "--long judges the seed's action: give --classifier RUN, trained with `daelstm train \
+             --model classifier --data {}`",
+            args.data
+        );
+    }
+    let classifier = match (&args.classifier, metrics.contains(&Metric::Classifier)) {
         (Some(p), _) => Some(ActionClassifier::load(p)?),
         (None, true) => bail!(
             "--metrics classifier needs --classifier RUN: train one with `daelstm train --model \
@@ -364,9 +440,9 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                 );
             }
         }
-        let h = horizon_frames(&args.horizon, 25.0)?;
+        let h = horizon_frames(&horizon, 25.0)?;
         let long = (h > TARGET_FRAMES || long_metrics).then_some(h);
-        h36m_set(&spec, &args, long, true)?
+        h36m_set(&spec, &args, &metrics, long)?
     } else {
         let Some((_, first)) = models.first() else {
             bail!(
@@ -378,16 +454,14 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         if let Some((name, _)) = models.iter().find(|(_, m)| m.fps() != fps) {
             bail!("{name}: trained at another frame rate than {fps} fps; score it on its own");
         }
-        let set = file_set(&spec, &args, fps, seed, horizon_frames(&args.horizon, fps)?)?;
-        for (name, m) in &models {
-            if !m.skeleton().same_layout(&set.skeleton) {
-                bail!(
-                    "{name}: trained on another skeleton than the files of {}",
-                    args.data
-                );
-            }
+        if let Some((name, _)) = models
+            .iter()
+            .find(|(_, m)| !m.skeleton().same_layout(first.skeleton()))
+        {
+            bail!("{name}: trained on another skeleton than the other models; score it on its own");
         }
-        set
+        let target = horizon_frames(&horizon, fps)?;
+        file_set(&spec, &args, &metrics, first.skeleton(), fps, seed, target)?
     };
     if let Some(c) = &classifier
         && c.fps() != set.fps
@@ -399,8 +473,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         );
     }
     let protocol_ms: Vec<u32> = REPORT_FRAMES.iter().map(|&(_, ms)| ms).collect();
-    let short_metrics: Vec<Metric> = args
-        .metrics
+    let short_metrics: Vec<Metric> = metrics
         .iter()
         .copied()
         .filter(|m| matches!(m, Metric::Euler | Metric::Joints | Metric::Mpjpe))
@@ -427,11 +500,13 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         metrics: &short_metrics,
         horizons_ms: protocol_ms,
         classifier: None,
+        range: None,
     };
     let long = Evaluation {
-        metrics: &args.metrics,
+        metrics: &metrics,
         horizons_ms: long_ms,
         classifier: classifier.as_ref(),
+        range: set.range.as_ref(),
         skeleton: set.skeleton.clone(),
         fps: set.fps,
     };
@@ -498,7 +573,16 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             chance: 1.0 / c.classes().len() as f64,
             windows: c.accuracy.as_ref().map_or(0, |a| a.windows),
         }),
+        targets: Vec::new(),
         groups,
+    };
+    let report = ScoreReport {
+        targets: if args.long {
+            targets::judge(&report.groups)
+        } else {
+            Vec::new()
+        },
+        ..report
     };
     print!("{}", report.to_markdown());
     if let Some(path) = args.json {

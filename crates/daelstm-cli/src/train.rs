@@ -497,6 +497,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             for (class, windows, accuracy) in &a.per_class {
                 println!("  {class}: {accuracy:.3} on {windows} windows");
             }
+            println!("\n{}", a.confusion_markdown(&labelled.classes));
         }
         ModelKind::Erd => {
             let config = ErdConfig::new(features)

@@ -38,13 +38,14 @@ pub const KIND: &str = "classifier";
 pub const WINDOW_SECONDS: f64 = 2.0;
 
 /// LSTM units unless `--hidden` says otherwise.
-pub const HIDDEN: usize = 128;
+pub const HIDDEN: usize = 256;
 
 /// How a classifier is trained: Adam at 1e-3 on balanced batches of 32 windows, 100 batches an
-/// epoch for 10 epochs, dropout 0.3 before the read-out, halved with the rate on plateaus.
+/// epoch for 30 epochs, dropout 0.3 before the read-out, halved with the rate on plateaus.
+/// `docs/experiments/2026-12-17-action-classifier.md` has the recipes that lost.
 pub fn recipe() -> TrainConfig {
     TrainConfig {
-        epochs: 10,
+        epochs: 30,
         batch_size: 32,
         window: 1,
         batches_per_epoch: Some(100),
@@ -80,7 +81,7 @@ pub struct ClassifierConfig {
     /// every run's, is of the skeleton's full frames.)
     pub features_normalizer: Normalizer,
     /// LSTM units.
-    #[config(default = 128)]
+    #[config(default = 256)]
     pub hidden: usize,
 }
 
@@ -95,7 +96,7 @@ impl ClassifierConfig {
     }
 }
 
-/// One LSTM layer over the window, then a linear map from its last hidden state to class scores.
+/// One LSTM layer over the window, then a linear map from its mean output to class scores.
 #[derive(Module, Debug)]
 pub struct ClassifierNet {
     lstm: Lstm,
@@ -112,8 +113,11 @@ impl LayerDropout for ClassifierNet {
 impl ClassifierNet {
     /// Class scores (logits) `[batch, classes]` of windows `[batch, frames, features]`.
     pub fn forward(&self, windows: Tensor<3>) -> Tensor<2> {
-        let (_, state) = self.lstm.forward(windows, None);
-        self.output.forward(self.dropout.forward(state.hidden))
+        // The mean over the window, not the last state: a class shows across the window, and
+        // the mean generalises to unseen actors (held-out accuracy 0.49 to 0.53).
+        let (out, _) = self.lstm.forward(windows, None);
+        self.output
+            .forward(self.dropout.forward(out.mean_dim(1).squeeze_dim(1)))
     }
 }
 
@@ -156,6 +160,79 @@ pub fn motion_features(
     Ok(out)
 }
 
+/// Left and right swapped in [`motion_features`]: the same action seen in a mirror, which
+/// doubles the styles the classifier learns from (an actor who smokes with the left hand).
+struct Mirror {
+    /// The feature column each column takes its value from.
+    source: Vec<usize>,
+    /// Columns whose sign flips: the lateral axis of every position and velocity.
+    flip: Vec<usize>,
+}
+
+impl Mirror {
+    /// `None` when a joint's partner is missing or the body has no left and right.
+    fn of(skeleton: &Skeleton) -> Option<Mirror> {
+        let joints = default_joints(skeleton);
+        let names: Vec<&str> = joints
+            .iter()
+            .map(|&j| skeleton.joints()[j].name.as_str())
+            .collect();
+        let swap = |n: &str| {
+            for (a, b) in [
+                ("Left", "Right"),
+                ("left", "right"),
+                ("Right", "Left"),
+                ("right", "left"),
+            ] {
+                if n.contains(a) {
+                    return n.replacen(a, b, 1);
+                }
+            }
+            n.to_string()
+        };
+        let partner: Vec<usize> = names
+            .iter()
+            .map(|n| names.iter().position(|m| *m == swap(n)))
+            .collect::<Option<_>>()?;
+        // The lateral axis: where a left joint and its partner differ most in the rest pose.
+        let pair = (0..joints.len()).find(|&i| partner[i] != i)?;
+        let rest = |j: usize| {
+            let mut p = glam::DVec3::ZERO;
+            let mut at = Some(j);
+            while let Some(k) = at {
+                p += skeleton.joints()[k].offset;
+                at = skeleton.joints()[k].parent;
+            }
+            p
+        };
+        let d = (rest(joints[pair]) - rest(joints[partner[pair]]))
+            .abs()
+            .to_array();
+        let axis = (0..3).max_by(|&a, &b| d[a].total_cmp(&d[b]))?;
+        let k = joints.len() * 3;
+        let mut source: Vec<usize> = (0..2 * k + 3).collect();
+        let mut flip = Vec::new();
+        for block in [0, k] {
+            for (i, &p) in partner.iter().enumerate() {
+                for a in 0..3 {
+                    source[block + 3 * i + a] = block + 3 * p + a;
+                }
+                flip.push(block + 3 * i + axis);
+            }
+        }
+        flip.push(2 * k + axis);
+        Some(Mirror { source, flip })
+    }
+
+    fn apply(&self, features: &Array2<f64>) -> Array2<f64> {
+        let mut out = features.select(ndarray::Axis(1), &self.source);
+        for &c in &self.flip {
+            out.column_mut(c).mapv_inplace(|v| -v);
+        }
+        out
+    }
+}
+
 /// The class of a clip: its action for Human3.6M and CMU; for BVH files, the content of a
 /// Bandai-Namco name (`dataset-1_{content}_{style}_{take}`), else the folder the file is in.
 pub fn label_of(kind: DatasetKind, clip: &daelstm_core::dataset::Clip) -> Option<String> {
@@ -180,7 +257,7 @@ pub struct LabelledData {
     pub skeleton: Arc<Skeleton>,
     /// Frame rate after resampling.
     pub fps: f64,
-    /// `(class, features)` of the training clips.
+    /// `(class, features)` of the training clips, each after its mirror image.
     pub train: Vec<(usize, Array2<f64>)>,
     /// `(class, features)` of the held-out clips: Human3.6M's test subject S5, CMU's `test` split,
     /// or every fifth file of each BVH class (at least one of a class with two or more).
@@ -264,12 +341,16 @@ impl LabelledData {
             .map(|(_, _, m)| m.frames.view())
             .collect();
         let frame_normalizer = Normalizer::fit(Scaling::MeanStd, &frames)?;
+        let mirror = Mirror::of(&skeleton);
         for (label, held, m) in &labelled {
             let class = classes.binary_search(label).expect("a listed class");
             let features = motion_features(&skeleton, m.frames.view(), fps)?;
             if *held {
                 held_out.push((class, features));
             } else {
+                if let Some(mirror) = &mirror {
+                    train.push((class, mirror.apply(&features)));
+                }
                 train.push((class, features));
             }
         }
@@ -310,6 +391,30 @@ pub struct Accuracy {
     pub windows: usize,
     /// Per class: `(class, windows, accuracy)`.
     pub per_class: Vec<(String, usize, f64)>,
+    /// `confusion[true][predicted]`: held-out windows, by class, in the order of the classes.
+    #[serde(default)]
+    pub confusion: Vec<Vec<usize>>,
+}
+
+impl Accuracy {
+    /// The confusion matrix as markdown, a row per true class; `classes` names them.
+    pub fn confusion_markdown(&self, classes: &[String]) -> String {
+        let short = |c: &str| c.chars().take(5).collect::<String>();
+        let mut out = String::from("| true \\ predicted |");
+        for c in classes {
+            out.push_str(&format!(" {} |", short(c)));
+        }
+        out.push_str("\n|---|");
+        out.push_str(&"---:|".repeat(classes.len()));
+        for (c, row) in classes.iter().zip(&self.confusion) {
+            out.push_str(&format!("\n| {c} |"));
+            for n in row {
+                out.push_str(&format!(" {n} |"));
+            }
+        }
+        out.push('\n');
+        out
+    }
 }
 
 /// A trained classifier, ready to score frames of its dataset's skeleton.
@@ -603,12 +708,14 @@ impl ActionClassifier {
         let probabilities = self.classify(&features)?;
         let k = labelled.classes.len();
         let (mut right, mut seen) = (vec![0usize; k], vec![0usize; k]);
+        let mut confusion = vec![vec![0usize; k]; k];
         for (p, &c) in probabilities.iter().zip(&truth) {
             let best = (0..k)
                 .max_by(|&a, &b| p[a].total_cmp(&p[b]))
                 .expect("classes");
             seen[c] += 1;
             right[c] += usize::from(best == c);
+            confusion[c][best] += 1;
         }
         Ok(Accuracy {
             accuracy: right.iter().sum::<usize>() as f64 / truth.len() as f64,
@@ -624,6 +731,7 @@ impl ActionClassifier {
                     )
                 })
                 .collect(),
+            confusion,
         })
     }
 }

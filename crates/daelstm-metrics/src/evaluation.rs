@@ -16,6 +16,7 @@ use crate::energy::energy;
 use crate::euler::{frame_errors, joint_errors, to_euler};
 use crate::mpjpe::mpjpe;
 use crate::npss::{Spectrum, euler_features, npss_batch};
+use crate::plausibility::{Checks, MotionRange};
 use crate::position::cm_per_joint;
 
 /// A measure `daelstm score --metrics` can report.
@@ -37,10 +38,13 @@ pub enum Metric {
     Npss,
     /// Predicted over true motion energy, second by second (the collapse detector).
     Energy,
+    /// Second by second: frames whose joint angles lie in the training range, whether the root
+    /// stays upright, and foot skating on BVH data.
+    Plausible,
 }
 
 /// Every metric, in report order.
-pub const ALL_METRICS: [Metric; 7] = [
+pub const ALL_METRICS: [Metric; 8] = [
     Metric::Euler,
     Metric::Joints,
     Metric::Mpjpe,
@@ -48,6 +52,7 @@ pub const ALL_METRICS: [Metric; 7] = [
     Metric::Classifier,
     Metric::Npss,
     Metric::Energy,
+    Metric::Plausible,
 ];
 
 impl FromStr for Metric {
@@ -59,7 +64,7 @@ impl FromStr for Metric {
             .ok_or_else(|| {
                 Error::invalid(
                     format!("metric `{s}`"),
-                    "use euler, joints, mpjpe, f1, classifier, npss or energy",
+                    "use euler, joints, mpjpe, f1, classifier, npss, energy or plausible",
                 )
             })
     }
@@ -75,6 +80,7 @@ impl fmt::Display for Metric {
             Metric::Classifier => "classifier",
             Metric::Npss => "npss",
             Metric::Energy => "energy",
+            Metric::Plausible => "plausible",
         })
     }
 }
@@ -113,6 +119,8 @@ pub struct Evaluation<'a> {
     pub horizons_ms: Vec<u32>,
     /// For [`Metric::Classifier`].
     pub classifier: Option<&'a ActionClassifier>,
+    /// For [`Metric::Plausible`]: the bounds of the training motion.
+    pub range: Option<&'a MotionRange>,
 }
 
 /// A per-frame error reduced to its horizons.
@@ -148,6 +156,35 @@ pub struct EnergySecond {
     pub ratio: Option<f64>,
 }
 
+/// The long-term checks of one second of horizon, over all windows (see [`MotionRange::check`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct CheckSecond {
+    /// Which second, from 0.
+    pub second: usize,
+    /// Share of predicted frames whose every joint angle lies in the training range.
+    pub plausible: f64,
+    /// The same share of the truth's frames.
+    pub truth_plausible: f64,
+    /// Share of predicted frames whose root height lies outside the training range.
+    pub height_outside: f64,
+    /// Share of predicted frames whose root tilts beyond the training range.
+    pub tilted: f64,
+    /// The largest root tilt of any window, in degrees.
+    pub max_tilt_deg: f64,
+    /// Mean foot skating in cm/s on BVH data; `None` on exp-map data, whose root is not placed
+    /// in the room.
+    pub skating_cm_s: Option<f64>,
+    /// The truth's own skating.
+    pub truth_skating_cm_s: Option<f64>,
+}
+
+impl CheckSecond {
+    /// No frame of the second lies down, flies or tilts beyond the training range.
+    pub fn upright(&self) -> bool {
+        self.height_outside == 0.0 && self.tilted == 0.0
+    }
+}
+
 /// Everything measured of one method on one group.
 #[derive(Clone, Debug, Serialize)]
 pub struct GroupScore {
@@ -174,6 +211,8 @@ pub struct GroupScore {
     pub npss: Option<f64>,
     /// Energy per second.
     pub energy: Option<Vec<EnergySecond>>,
+    /// Plausibility, upright and skating per second.
+    pub checks: Option<Vec<CheckSecond>>,
 }
 
 impl Evaluation<'_> {
@@ -381,6 +420,16 @@ impl Evaluation<'_> {
         } else {
             None
         };
+        let checks = match (self.wants(Metric::Plausible), self.range) {
+            (true, Some(range)) => Some(self.checks(range, &pairs)?),
+            (true, None) => {
+                return Err(Error::invalid(
+                    "plausible",
+                    "needs the training motion's range to measure against",
+                ));
+            }
+            _ => None,
+        };
         Ok(GroupScore {
             method: method.into(),
             group: group.label.clone(),
@@ -393,7 +442,68 @@ impl Evaluation<'_> {
             classifier,
             npss,
             energy,
+            checks,
         })
+    }
+
+    /// [`Metric::Plausible`]: each window's prediction and truth checked second by second on
+    /// the floor of its seed, then averaged over the windows.
+    fn checks(
+        &self,
+        range: &MotionRange,
+        pairs: &[(&TestCase, &Array2<f64>)],
+    ) -> Result<Vec<CheckSecond>> {
+        let sk = &*self.skeleton;
+        let spans =
+            |frames: ArrayView2<f64>, floor| range.check_spans(sk, frames, self.fps, 1.0, floor);
+        let mut per_window = Vec::new();
+        for (case, pred) in pairs {
+            let floor = range.floor(sk, case.seed.view());
+            per_window.push((
+                spans(pred.view(), floor)?,
+                spans(case.target.view(), floor)?,
+            ));
+        }
+        let seconds = per_window.iter().map(|(p, _)| p.len()).min().unwrap_or(0);
+        // Exp-map data places the root relative to its start, not on a floor.
+        let skating = !self.has_euler();
+        Ok((0..seconds)
+            .map(|k| {
+                let mean = |f: &dyn Fn(&Checks) -> f64, truth: bool| {
+                    per_window
+                        .iter()
+                        .map(|(p, t)| f(if truth { &t[k] } else { &p[k] }))
+                        .sum::<f64>()
+                        / per_window.len() as f64
+                };
+                let skate = |truth: bool| {
+                    let v: Vec<f64> = per_window
+                        .iter()
+                        .filter_map(|(p, t)| {
+                            if truth {
+                                t[k].skating_cm_s
+                            } else {
+                                p[k].skating_cm_s
+                            }
+                        })
+                        .collect();
+                    (skating && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+                };
+                CheckSecond {
+                    second: k,
+                    plausible: mean(&|c| c.plausible, false),
+                    truth_plausible: mean(&|c| c.plausible, true),
+                    height_outside: mean(&|c| c.height_outside, false),
+                    tilted: mean(&|c| c.tilted, false),
+                    max_tilt_deg: per_window
+                        .iter()
+                        .map(|(p, _)| p[k].max_tilt_deg)
+                        .fold(0.0, f64::max),
+                    skating_cm_s: skate(false),
+                    truth_skating_cm_s: skate(true),
+                }
+            })
+            .collect())
     }
 
     /// NPSS compares spectra of angles on exp-map data (the reference's choice) and of
@@ -483,14 +593,74 @@ mod tests {
         (m.skeleton.clone(), group)
     }
 
+    /// Every metric the walk's skeleton has, with the bounds of the walk's own take.
     fn evaluation(skeleton: Arc<Skeleton>) -> Evaluation<'static> {
+        let train = crate::fixture("cmu/131_01.bvh").resample(30.0).unwrap();
+        let range = MotionRange::fit(&skeleton, &[train.frames.view()], 30.0).unwrap();
         Evaluation {
             skeleton,
             fps: 30.0,
             metrics: &ALL_METRICS,
             horizons_ms: vec![80, 1000, 3000],
             classifier: None,
+            // A test's few kilobytes, kept for the test binary's life.
+            range: Some(Box::leak(Box::new(range))),
         }
+    }
+
+    #[test]
+    fn the_truth_passes_the_checks_and_a_falling_root_fails_them() {
+        let (skeleton, group) = walk();
+        let ev = Evaluation {
+            metrics: &[Metric::Plausible],
+            ..evaluation(skeleton.clone())
+        };
+        let truth: Vec<Array2<f64>> = group.cases.iter().map(|c| c.target.clone()).collect();
+        let checks = ev
+            .score("truth", &group, |_, _| Ok(truth))
+            .unwrap()
+            .checks
+            .unwrap();
+        assert_eq!(
+            checks.len(),
+            4,
+            "100 frames at 30 fps: three seconds and a rest"
+        );
+        for c in &checks {
+            assert_eq!(c.plausible, c.truth_plausible);
+            assert_eq!(c.skating_cm_s, c.truth_skating_cm_s);
+            assert!(c.plausible > 0.9 && c.upright(), "{c:?}");
+            assert!(c.skating_cm_s.is_some(), "a walk touches the floor");
+        }
+        // The root tipped forward by 3 degrees a frame: flat on the ground within a second.
+        let x = skeleton.channel_range(0).start + 5;
+        let fallen: Vec<Array2<f64>> = group
+            .cases
+            .iter()
+            .map(|c| {
+                let mut f = c.target.clone();
+                for (t, mut row) in f.outer_iter_mut().enumerate() {
+                    row[x] += (3.0 * (t + 1) as f64).min(90.0);
+                }
+                f
+            })
+            .collect();
+        let checks = ev
+            .score("fallen", &group, |_, _| Ok(fallen))
+            .unwrap()
+            .checks
+            .unwrap();
+        assert!(
+            !checks[1].upright() && checks[1].max_tilt_deg > 80.0,
+            "{:?}",
+            checks[1]
+        );
+        let err = Evaluation { range: None, ..ev }
+            .score("no range", &group, |s, n| {
+                Ok(s.iter().map(|s| zero_velocity(*s, n)).collect())
+            })
+            .unwrap_err();
+        assert!(err.to_string().contains("range"), "{err}");
     }
 
     #[test]

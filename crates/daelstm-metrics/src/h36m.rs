@@ -6,11 +6,12 @@ use daelstm_core::dataset::{
     WindowCount, window_starts,
 };
 use daelstm_core::features::{Normalizer, Scaling};
-use daelstm_core::{Result, Skeleton};
+use daelstm_core::{Motion, Result, Skeleton};
 use ndarray::{Array2, ArrayView2, s};
 use serde::Serialize;
 
 use crate::euler::{REPORT_FRAMES, frame_errors, to_euler};
+use crate::plausibility::MotionRange;
 
 /// Subject used for an action when S5 lacks it: S11, the only training subject with every action
 /// (S5 discussion is missing from the shared data). Scores on it are marked as such.
@@ -63,22 +64,24 @@ impl ActionScore {
     }
 }
 
+/// The clips of the training subjects, as recorded.
+fn train_motions(index: &DatasetIndex) -> Result<Vec<Motion>> {
+    index
+        .clips
+        .iter()
+        .filter(|c| {
+            H36M_TRAIN_SUBJECTS
+                .iter()
+                .any(|s| c.subject == format!("S{s}"))
+        })
+        .map(|c| index.load(c))
+        .collect()
+}
+
 impl Protocol {
     /// Loads the training subjects' clips of `index` to compute the statistics.
     pub fn new(index: DatasetIndex, count: WindowCount) -> Result<Self> {
-        let train: Vec<_> = index
-            .clips
-            .iter()
-            .filter(|c| {
-                H36M_TRAIN_SUBJECTS
-                    .iter()
-                    .any(|s| c.subject == format!("S{s}"))
-            })
-            .collect();
-        let motions = train
-            .iter()
-            .map(|c| index.load(c))
-            .collect::<Result<Vec<_>>>()?;
+        let motions = train_motions(&index)?;
         let views: Vec<_> = motions.iter().map(|m| m.frames.view()).collect();
         let normalizer = Normalizer::fit(Scaling::MeanStd, &views)?;
         let missing_train = index
@@ -97,6 +100,17 @@ impl Protocol {
             count,
             missing_train,
         })
+    }
+
+    /// The bounds of the training subjects' motion at 25 fps, for the long-term checks. One set
+    /// of bounds judges every row of a score, baselines included.
+    pub fn motion_range(&self) -> Result<MotionRange> {
+        let motions = train_motions(&self.index)?
+            .into_iter()
+            .map(|m| m.resample(25.0))
+            .collect::<Result<Vec<_>>>()?;
+        let views: Vec<_> = motions.iter().map(|m| m.frames.view()).collect();
+        MotionRange::fit(&Skeleton::h36m(), &views, 25.0)
     }
 
     /// The subject whose windows score `action`: S5 when both its subactions exist, else S11.

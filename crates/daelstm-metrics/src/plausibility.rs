@@ -119,7 +119,7 @@ impl MotionRange {
             check_frames("motion range", skeleton, *c)?;
         }
         let root = body_root(skeleton);
-        let head = highest_joint(skeleton, root);
+        let head = head_joint(skeleton, root);
         let rest_up = rest_position(skeleton, head) - rest_position(skeleton, root);
         if rest_up.length() == 0.0 {
             return Err(Error::invalid(
@@ -391,8 +391,15 @@ fn rest_position(skeleton: &Skeleton, j: usize) -> DVec3 {
     p
 }
 
-/// The joint highest above `root` in the rest pose (skeletons stand along y at rest): the head.
-fn highest_joint(skeleton: &Skeleton, root: usize) -> usize {
+/// The head: the joint named so, else the one highest above `root` in the rest pose (skeletons
+/// stand along y at rest). The name comes first because Human3.6M rests with its arms raised,
+/// so that its highest joint is a hand.
+fn head_joint(skeleton: &Skeleton, root: usize) -> usize {
+    if let Some(head) =
+        (0..skeleton.len()).find(|&j| skeleton.joints()[j].name.eq_ignore_ascii_case("head"))
+    {
+        return head;
+    }
     let base = rest_position(skeleton, root);
     (0..skeleton.len())
         .max_by(|&a, &b| {

@@ -8,7 +8,8 @@ use serde::Serialize;
 
 use crate::plot::{GraphPanel, Series, bars, curves, dependency_graphs};
 
-use crate::evaluation::{AtHorizons, GroupScore, JointScore};
+use crate::evaluation::{AtHorizons, CheckSecond, GroupScore, JointScore};
+use crate::targets::{self, Verdict};
 
 /// What a report says of one scored model.
 #[derive(Clone, Debug, Serialize)]
@@ -80,6 +81,8 @@ pub struct ScoreReport {
     pub classifier: Option<ClassifierInfo>,
     /// One entry per group, in order.
     pub groups: Vec<GroupReport>,
+    /// The long-term targets, judged (`daelstm score --long`); empty otherwise.
+    pub targets: Vec<Verdict>,
 }
 
 /// A markdown table: `title`, then a header row and one row per method.
@@ -245,6 +248,76 @@ fn joint_bars(scores: &[GroupScore], label: &str, kind: &str, dir: &Path) -> Res
     Ok(written)
 }
 
+/// Per second: the share of plausible frames, whether the root stays upright, and foot skating
+/// where the data has a floor; each with the ground truth's row.
+fn checks_tables(scores: &[GroupScore], about: &str) -> String {
+    let with: Vec<(&str, &[CheckSecond])> = scores
+        .iter()
+        .filter_map(|s| Some((s.method.as_str(), s.checks.as_deref()?)))
+        .collect();
+    let Some((_, first)) = with.first() else {
+        return String::new();
+    };
+    let columns: Vec<String> = first
+        .iter()
+        .map(|c| seconds(c.second as f64 + 1.0))
+        .collect();
+    let row = |name: &str, checks: &[CheckSecond], cell: &dyn Fn(&CheckSecond) -> String| {
+        (
+            name.to_string(),
+            checks.iter().map(cell).collect::<Vec<_>>(),
+        )
+    };
+    let mut out = String::new();
+    let percent = |v: f64| format!("{:.1}", 100.0 * v);
+    let mut rows: Vec<_> = with
+        .iter()
+        .map(|(m, c)| row(m, c, &|c| percent(c.plausible)))
+        .collect();
+    rows.push(row("ground truth", first, &|c| percent(c.truth_plausible)));
+    out.push_str(&table(
+        &format!(
+            "Plausible frames per second (%: every joint angle in the training range), {about}"
+        ),
+        &columns,
+        &rows,
+    ));
+    let rows: Vec<_> = with
+        .iter()
+        .map(|(m, c)| {
+            row(m, c, &|c| {
+                let tilt = format!("{:.0}°", c.max_tilt_deg);
+                if c.upright() {
+                    tilt
+                } else {
+                    format!("**{tilt} no**")
+                }
+            })
+        })
+        .collect();
+    out.push_str(&table(
+        &format!("Upright per second (largest root tilt; no: root height or tilt out of the training range), {about}"),
+        &columns,
+        &rows,
+    ));
+    if first.iter().any(|c| c.truth_skating_cm_s.is_some()) {
+        let cm = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1}"));
+        let mut rows: Vec<_> = with
+            .iter()
+            .map(|(m, c)| row(m, c, &|c| cm(c.skating_cm_s)))
+            .collect();
+        rows.push(row("ground truth", first, &|c| cm(c.truth_skating_cm_s)));
+        out.push_str(&table(
+            &format!(
+                "Foot skating per second (cm/s of a foot on the floor, figure at 1.7 m), {about}"
+            ),
+            &columns,
+            &rows,
+        ));
+    }
+    out
+}
+
 impl ScoreReport {
     /// A markdown section per group in the layout of the paper's tables (horizons across).
     pub fn to_markdown(&self) -> String {
@@ -262,8 +335,15 @@ impl ScoreReport {
             }
         );
         for m in &self.models {
+            let plural = if m.epochs == 1 { "" } else { "s" };
+            // A DAE-LSTM run counts its fine-tuning; its parts' epochs are in their folders.
+            let stage = if m.kind == "dae-lstm" {
+                " of fine-tuning"
+            } else {
+                ""
+            };
             out.push_str(&format!(
-                "- model `{}`: {} run `{}`, {} epochs on `{}`\n",
+                "- model `{}`: {} run `{}`, {} epoch{plural}{stage} on `{}`\n",
                 m.name, m.kind, m.path, m.epochs, m.data
             ));
         }
@@ -377,7 +457,16 @@ impl ScoreReport {
                         &rows,
                     ));
                 }
+                out.push_str(&checks_tables(scores, &about));
             }
+        }
+        if !self.targets.is_empty() {
+            out.push_str(
+                "
+### The long-term targets
+",
+            );
+            out.push_str(&targets::to_markdown(&self.targets));
         }
         out
     }

@@ -332,6 +332,8 @@ pub enum WindowCount {
     Eight,
     /// The 256-window variant of LTD / HRI (128 per subaction).
     TwoFiftySix,
+    /// Any other count, drawn the same way: e.g. 64 for the long-term targets.
+    Drawn(usize),
 }
 
 impl WindowCount {
@@ -340,6 +342,7 @@ impl WindowCount {
         match self {
             WindowCount::Eight => 8,
             WindowCount::TwoFiftySix => 256,
+            WindowCount::Drawn(n) => n,
         }
     }
 }

@@ -53,7 +53,8 @@ impl TrainData {
     /// Loads `spec`. Human3.6M: the training subjects (S1 S6 S7 S8 S9 S11) at 25 fps, the last
     /// tenth of every clip for validation, so that every action is validated and S5 stays unseen.
     /// CMU: the `train` split, likewise. BVH: every file with the first file's skeleton, resampled
-    /// to `fps` when given, a tenth of the files (at least one) drawn with `seed` for validation.
+    /// to `fps` when given, a tenth of the files (at least one) drawn with `seed` for validation;
+    /// a single file validates on its last tenth.
     pub fn load(spec: &DataSpec, fps: Option<f64>, scaling: Scaling, seed: u32) -> Result<Self> {
         let index = spec.index()?;
         let clips: Vec<_> = index
@@ -104,18 +105,14 @@ impl TrainData {
                         t.push(frames)
                     }
                 }
-                (t, v)
+                if v.is_empty() {
+                    // One file has none to spare: its last tenth validates, as on Human3.6M.
+                    t.into_iter().map(|f| split_tail(&f)).unzip()
+                } else {
+                    (t, v)
+                }
             }
-            _ => motions
-                .into_iter()
-                .map(|m| {
-                    let cut = m.num_frames() - (m.num_frames() as f64 * VALIDATION_SHARE) as usize;
-                    (
-                        m.frames.slice(s![..cut, ..]).to_owned(),
-                        m.frames.slice(s![cut.., ..]).to_owned(),
-                    )
-                })
-                .unzip(),
+            _ => motions.iter().map(|m| split_tail(&m.frames)).unzip(),
         };
         let views: Vec<_> = train_frames.iter().map(|f| f.view()).collect();
         let normalizer = Normalizer::fit_angles(scaling, &views, &skeleton.euler_columns())?;
@@ -182,6 +179,16 @@ impl TrainData {
     pub fn valid_poses(&self) -> Array2<f32> {
         stack(&self.valid)
     }
+}
+
+/// A clip's first nine tenths for training and its last tenth for validation.
+fn split_tail(frames: &Array2<f64>) -> (Array2<f64>, Array2<f64>) {
+    let n = frames.nrows();
+    let cut = n - (n as f64 * VALIDATION_SHARE) as usize;
+    (
+        frames.slice(s![..cut, ..]).to_owned(),
+        frames.slice(s![cut.., ..]).to_owned(),
+    )
 }
 
 fn stack(clips: &[Array2<f32>]) -> Array2<f32> {
