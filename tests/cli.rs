@@ -1156,7 +1156,7 @@ fn a_folder_of_one_bvh_file_trains() {
             &data,
             &out,
             "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --dae-hidden 16 \
-             --finetune-epochs 1 --window 30",
+             --finetune-epochs 1 --window 20",
         );
         assert!(o.status.success(), "{model}: {}", stderr(&o));
         assert!(
@@ -1171,4 +1171,14 @@ fn a_folder_of_one_bvh_file_trains() {
             "{model}: {log}"
         );
     }
+    // Its last tenth, 24 frames, holds no window of 30: said before training starts.
+    let out = tmp.join("long-window");
+    let o = train("dae-lstm", &data, &out, "--fps 30 --window 30");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("no validation clip has the 30 frames"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists(), "a refused command leaves no folder behind");
 }

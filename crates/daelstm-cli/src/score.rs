@@ -224,7 +224,21 @@ fn file_set(
         if cmu_train && !plausible {
             continue;
         }
-        let m = index.load(clip)?.resample(fps)?;
+        let m = index.load(clip)?;
+        if motions.is_empty() && !cmu_train && !m.skeleton.same_layout(model_skeleton) {
+            // Before resampling: the rate of another skeleton's files may not divide the models'.
+            bail!(
+                "{}: its first file {} has another skeleton than the models' ({} joints, {} \
+                 channels against {} and {}): score a model on the data it was trained on",
+                spec.dir.display(),
+                clip.path.display(),
+                m.skeleton.len(),
+                m.skeleton.num_channels(),
+                model_skeleton.len(),
+                model_skeleton.num_channels()
+            );
+        }
+        let m = m.resample(fps)?;
         if cmu_train {
             train.push(m);
             continue;
@@ -235,20 +249,8 @@ fn file_set(
     let Some((_, _, first)) = motions.first() else {
         bail!("{}: no test clips", spec.dir.display());
     };
-    // The models' skeleton; training kept the files of its first file's, so that the
-    // validation files are the same ones.
-    if !first.skeleton.same_layout(model_skeleton) {
-        bail!(
-            "{}: its first file {} has another skeleton than the models' ({} joints, {} channels \
-             against {} and {}): score a model on the data it was trained on",
-            spec.dir.display(),
-            motions[0].1,
-            first.skeleton.len(),
-            first.skeleton.num_channels(),
-            model_skeleton.len(),
-            model_skeleton.num_channels()
-        );
-    }
+    // Training kept the files of its first file's skeleton: so that the validation files are
+    // the same ones, so does scoring.
     let skeleton = first.skeleton.clone();
     motions.retain(|(_, _, m)| m.skeleton.same_layout(&skeleton));
     if spec.kind == DatasetKind::Bvh {

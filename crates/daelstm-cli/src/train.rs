@@ -275,6 +275,31 @@ impl Progress for Bars {
     }
 }
 
+/// Refuses windows longer than every training clip, or than every validation clip.
+fn check_windows(data: &TrainData, windows: &[usize]) -> Result<()> {
+    let Some(&window) = windows.iter().max() else {
+        return Ok(());
+    };
+    let longest = |clips: &[ndarray::Array2<f32>]| clips.iter().map(|c| c.nrows()).max();
+    let train = longest(&data.train).unwrap_or(0);
+    if train < window {
+        bail!(
+            "no training clip has the {window} frames of a training window (the longest has \
+             {train} at {} fps): lower --window, or keep a higher rate with --fps",
+            data.fps
+        );
+    }
+    let valid = longest(&data.valid).unwrap_or(0);
+    if valid < window {
+        bail!(
+            "no validation clip has the {window} frames of a training window (the longest has \
+             {valid}; a folder of one file validates on its last tenth): lower --window, or add \
+             files"
+        );
+    }
+    Ok(())
+}
+
 pub fn run(args: TrainArgs) -> Result<()> {
     if args.residual
         && !matches!(
@@ -377,6 +402,19 @@ pub fn run(args: TrainArgs) -> Result<()> {
         None => TrainData::load(&spec, args.fps, Scaling::MinMax, args.seed)?,
     };
     println!("data: {}", data.description);
+    // Every window a stage cuts must fit a training and a validation clip. Checked before the
+    // first stage, so that a D-AE stage does not finish before the LSTM's fails.
+    let windows = match args.model {
+        ModelKind::Dae | ModelKind::Classifier => Vec::new(),
+        ModelKind::Lstm3lr | ModelKind::Erd => vec![train.window],
+        ModelKind::DaeLstm => {
+            let paper = DaeLstmRecipe::paper();
+            [paper.lstm.window, paper.finetune.window]
+                .map(|w| args.window.unwrap_or(w))
+                .to_vec()
+        }
+    };
+    check_windows(&data, &windows)?;
     if args.loss_in == LossIn::Radians {
         // Its losses, validation and zero-velocity's included, are then not comparable with a
         // run in features.
