@@ -61,6 +61,29 @@ fn data_info_describes_a_bvh_file() {
     assert!(out.contains("dimensions kept"), "{out}");
 }
 
+/// A flat folder of one skeleton, two actors' bone lengths: one layout, summarised whole.
+#[test]
+fn data_info_on_a_bvh_folder_tells_actors_from_skeletons() {
+    let tmp = scratch("info-folder");
+    let take = std::fs::read_to_string(common::fixture("cmu/131_01.bvh")).unwrap();
+    std::fs::write(tmp.join("a.bvh"), &take).unwrap();
+    // Another actor: a longer first thigh, the same joints and channels.
+    let other = take.replacen("OFFSET 1.24777 -1.64261 0.71711", "OFFSET 1.3 -1.8 0.8", 1);
+    assert_ne!(other, take);
+    std::fs::write(tmp.join("b.bvh"), other).unwrap();
+    let o = daelstm(&["data", "info", &format!("bvh:{}", tmp.display())]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(out.contains("2 clips, in one folder"), "{out}");
+    assert!(out.contains("2 sets of bone offsets"), "{out}");
+    assert!(!out.contains("other joints"), "{out}");
+    assert!(out.contains("frames: 1988"), "both clips summarised: {out}");
+    // A folder without its format says which to write.
+    let o = daelstm(&["data", "info", arg(&tmp)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("bvh:"), "{}", stderr(&o));
+}
+
 #[test]
 fn data_info_on_a_dataset_lists_missing_files() {
     let Some(dir) = common::data("h3.6m/dataset") else {

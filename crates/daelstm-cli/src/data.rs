@@ -65,6 +65,10 @@ pub fn load(path: &Path, format: TextFormat) -> Result<Motion> {
         (Some("bvh"), _) => load_bvh(path)?,
         (Some("txt"), TextFormat::H36m) => load_h36m(path)?,
         (Some("txt"), TextFormat::Cmu) => load_cmu_expmap(path)?,
+        _ if path.is_dir() => bail!(
+            "{}: a folder: name its format, as in bvh:{0}, h36m:{0} or cmu:{0}",
+            path.display()
+        ),
         _ => bail!(
             "{}: unknown file type: expected .bvh or .txt",
             path.display()
@@ -119,8 +123,14 @@ fn print_motion(name: &str, motions: &[&Motion]) {
 
 fn dataset_info(spec: &DataSpec) -> Result<()> {
     let index = spec.index()?;
+    let subjects = index.subjects();
+    let subjects: Vec<&str> = subjects
+        .iter()
+        .map(String::as_str)
+        .filter(|s| !s.is_empty())
+        .collect();
     println!(
-        "{} dataset at {}: {} clips, subjects {}",
+        "{} dataset at {}: {} clips, {}",
         match spec.kind {
             DatasetKind::H36m => "Human3.6M",
             DatasetKind::CmuExpmap => "CMU exp-map",
@@ -128,7 +138,11 @@ fn dataset_info(spec: &DataSpec) -> Result<()> {
         },
         index.root.display(),
         index.clips.len(),
-        index.subjects().join(" ")
+        if subjects.is_empty() {
+            "in one folder".to_string()
+        } else {
+            format!("subjects {}", subjects.join(" "))
+        }
     );
     if !index.missing.is_empty() {
         println!(
@@ -144,15 +158,29 @@ fn dataset_info(spec: &DataSpec) -> Result<()> {
         .iter()
         .map(|c| index.load(c))
         .collect::<Result<Vec<_>, _>>()?;
+    // Joints, channels and rate make a layout a model can train on; actors' bone lengths differ
+    // within one (Bandai-Namco's three actors).
     let same: Vec<&Motion> = motions
         .iter()
-        .filter(|m| m.skeleton == motions[0].skeleton && m.fps == motions[0].fps)
+        .filter(|m| m.skeleton.same_layout(&motions[0].skeleton) && m.fps == motions[0].fps)
         .collect();
     if same.len() < motions.len() {
         println!(
-            "  {} clips have another skeleton or rate than the first; the summary covers {}",
+            "  {} clips have other joints, channels or rate than the first; the summary covers {}",
             motions.len() - same.len(),
             same.len()
+        );
+    }
+    let mut offsets: Vec<&daelstm_core::Skeleton> = Vec::new();
+    for m in &same {
+        if !offsets.iter().any(|s| **s == *m.skeleton) {
+            offsets.push(&m.skeleton);
+        }
+    }
+    if offsets.len() > 1 {
+        println!(
+            "  {} sets of bone offsets (actors) share these joints and channels",
+            offsets.len()
         );
     }
     print_motion("  all clips", &same);
