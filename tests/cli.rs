@@ -129,6 +129,35 @@ fn h36m_clip_converts_to_bvh_with_the_same_joint_positions() {
     assert_eq!(load_h36m(&txt).unwrap().num_frames(), 3000);
 }
 
+/// BVH to exp-map text and back: the text holds no skeleton, `--skeleton` gives it again, and
+/// every joint lands where it was.
+#[test]
+fn a_bvh_file_converts_to_text_and_back() {
+    let tmp = scratch("round-trip");
+    let original = common::fixture("cmu/131_01.bvh");
+    let (txt, back) = (tmp.join("walk.txt"), tmp.join("walk.bvh"));
+    let o = daelstm(&["data", "convert", arg(&original), arg(&txt)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = daelstm(&["data", "convert", arg(&txt), arg(&back)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--skeleton"), "{}", stderr(&o));
+    let o = daelstm(&[
+        "data",
+        "convert",
+        arg(&txt),
+        arg(&back),
+        "--skeleton",
+        arg(&original),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (load_bvh(&original).unwrap(), load_bvh(&back).unwrap());
+    assert_eq!((a.fps, a.num_frames()), (b.fps, b.num_frames()));
+    let worst = (&positions(&a) - &positions(&b))
+        .iter()
+        .fold(0.0f64, |m, d| m.max(d.abs()));
+    assert!(worst < 1e-3, "joint positions moved by {worst}");
+}
+
 #[test]
 fn score_prints_the_published_zero_velocity_table_and_json() {
     let Some(dir) = common::data("h3.6m/dataset") else {

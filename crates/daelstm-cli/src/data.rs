@@ -8,7 +8,9 @@ use daelstm_core::convert::{RotationFormat, convert_rotations};
 use daelstm_core::dataset::{DataSpec, DatasetKind};
 use daelstm_core::features::{Normalizer, Scaling};
 use daelstm_core::io::bvh::{load_bvh, save_bvh};
-use daelstm_core::io::expmap_text::{load_cmu_expmap, load_h36m, save_expmap_text};
+use daelstm_core::io::expmap_text::{
+    load_cmu_expmap, load_expmap_text, load_h36m, save_expmap_text,
+};
 use daelstm_core::{Axis, Motion, RotationOrder};
 
 #[derive(Subcommand)]
@@ -34,6 +36,10 @@ pub enum DataCommand {
         /// Euler order of the BVH rotation channels written.
         #[arg(long, default_value = "ZXY")]
         order: String,
+        /// The skeleton and rate of a `.txt` input written from a BVH file: that BVH file.
+        /// Exp-map text holds no skeleton; without it a `.txt` is read as --format says.
+        #[arg(long)]
+        skeleton: Option<PathBuf>,
     },
 }
 
@@ -54,7 +60,8 @@ pub fn run(cmd: DataCommand) -> Result<()> {
             output,
             format,
             order,
-        } => convert(&input, &output, format, &order),
+            skeleton,
+        } => convert(&input, &output, format, &order, skeleton.as_deref()),
     }
 }
 
@@ -203,8 +210,33 @@ fn parse_order(order: &str) -> Result<RotationOrder> {
         .with_context(|| format!("--order {order}: use three distinct axes such as ZXY"))
 }
 
-fn convert(input: &Path, output: &Path, format: TextFormat, order: &str) -> Result<()> {
-    let m = load(input, format)?;
+fn convert(
+    input: &Path,
+    output: &Path,
+    format: TextFormat,
+    order: &str,
+    skeleton: Option<&Path>,
+) -> Result<()> {
+    let m = match skeleton {
+        Some(bvh) => {
+            if input.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh")) {
+                bail!("--skeleton: {} is a BVH file, which names its own", input.display());
+            }
+            // The exp-map layout `convert X.bvh X.txt` wrote: the BVH's joints, an exp-map each.
+            let like = convert_rotations(&load_bvh(bvh)?, RotationFormat::ExpMap)?;
+            load_expmap_text(input, like.skeleton.clone(), like.fps).with_context(|| {
+                format!(
+                    "{}: read with the skeleton of {} ({} values a frame)",
+                    input.display(),
+                    bvh.display(),
+                    like.skeleton.num_channels()
+                )
+            })?
+        }
+        None => load(input, format).with_context(|| {
+            "exp-map text holds no skeleton: read one written from a BVH file with --skeleton FILE.bvh"
+        })?,
+    };
     let out_ext = output
         .extension()
         .map(|e| e.to_string_lossy().to_lowercase());
