@@ -167,6 +167,19 @@ impl Scene {
             out
         };
         let mut tracks: Vec<Array3<f64>> = raw.iter().map(display).collect();
+        // Joints above the body root (Bandai-Namco's `joint_Root`, iClone's `RL_BoneRoot`) stay
+        // at the origin while the body walks away: drawn, they would be a bone from the floor to
+        // the hips. They are drawn at the body root instead, with no bone into the body.
+        let mut parents: Vec<Option<usize>> = skeleton.joints().iter().map(|j| j.parent).collect();
+        let mut above = parents[root];
+        parents[root] = None;
+        while let Some(a) = above {
+            for track in &mut tracks {
+                let at_root = track.index_axis(Axis(1), root).to_owned();
+                track.index_axis_mut(Axis(1), a).assign(&at_root);
+            }
+            above = parents[a];
+        }
         let pose0 = tracks[0].index_axis(Axis(0), 0).to_owned();
         let (low, high) = pose0
             .column(1)
@@ -190,7 +203,7 @@ impl Scene {
         let sides = sides(skeleton);
         let view = view_angle(&sides, &tracks[0]);
         Ok(Scene {
-            parents: skeleton.joints().iter().map(|j| j.parent).collect(),
+            parents,
             sides,
             root,
             tracks: sequences
@@ -316,6 +329,24 @@ mod tests {
     use daelstm_core::Motion;
 
     use crate::fixture;
+
+    #[test]
+    fn a_ground_joint_above_the_hips_draws_no_bone_from_the_floor() {
+        let m = fixture("bandai/dataset-1_walk_normal_002.bvh");
+        let scene = Scene::new(&[Sequence {
+            name: "truth",
+            motion: &m,
+        }])
+        .unwrap();
+        let (ground, hips) = (
+            m.skeleton.find("joint_Root").unwrap(),
+            m.skeleton.find("Hips").unwrap(),
+        );
+        assert_eq!(scene.root, hips);
+        assert_eq!(scene.parents[hips], None);
+        let p = &scene.tracks[0].points;
+        assert_eq!(p.index_axis(Axis(1), ground), p.index_axis(Axis(1), hips));
+    }
 
     #[test]
     fn limbs_get_sides_and_the_body_stands_up() {
