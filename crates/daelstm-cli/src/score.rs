@@ -474,6 +474,19 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             set.fps
         );
     }
+    let angles: Vec<String> = metrics
+        .iter()
+        .filter(|m| matches!(m, Metric::Euler | Metric::Joints))
+        .map(|m| m.to_string())
+        .collect();
+    if spec.kind == DatasetKind::Bvh && !angles.is_empty() {
+        // Said, not dropped silently: a BVH file's Euler channels are not the protocol's angles.
+        eprintln!(
+            "note: {} measure exp-map data only (Human3.6M, CMU); on BVH, mpjpe gives the paper's \
+             cm per joint",
+            angles.join(" and ")
+        );
+    }
     let protocol_ms: Vec<u32> = REPORT_FRAMES.iter().map(|&(_, ms)| ms).collect();
     let short_metrics: Vec<Metric> = metrics
         .iter()
