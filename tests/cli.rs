@@ -1234,3 +1234,32 @@ fn a_folder_of_one_bvh_file_trains() {
     );
     assert!(!out.exists(), "a refused command leaves no folder behind");
 }
+
+/// A folder of the user's own test clips: `--split all` scores every file, against the
+/// training range the shipped model carries; the default split names why it has nothing.
+#[test]
+fn score_takes_a_folder_of_your_own_test_clips() {
+    let folder = format!("bvh:{}", common::fixture("cmu-walk").display());
+    let model = common::root().join("models/cmu-walk-dae-lstm");
+    let score = |extra: &[&str]| {
+        let mut args = vec!["score", "--data", &folder, "--model", arg(&model)];
+        args.extend(["--horizon", "1s", "--metrics", "mpjpe,energy,plausible"]);
+        args.extend(extra);
+        daelstm(&args)
+    };
+    let o = score(&[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--split all"), "{}", stderr(&o));
+    let o = score(&["--split", "all"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("every file (--split all)"), "{text}");
+    // The truth of a walk the model never saw is inside the model's training range.
+    let truth = table_rows(&text, "| ground truth |");
+    assert_eq!(truth[0], [100.0], "plausible: {text}");
+    let skating = &truth[1];
+    assert!(skating[0] > 0.0, "the truth's feet skate a little: {text}");
+    // cm per joint, then energy: the model moves as a walk does.
+    let energy = table_rows(&text, "| dae-lstm")[1][0];
+    assert!((0.5..2.0).contains(&energy), "{text}");
+}

@@ -14,6 +14,7 @@ use daelstm_core::dataset::{
 use daelstm_core::io::write_atomically;
 use daelstm_core::predict::predictor::{Model, Precision, Predictor};
 use daelstm_core::predict::{SequenceModel, Trained};
+use daelstm_core::train::checkpoint::RANGE_FILE;
 use daelstm_core::train::data::bvh_validation;
 use daelstm_core::{Motion, Skeleton};
 use daelstm_metrics::baseline::zero_velocity;
@@ -74,11 +75,23 @@ pub struct ScoreArgs {
     /// ratio and class probability per second, dependency graphs.
     #[arg(long)]
     plots: Option<PathBuf>,
+    /// Which BVH files to score: `validation`, the files the models held out (their seed's
+    /// split), or `all`, every file of the models' skeleton: a folder of your own test clips.
+    #[arg(long, value_enum, default_value_t = Split::Validation)]
+    split: Split,
     /// Weights of the inference engine: `f32`, `bf16` (half the bytes read per frame; each
     /// weight rounded to 8 significant bits) or `int8` (a quarter; each weight row quantised to
     /// 255 levels): scores what a lower precision costs.
     #[arg(long, default_value_t = Precision::F32)]
     precision: Precision,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Split {
+    /// The files the models held out for validation.
+    Validation,
+    /// Every file.
+    All,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -210,11 +223,11 @@ fn file_set(
     spec: &DataSpec,
     args: &ScoreArgs,
     metrics: &[Metric],
-    model_skeleton: &Skeleton,
-    fps: f64,
-    split_seed: u32,
+    model: &Model,
+    run: &std::path::Path,
     target: usize,
 ) -> Result<TestSet> {
+    let (model_skeleton, fps, split_seed) = (model.skeleton(), model.fps(), model.run().train.seed);
     let index: DatasetIndex = spec.index()?;
     let plausible = metrics.contains(&Metric::Plausible);
     let mut motions: Vec<(String, String, Motion)> = Vec::new();
@@ -253,18 +266,41 @@ fn file_set(
     // the same ones, so does scoring.
     let skeleton = first.skeleton.clone();
     motions.retain(|(_, _, m)| m.skeleton.same_layout(&skeleton));
-    if spec.kind == DatasetKind::Bvh {
+    if spec.kind != DatasetKind::Bvh && args.split == Split::All {
+        bail!("--split all: for BVH folders; CMU and Human3.6M score their test split");
+    }
+    if spec.kind == DatasetKind::Bvh && args.split == Split::Validation {
         let valid = bvh_validation(motions.len(), split_seed);
         let (test, rest): (Vec<_>, Vec<_>) = motions
             .into_iter()
             .enumerate()
             .partition(|(i, _)| valid.contains(i));
+        if test.is_empty() {
+            bail!(
+                "{}: the models' validation split holds none of its {} files: score them all \
+                 with --split all",
+                spec.dir.display(),
+                rest.len()
+            );
+        }
         motions = test.into_iter().map(|(_, m)| m).collect();
         if plausible {
             train = rest.into_iter().map(|(_, (_, _, m))| m).collect();
         }
     }
-    let range = if plausible {
+    let range = if plausible && args.split == Split::All {
+        // Every file is a test file: the bounds are those the first model saved of its own
+        // training data.
+        let path = run.join(RANGE_FILE);
+        let bytes = std::fs::read(&path).with_context(|| {
+            format!(
+                "--metrics plausible --split all: the training range of the first model ({}), \
+                 which `daelstm train` writes",
+                path.display()
+            )
+        })?;
+        Some(serde_json::from_slice(&bytes).with_context(|| path.display().to_string())?)
+    } else if plausible {
         let views: Vec<_> = train.iter().map(|m| m.frames.view()).collect();
         Some(MotionRange::fit(&skeleton, &views, fps).with_context(|| {
             format!(
@@ -352,9 +388,10 @@ fn file_set(
             "{} ({:?}) at {fps} fps: {}",
             spec.dir.display(),
             spec.kind,
-            match spec.kind {
-                DatasetKind::Bvh =>
+            match (spec.kind, args.split) {
+                (DatasetKind::Bvh, Split::Validation) =>
                     format!("the validation files of the models' split (seed {split_seed})"),
+                (DatasetKind::Bvh, Split::All) => "every file (--split all)".into(),
                 _ => "the test split".into(),
             }
         ),
@@ -452,7 +489,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                 args.data
             );
         };
-        let (fps, seed) = (first.fps(), first.run().train.seed);
+        let fps = first.fps();
         if let Some((name, _)) = models.iter().find(|(_, m)| m.fps() != fps) {
             bail!("{name}: trained at another frame rate than {fps} fps; score it on its own");
         }
@@ -463,7 +500,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             bail!("{name}: trained on another skeleton than the other models; score it on its own");
         }
         let target = horizon_frames(&horizon, fps)?;
-        file_set(&spec, &args, &metrics, first.skeleton(), fps, seed, target)?
+        file_set(&spec, &args, &metrics, first, &args.model[0], target)?
     };
     if let Some(c) = &classifier
         && c.fps() != set.fps
