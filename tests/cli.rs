@@ -1263,3 +1263,33 @@ fn score_takes_a_folder_of_your_own_test_clips() {
     let energy = table_rows(&text, "| dae-lstm")[1][0];
     assert!((0.5..2.0).contains(&energy), "{text}");
 }
+
+/// The first predicted frame continues the seed: no joint turns further from the seed's last
+/// frame to it than in the seed's own largest step (issue 30: a rig's hips jumped by 47 degrees).
+#[test]
+fn the_first_predicted_frame_continues_the_seed() {
+    let tmp = scratch("first-frame");
+    let out = tmp.join("walk.bvh");
+    let model = common::root().join("models/cmu-walk-dae-lstm");
+    let seed = common::fixture("cmu-walk/35_33.bvh");
+    let o = predict(&[&model], arg(&seed), &out, "--frames 30 --include-seed");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = load_bvh(&out).unwrap();
+    let angles = m.skeleton.euler_columns();
+    // The largest turn of any Euler channel between frames t and t + 1, the short way round.
+    let step = |t: usize| {
+        angles
+            .iter()
+            .map(|&c| {
+                let d = (m.frames[[t + 1, c]] - m.frames[[t, c]]).rem_euclid(360.0);
+                d.min(360.0 - d)
+            })
+            .fold(0.0f64, f64::max)
+    };
+    let seed_largest = (0..49).map(step).fold(0.0f64, f64::max);
+    let first = step(49);
+    assert!(
+        first <= seed_largest,
+        "{first} degrees against the seed's {seed_largest}"
+    );
+}
