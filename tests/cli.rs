@@ -1262,6 +1262,25 @@ fn score_takes_a_folder_of_your_own_test_clips() {
     // cm per joint, then energy: the model moves as a walk does.
     let energy = table_rows(&text, "| dae-lstm")[1][0];
     assert!((0.5..2.0).contains(&energy), "{text}");
+    // The baseline alone, at the files' own rate: every file, or it says why not.
+    let baseline = |extra: &[&str]| {
+        let mut args = vec!["score", "--data", &folder, "--horizon", "1s"];
+        args.extend(extra);
+        daelstm(&args)
+    };
+    let o = baseline(&[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--split all"), "{}", stderr(&o));
+    let o = baseline(&["--split", "all"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let zero = table_rows(&stdout(&o), "| zero-velocity |");
+    assert_eq!(
+        zero[0].len(),
+        6,
+        "cm per joint at the six horizons: {}",
+        stdout(&o)
+    );
+    assert!(zero[0].windows(2).all(|w| w[0] < w[1]), "{zero:?}");
 }
 
 /// The first predicted frame continues the seed: no joint turns further from the seed's last

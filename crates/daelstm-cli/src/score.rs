@@ -219,15 +219,25 @@ fn h36m_set(
 }
 
 /// CMU's `test` split, or the BVH files the models held out, `--windows` windows from each file.
+/// `model` is the first model and its run folder; without one (the baseline alone), the first
+/// file gives the skeleton and the rate.
 fn file_set(
     spec: &DataSpec,
     args: &ScoreArgs,
     metrics: &[Metric],
-    model: &Model,
-    run: &std::path::Path,
-    target: usize,
+    model: Option<(&Model, &std::path::Path)>,
+    horizon: &str,
 ) -> Result<TestSet> {
-    let (model_skeleton, fps, split_seed) = (model.skeleton(), model.fps(), model.run().train.seed);
+    let mut like: Option<(Arc<Skeleton>, f64)> =
+        model.map(|(m, _)| (Arc::new(m.skeleton().clone()), m.fps()));
+    let split_seed = model.map_or(0, |(m, _)| m.run().train.seed);
+    if model.is_none() && spec.kind == DatasetKind::Bvh && args.split == Split::Validation {
+        bail!(
+            "--data {}: the validation split is a model's; score the baseline alone on every \
+             file with --split all",
+            args.data
+        );
+    }
     let index: DatasetIndex = spec.index()?;
     let plausible = metrics.contains(&Metric::Plausible);
     let mut motions: Vec<(String, String, Motion)> = Vec::new();
@@ -238,7 +248,10 @@ fn file_set(
             continue;
         }
         let m = index.load(clip)?;
-        if motions.is_empty() && !cmu_train && !m.skeleton.same_layout(model_skeleton) {
+        let (model_skeleton, fps) = like
+            .get_or_insert_with(|| (m.skeleton.clone(), m.fps))
+            .clone();
+        if motions.is_empty() && !cmu_train && !m.skeleton.same_layout(&model_skeleton) {
             // Before resampling: the rate of another skeleton's files may not divide the models'.
             bail!(
                 "{}: its first file {} has another skeleton than the models' ({} joints, {} \
@@ -259,7 +272,7 @@ fn file_set(
         let label = label_of(spec.kind, clip).unwrap_or_else(|| "all".into());
         motions.push((label, clip.path.display().to_string(), m));
     }
-    let Some((_, _, first)) = motions.first() else {
+    let (Some((_, _, first)), Some((_, fps))) = (motions.first(), like) else {
         bail!("{}: no test clips", spec.dir.display());
     };
     // Training kept the files of its first file's skeleton: so that the validation files are
@@ -291,6 +304,11 @@ fn file_set(
     let range = if plausible && args.split == Split::All {
         // Every file is a test file: the bounds are those the first model saved of its own
         // training data.
+        let Some((_, run)) = model else {
+            bail!(
+                "--metrics plausible --split all: needs a --model, whose range.json it judges by"
+            );
+        };
         let path = run.join(RANGE_FILE);
         let bytes = std::fs::read(&path).with_context(|| {
             format!(
@@ -311,6 +329,7 @@ fn file_set(
     } else {
         None
     };
+    let target = horizon_frames(horizon, fps)?;
     let span = SEED_FRAMES + target;
     let (long_enough, short): (Vec<_>, Vec<_>) = motions
         .into_iter()
@@ -483,24 +502,26 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         let long = (h > TARGET_FRAMES || long_metrics).then_some(h);
         h36m_set(&spec, &args, &metrics, long)?
     } else {
-        let Some((_, first)) = models.first() else {
-            bail!(
-                "--data {}: scoring CMU or BVH data needs at least one --model",
-                args.data
-            );
-        };
-        let fps = first.fps();
-        if let Some((name, _)) = models.iter().find(|(_, m)| m.fps() != fps) {
-            bail!("{name}: trained at another frame rate than {fps} fps; score it on its own");
+        let first = models.first().map(|(_, m)| m);
+        if let Some(first) = first {
+            let fps = first.fps();
+            if let Some((name, _)) = models.iter().find(|(_, m)| m.fps() != fps) {
+                bail!("{name}: trained at another frame rate than {fps} fps; score it on its own");
+            }
+            if let Some((name, _)) = models
+                .iter()
+                .find(|(_, m)| !m.skeleton().same_layout(first.skeleton()))
+            {
+                bail!(
+                    "{name}: trained on another skeleton than the other models; score it on its own"
+                );
+            }
+        } else if args.baseline == Baseline::None {
+            bail!("--baseline none and no --model: nothing to score");
         }
-        if let Some((name, _)) = models
-            .iter()
-            .find(|(_, m)| !m.skeleton().same_layout(first.skeleton()))
-        {
-            bail!("{name}: trained on another skeleton than the other models; score it on its own");
-        }
-        let target = horizon_frames(&horizon, fps)?;
-        file_set(&spec, &args, &metrics, first, &args.model[0], target)?
+        let first = first.map(|m| (m, args.model[0].as_path()));
+        // The horizon in frames needs the rate: the models', else the first file's.
+        file_set(&spec, &args, &metrics, first, &horizon)?
     };
     if let Some(c) = &classifier
         && c.fps() != set.fps
