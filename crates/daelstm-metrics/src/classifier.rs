@@ -397,17 +397,17 @@ pub struct Accuracy {
 }
 
 impl Accuracy {
-    /// The confusion matrix as markdown, a row per true class; `classes` names them.
+    /// The confusion matrix as markdown, a row per true class; `classes` names them. Columns
+    /// are numbered like the rows, since class names share their first letters.
     pub fn confusion_markdown(&self, classes: &[String]) -> String {
-        let short = |c: &str| c.chars().take(5).collect::<String>();
         let mut out = String::from("| true \\ predicted |");
-        for c in classes {
-            out.push_str(&format!(" {} |", short(c)));
+        for k in 1..=classes.len() {
+            out.push_str(&format!(" {k} |"));
         }
         out.push_str("\n|---|");
         out.push_str(&"---:|".repeat(classes.len()));
-        for (c, row) in classes.iter().zip(&self.confusion) {
-            out.push_str(&format!("\n| {c} |"));
+        for (k, (c, row)) in classes.iter().zip(&self.confusion).enumerate() {
+            out.push_str(&format!("\n| {} {c} |", k + 1));
             for n in row {
                 out.push_str(&format!(" {n} |"));
             }
@@ -741,6 +741,21 @@ mod tests {
     use super::*;
     use daelstm_core::dataset::Clip;
     use std::path::PathBuf;
+
+    #[test]
+    fn the_confusion_matrix_reads_by_true_class() {
+        let a = Accuracy {
+            accuracy: 5.0 / 6.0,
+            chance: 0.5,
+            windows: 6,
+            per_class: vec![],
+            confusion: vec![vec![2, 1], vec![0, 3]],
+        };
+        let table = a.confusion_markdown(&["sitting".into(), "sittingdown".into()]);
+        assert!(table.contains("| true \\ predicted | 1 | 2 |"), "{table}");
+        assert!(table.contains("| 1 sitting | 2 | 1 |"), "{table}");
+        assert!(table.contains("| 2 sittingdown | 0 | 3 |"), "{table}");
+    }
 
     #[test]
     fn features_ignore_where_the_take_was_recorded() {
