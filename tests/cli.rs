@@ -1312,3 +1312,149 @@ fn the_first_predicted_frame_continues_the_seed() {
         "{first} degrees against the seed's {seed_largest}"
     );
 }
+
+/// Rigs the tests do not otherwise use, made from a CMU take: each command exits 0 on each
+/// (issue 30: a user's own folder, end to end).
+#[test]
+fn every_command_runs_on_rigs_of_other_sources() {
+    let take = std::fs::read_to_string(common::fixture("cmu/131_01.bvh")).unwrap();
+    let (hierarchy, motion) = take.split_once("MOTION").unwrap();
+    let frames: Vec<&str> = motion
+        .lines()
+        .skip(3)
+        .filter(|l| !l.trim().is_empty())
+        .collect();
+    let write = |hierarchy: &str, frames: &[String], frame_time: f64| {
+        format!(
+            "{hierarchy}MOTION\nFrames: {}\nFrame Time: {frame_time}\n{}\n",
+            frames.len(),
+            frames.join("\n")
+        )
+    };
+    let all: Vec<String> = frames.iter().map(|l| l.to_string()).collect();
+    let rigs: Vec<(&str, String)> = vec![
+        // Joint names with a namespace, as Mixamo writes them.
+        (
+            "renamed",
+            write(
+                &hierarchy
+                    .replace("ROOT ", "ROOT rig:")
+                    .replace("JOINT ", "JOINT rig:"),
+                &all,
+                1.0 / 120.0,
+            ),
+        ),
+        // Rotations in XYZ order.
+        (
+            "xyz",
+            write(
+                &hierarchy.replace(
+                    "Zrotation Yrotation Xrotation",
+                    "Xrotation Yrotation Zrotation",
+                ),
+                &all,
+                1.0 / 120.0,
+            ),
+        ),
+        // 60 fps: every other frame.
+        (
+            "60fps",
+            write(
+                hierarchy,
+                &all.iter().step_by(2).cloned().collect::<Vec<_>>(),
+                1.0 / 60.0,
+            ),
+        ),
+        // A static root at the origin above the hips, as Bandai-Namco and iClone write.
+        (
+            "static-root",
+            write(
+                &(hierarchy.replacen(
+                    "ROOT Hips\n{",
+                    "ROOT ground\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition \
+                     Zrotation Yrotation Xrotation\n\tJOINT Hips\n{",
+                    1,
+                ) + "}\n"),
+                &all.iter()
+                    .map(|l| format!("0 0 0 0 0 0 {l}"))
+                    .collect::<Vec<_>>(),
+                1.0 / 120.0,
+            ),
+        ),
+    ];
+    let tmp = scratch("rigs");
+    for (name, text) in rigs {
+        let folder = tmp.join(name);
+        std::fs::create_dir_all(&folder).unwrap();
+        let file = folder.join(format!("{name}.bvh"));
+        std::fs::write(&file, text).unwrap();
+        let data = format!("bvh:{}", folder.display());
+        let ok = |o: Output, what: &str| {
+            assert!(o.status.success(), "{name}, {what}: {}", stderr(&o));
+            stdout(&o)
+        };
+        ok(daelstm(&["data", "info", &data]), "data info");
+        let run = tmp.join(format!("{name}-run"));
+        ok(
+            train(
+                "dae-lstm",
+                &data,
+                &run,
+                "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --dae-hidden 16 \
+                 --finetune-epochs 1 --window 20",
+            ),
+            "train",
+        );
+        let pred = tmp.join(format!("{name}-pred.bvh"));
+        ok(
+            predict(&[&run], arg(&file), &pred, "--frames 60"),
+            "predict",
+        );
+        check_bvh(&pred, 60, &load_bvh(&file).unwrap().skeleton);
+        ok(
+            daelstm(&[
+                "score",
+                "--data",
+                &data,
+                "--model",
+                arg(&run),
+                "--split",
+                "all",
+                "--horizon",
+                "1s",
+            ]),
+            "score",
+        );
+        let txt = tmp.join(format!("{name}.txt"));
+        let back = tmp.join(format!("{name}-back.bvh"));
+        ok(
+            daelstm(&["data", "convert", arg(&file), arg(&txt)]),
+            "convert to text",
+        );
+        ok(
+            daelstm(&[
+                "data",
+                "convert",
+                arg(&txt),
+                arg(&back),
+                "--skeleton",
+                arg(&file),
+            ]),
+            "convert back",
+        );
+        let strip = tmp.join(format!("{name}.png"));
+        ok(
+            daelstm(&[
+                "render",
+                "strip",
+                "--bvh",
+                arg(&file),
+                "--bvh",
+                arg(&pred),
+                "--out",
+                arg(&strip),
+            ]),
+            "render",
+        );
+    }
+}
