@@ -47,8 +47,9 @@ pub struct ScoreArgs {
     /// action of the test files).
     #[arg(long, value_delimiter = ',')]
     actions: Vec<String>,
-    /// Test windows per action (Human3.6M: 8, Martinez et al. and the paper, or 256, LTD / HRI) or
-    /// per file (CMU, BVH).
+    /// Test windows per action on Human3.6M, or per file on CMU and BVH. Human3.6M's 8 are
+    /// Martinez et al.'s and the paper's, 256 LTD's and HRI's; any other count is drawn the same
+    /// way, such as the long-term issue's 64.
     #[arg(long, default_value_t = 8)]
     windows: usize,
     /// What to measure, comma-separated: euler, joints (the Euler error joint by joint), mpjpe,
