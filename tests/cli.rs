@@ -1281,6 +1281,36 @@ fn score_takes_a_folder_of_your_own_test_clips() {
         stdout(&o)
     );
     assert!(zero[0].windows(2).all(|w| w[0] < w[1]), "{zero:?}");
+    // A clip too short for one window is named with its length, not dropped in silence.
+    let tmp = scratch("own-clips");
+    let take = std::fs::read_to_string(common::fixture("cmu-walk/35_33.bvh")).unwrap();
+    let (hierarchy, motion) = take.split_once("MOTION").unwrap();
+    let frames: Vec<&str> = motion.lines().skip(3).take(200).collect();
+    let short = format!(
+        "{hierarchy}MOTION\nFrames: 200\nFrame Time: 0.0083333\n{}\n",
+        frames.join("\n")
+    );
+    std::fs::write(tmp.join("short.bvh"), short).unwrap();
+    std::fs::write(tmp.join("whole.bvh"), &take).unwrap();
+    let folder = format!("bvh:{}", tmp.display());
+    let o = daelstm(&[
+        "score",
+        "--data",
+        &folder,
+        "--model",
+        arg(&model),
+        "--split",
+        "all",
+        "--horizon",
+        "1s",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("too short for a window, not scored:")
+            && stdout(&o).contains("short.bvh (50 frames)"),
+        "{}",
+        stdout(&o)
+    );
 }
 
 /// The first predicted frame continues the seed: no joint turns further from the seed's last

@@ -140,6 +140,8 @@ struct TestSet {
     windows: String,
     files_used: usize,
     files_missing: Vec<String>,
+    /// Files too short for one window, with their lengths.
+    files_short: Vec<String>,
     /// The training data's bounds, for `--metrics plausible`.
     range: Option<MotionRange>,
 }
@@ -212,6 +214,7 @@ fn h36m_set(
         ),
         files_used: protocol.index.clips.len(),
         files_missing: protocol.index.missing.clone(),
+        files_short: Vec::new(),
         range: metrics
             .contains(&Metric::Plausible)
             .then(|| protocol.motion_range())
@@ -279,7 +282,9 @@ fn file_set(
     // Training kept the files of its first file's skeleton: so that the validation files are
     // the same ones, so does scoring.
     let skeleton = first.skeleton.clone();
+    let before = motions.len();
     motions.retain(|(_, _, m)| m.skeleton.same_layout(&skeleton));
+    let other_skeletons = before - motions.len();
     if spec.kind != DatasetKind::Bvh && args.split == Split::All {
         bail!("--split all: for BVH folders; CMU and Human3.6M score their test split");
     }
@@ -342,9 +347,17 @@ fn file_set(
         labels.retain(|l| args.actions.contains(l));
     }
     if labels.is_empty() {
+        let longest = short
+            .iter()
+            .map(|(_, _, m)| m.num_frames())
+            .max()
+            .unwrap_or(0);
         bail!(
-            "{}: no test file has {span} frames at {fps} fps ({} too short): lower --horizon",
+            "{}: no test file has the {} frames at {fps} fps a window needs (16 to skip, \
+             {SEED_FRAMES} of seed, {target} to predict); the longest of its {} has {longest}: \
+             lower --horizon",
             spec.dir.display(),
+            span + 17,
             short.len()
         );
     }
@@ -417,13 +430,22 @@ fn file_set(
         ),
         windows: format!(
             "{} per file, numpy RandomState({TEST_WINDOW_SEED}) starts in [16, frames - {span}); \
-             {} files shorter than {} frames left out",
+             {} files shorter than {} frames left out{}",
             args.windows,
             short.len(),
-            span + 17
+            span + 17,
+            if other_skeletons > 0 {
+                format!("; {other_skeletons} files of another skeleton left out")
+            } else {
+                String::new()
+            }
         ),
         files_used: long_enough.len(),
-        files_missing: short.into_iter().map(|(_, p, _)| p).collect(),
+        files_missing: Vec::new(),
+        files_short: short
+            .into_iter()
+            .map(|(_, p, m)| format!("{p} ({} frames)", m.num_frames()))
+            .collect(),
         range,
     })
 }
@@ -636,6 +658,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         fps: set.fps,
         files_used: set.files_used,
         files_missing: set.files_missing,
+        files_short: set.files_short,
         models: infos,
         classifier: classifier.as_ref().map(|c| ClassifierInfo {
             path: args

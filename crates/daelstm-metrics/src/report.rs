@@ -75,6 +75,8 @@ pub struct ScoreReport {
     pub files_used: usize,
     /// Expected files that were absent.
     pub files_missing: Vec<String>,
+    /// Files too short for one window of the horizon, with their lengths: not scored.
+    pub files_short: Vec<String>,
     /// The models scored.
     pub models: Vec<ModelInfo>,
     /// The classifier behind the class-probability rows.
@@ -334,6 +336,12 @@ impl ScoreReport {
                 format!(" ({})", self.files_missing.join(", "))
             }
         );
+        if !self.files_short.is_empty() {
+            out.push_str(&format!(
+                "- too short for a window, not scored: {}\n",
+                self.files_short.join(", ")
+            ));
+        }
         for m in &self.models {
             let plural = if m.epochs == 1 { "" } else { "s" };
             // A DAE-LSTM run counts its fine-tuning; its parts' epochs are in their folders.
