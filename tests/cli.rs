@@ -1412,6 +1412,36 @@ fn every_command_runs_on_rigs_of_other_sources() {
             ),
         ),
     ];
+    // Two finger joints under the left wrist, as a rig with hands has: their channels come
+    // right after the wrist's.
+    let wrist = hierarchy.find("JOINT LeftWrist").unwrap();
+    let after = wrist + hierarchy[wrist..].find("CHANNELS").unwrap();
+    let after = after + hierarchy[after..].find('\n').unwrap() + 1;
+    let column: usize = hierarchy[..after]
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("CHANNELS "))
+        .map(|c| {
+            c.split_whitespace()
+                .next()
+                .unwrap()
+                .parse::<usize>()
+                .unwrap()
+        })
+        .sum();
+    let finger = "JOINT LIndex1\n{\nOFFSET 0 -1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n\
+                  JOINT LIndex2\n{\nOFFSET 0 -0.5 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n\
+                  End Site\n{\nOFFSET 0 -0.4 0\n}\n}\n}\n";
+    let with_fingers = format!("{}{finger}{}", &hierarchy[..after], &hierarchy[after..]);
+    let finger_frames: Vec<String> = all
+        .iter()
+        .map(|l| {
+            let mut v: Vec<&str> = l.split_whitespace().collect();
+            v.splice(column..column, ["5", "0", "0", "10", "0", "0"]);
+            v.join(" ")
+        })
+        .collect();
+    let mut rigs = rigs;
+    rigs.push(("fingers", write(&with_fingers, &finger_frames, 1.0 / 120.0)));
     let tmp = scratch("rigs");
     for (name, text) in rigs {
         let folder = tmp.join(name);
@@ -1423,7 +1453,15 @@ fn every_command_runs_on_rigs_of_other_sources() {
             assert!(o.status.success(), "{name}, {what}: {}", stderr(&o));
             stdout(&o)
         };
-        ok(daelstm(&["data", "info", &data]), "data info");
+        let info = ok(daelstm(&["data", "info", &data]), "data info");
+        let joints = if name == "fingers" {
+            33
+        } else if name == "static-root" {
+            32
+        } else {
+            31
+        };
+        assert!(info.contains(&format!("{joints} joints")), "{name}: {info}");
         let run = tmp.join(format!("{name}-run"));
         ok(
             train(
