@@ -1281,6 +1281,14 @@ fn score_takes_a_folder_of_your_own_test_clips() {
         stdout(&o)
     );
     assert!(zero[0].windows(2).all(|w| w[0] < w[1]), "{zero:?}");
+    // The Euler-angle error, read on the file's own channels.
+    let o = baseline(&["--split", "all", "--metrics", "euler"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("Euler-angle error (rad, BVH channels)"),
+        "{}",
+        stdout(&o)
+    );
     // A clip too short for one window is named with its length, not dropped in silence.
     let tmp = scratch("own-clips");
     let take = std::fs::read_to_string(common::fixture("cmu-walk/35_33.bvh")).unwrap();

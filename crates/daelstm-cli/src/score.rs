@@ -54,9 +54,10 @@ pub struct ScoreArgs {
     windows: usize,
     /// What to measure, comma-separated: euler, joints (the Euler error joint by joint), mpjpe,
     /// f1, classifier, npss, energy, plausible (joint angles, upright root and foot skating
-    /// against the training data's range).
-    #[arg(long, value_delimiter = ',', default_values_t = [Metric::Euler, Metric::Mpjpe])]
-    metrics: Vec<Metric>,
+    /// against the training data's range). Default: euler,mpjpe; mpjpe alone on BVH, where
+    /// euler reads the file's own rotation channels.
+    #[arg(long, value_delimiter = ',')]
+    metrics: Option<Vec<Metric>>,
     /// The long-term table: 12 s windows (unless --horizon says otherwise), every long-horizon
     /// metric, and each target of the long-term issue marked pass or FAIL. Needs --classifier.
     #[arg(long)]
@@ -483,10 +484,11 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             models.push((name, model));
         }
     }
-    let metrics: Vec<Metric> = if args.long {
-        LONG_METRICS.to_vec()
-    } else {
-        args.metrics.clone()
+    let metrics: Vec<Metric> = match (&args.metrics, args.long, spec.kind) {
+        (_, true, _) => LONG_METRICS.to_vec(),
+        (Some(m), false, _) => m.clone(),
+        (None, false, DatasetKind::Bvh) => vec![Metric::Mpjpe],
+        (None, false, _) => vec![Metric::Euler, Metric::Mpjpe],
     };
     let horizon = args
         .horizon
@@ -555,17 +557,11 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             set.fps
         );
     }
-    let angles: Vec<String> = metrics
-        .iter()
-        .filter(|m| matches!(m, Metric::Euler | Metric::Joints))
-        .map(|m| m.to_string())
-        .collect();
-    if spec.kind == DatasetKind::Bvh && !angles.is_empty() {
-        // Said, not dropped silently: a BVH file's Euler channels are not the protocol's angles.
+    if spec.kind == DatasetKind::Bvh && metrics.contains(&Metric::Joints) {
+        // Said, not dropped silently.
         eprintln!(
-            "note: {} measure exp-map data only (Human3.6M, CMU); on BVH, mpjpe gives the paper's \
-             cm per joint",
-            angles.join(" and ")
+            "note: joints measures exp-map data only (Human3.6M, CMU); on BVH, euler gives the \
+             error of the file's own rotation channels"
         );
     }
     let protocol_ms: Vec<u32> = REPORT_FRAMES.iter().map(|&(_, ms)| ms).collect();

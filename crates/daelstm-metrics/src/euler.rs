@@ -72,6 +72,33 @@ pub fn frame_errors(gt_euler: ArrayView2<f64>, pred_euler: ArrayView2<f64>) -> V
     distance(gt_euler, pred_euler, &used_dimensions(gt_euler))
 }
 
+/// The Euler-angle error read on a BVH file's own rotation channels: per frame, the Euclidean
+/// distance in radians over every joint's channels but the root's (as Martinez et al. leave out
+/// the global rotation), each difference taken the short way round. The channels' orders are
+/// the file's, and one rotation may have two Euler triples, so this is comparable between
+/// models of one skeleton, not with Table 2's exp-map numbers.
+pub fn channel_errors(skeleton: &Skeleton, gt: ArrayView2<f64>, pred: ArrayView2<f64>) -> Vec<f64> {
+    let root = skeleton.channel_range(0);
+    let columns: Vec<usize> = skeleton
+        .euler_columns()
+        .into_iter()
+        .filter(|c| !root.contains(c))
+        .collect();
+    gt.outer_iter()
+        .zip(pred.outer_iter())
+        .map(|(g, p)| {
+            columns
+                .iter()
+                .map(|&c| {
+                    let d = (p[c] - g[c]).rem_euclid(360.0);
+                    d.min(360.0 - d).to_radians().powi(2)
+                })
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect()
+}
+
 /// [`frame_errors`] split by joint: for every joint of `skeleton` with an exp-map rotation, the
 /// per-frame distance over its own scored dimensions (all zero where the window holds it still).
 /// The squares of a frame's joint errors sum to the square of its [`frame_errors`], so they say
@@ -96,6 +123,31 @@ pub fn joint_errors(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bvh_channel_errors_go_the_short_way_round_and_skip_the_root() {
+        let m = crate::fixture("cmu/131_01.bvh");
+        let truth = m.frames.slice(ndarray::s![..2, ..]);
+        let mut pred = truth.to_owned();
+        assert_eq!(channel_errors(&m.skeleton, truth, pred.view()), [0.0, 0.0]);
+        // The root turned and moved: not counted.
+        pred[[0, 0]] += 50.0;
+        pred[[0, 3]] += 30.0;
+        assert_eq!(channel_errors(&m.skeleton, truth, pred.view())[0], 0.0);
+        // A knee 10 degrees off, and a wrist 350 degrees round, which is 10 the other way.
+        let knee = m
+            .skeleton
+            .channel_range(m.skeleton.find("LeftKnee").unwrap())
+            .start;
+        let wrist = m
+            .skeleton
+            .channel_range(m.skeleton.find("LeftWrist").unwrap())
+            .start;
+        pred[[1, knee]] += 10.0;
+        pred[[1, wrist]] += 350.0;
+        let e = channel_errors(&m.skeleton, truth, pred.view())[1];
+        assert!((e - 200f64.sqrt().to_radians()).abs() < 1e-9, "{e}");
+    }
     use ndarray::Array2;
 
     #[test]

@@ -13,7 +13,7 @@ use std::sync::Arc;
 use crate::classifier::ActionClassifier;
 use crate::dependency::{Graph, MainJoints, PAPER_HORIZONS_S, dependency_f1, horizon_frames};
 use crate::energy::energy;
-use crate::euler::{frame_errors, joint_errors, to_euler};
+use crate::euler::{channel_errors, frame_errors, joint_errors, to_euler};
 use crate::mpjpe::mpjpe;
 use crate::npss::{Spectrum, euler_features, npss_batch};
 use crate::plausibility::{Checks, MotionRange};
@@ -220,8 +220,8 @@ impl Evaluation<'_> {
         self.metrics.contains(&m)
     }
 
-    /// Whether the Euler-angle error applies: exp-map data only (Euler channels of BVH files are
-    /// not the protocol's angles).
+    /// Whether the frames are exp-map data, on which the protocol's Euler-angle error applies. A
+    /// BVH file's Euler channels are not the protocol's angles; they get [`channel_errors`].
     pub fn has_euler(&self) -> bool {
         (0..self.skeleton.len()).any(|j| {
             matches!(
@@ -300,6 +300,12 @@ impl Evaluation<'_> {
                 .map(|(g, p)| frame_errors(g.view(), p.view()))
                 .collect();
             Some(at("rad", mean_curve(per))?)
+        } else if self.wants(Metric::Euler) && !sk.euler_columns().is_empty() {
+            let per = pairs
+                .iter()
+                .map(|(c, p)| channel_errors(sk, c.target.view(), p.view()))
+                .collect();
+            Some(at("rad, BVH channels", mean_curve(per))?)
         } else {
             None
         };
@@ -687,9 +693,10 @@ mod tests {
         for second in perfect.energy.unwrap() {
             assert!((second.ratio.unwrap() - 1.0).abs() < 1e-12);
         }
-        assert!(
-            perfect.euler.is_none() && perfect.joints.is_none() && perfect.classifier.is_none()
-        );
+        let euler = perfect.euler.unwrap();
+        assert_eq!(euler.unit, "rad, BVH channels");
+        assert!(euler.per_frame.iter().all(|&e| e == 0.0));
+        assert!(perfect.joints.is_none() && perfect.classifier.is_none());
 
         let frozen = ev
             .score("zero-velocity", &group, |seeds, n| {
