@@ -64,7 +64,8 @@ pub struct ScoreArgs {
     long: bool,
     /// How far to predict for the long-horizon measures: `12s`, `4000ms` or frames (`300`).
     /// Beyond the protocol's 4 s (and for f1, classifier, npss, energy), long windows of 50 seed
-    /// frames plus this many are drawn as the protocol draws its own.
+    /// frames plus this many are drawn as the protocol draws its own. Default: 4s; 12s with
+    /// --long.
     #[arg(long)]
     horizon: Option<String>,
     /// The action classifier (`daelstm train --model classifier`) for `--metrics classifier`.
@@ -666,16 +667,12 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             chance: 1.0 / c.classes().len() as f64,
             windows: c.accuracy.as_ref().map_or(0, |a| a.windows),
         }),
-        targets: Vec::new(),
-        groups,
-    };
-    let report = ScoreReport {
         targets: if args.long {
-            targets::judge(&report.groups)
+            targets::judge(&groups)
         } else {
             Vec::new()
         },
-        ..report
+        groups,
     };
     print!("{}", report.to_markdown());
     if let Some(path) = args.json {

@@ -229,6 +229,26 @@ impl Skeleton {
         }
     }
 
+    /// The head: the joint named so (in any case), else the first whose name holds "head".
+    pub fn head(&self) -> Option<usize> {
+        let name = |j: usize| self.joints[j].name.to_lowercase();
+        (0..self.len())
+            .find(|&j| name(j) == "head")
+            .or_else(|| (0..self.len()).find(|&j| name(j).contains("head")))
+    }
+
+    /// Where joint `j` lies in the rest pose (every rotation zero): its offsets summed up to
+    /// the root.
+    pub fn rest_position(&self, j: usize) -> DVec3 {
+        let mut p = DVec3::ZERO;
+        let mut at = Some(j);
+        while let Some(k) = at {
+            p += self.joints[k].offset;
+            at = self.joints[k].parent;
+        }
+        p
+    }
+
     /// The feet: the joints named like a toe, else a foot, else an ankle (end sites aside).
     pub fn feet(&self) -> Vec<usize> {
         for word in ["toe", "foot", "ankle"] {

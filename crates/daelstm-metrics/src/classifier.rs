@@ -196,15 +196,7 @@ impl Mirror {
             .collect::<Option<_>>()?;
         // The lateral axis: where a left joint and its partner differ most in the rest pose.
         let pair = (0..joints.len()).find(|&i| partner[i] != i)?;
-        let rest = |j: usize| {
-            let mut p = glam::DVec3::ZERO;
-            let mut at = Some(j);
-            while let Some(k) = at {
-                p += skeleton.joints()[k].offset;
-                at = skeleton.joints()[k].parent;
-            }
-            p
-        };
+        let rest = |j: usize| skeleton.rest_position(j);
         let d = (rest(joints[pair]) - rest(joints[partner[pair]]))
             .abs()
             .to_array();

@@ -120,7 +120,7 @@ impl MotionRange {
         }
         let root = body_root(skeleton);
         let head = head_joint(skeleton, root);
-        let rest_up = rest_position(skeleton, head) - rest_position(skeleton, root);
+        let rest_up = skeleton.rest_position(head) - skeleton.rest_position(root);
         if rest_up.length() == 0.0 {
             return Err(Error::invalid(
                 "motion range",
@@ -353,7 +353,7 @@ impl MotionRange {
 
 /// How far the joints below `j`, end sites included, lie from it in the rest pose.
 fn subtree_reach(skeleton: &Skeleton, j: usize) -> f64 {
-    let base = rest_position(skeleton, j);
+    let base = skeleton.rest_position(j);
     let joints = skeleton.joints();
     let mut below = vec![false; joints.len()];
     below[j] = true;
@@ -363,7 +363,7 @@ fn subtree_reach(skeleton: &Skeleton, j: usize) -> f64 {
             && below[p]
         {
             below[k] = true;
-            let at = rest_position(skeleton, k);
+            let at = skeleton.rest_position(k);
             let end = joints[k].end_site.map_or(at, |e| at + e);
             reach = reach.max((at - base).length()).max((end - base).length());
         }
@@ -373,39 +373,26 @@ fn subtree_reach(skeleton: &Skeleton, j: usize) -> f64 {
 
 /// The rest pose's height along y: highest joint minus lowest.
 fn rest_extent(skeleton: &Skeleton) -> f64 {
-    let ys = (0..skeleton.len()).map(|j| rest_position(skeleton, j).y);
+    let ys = (0..skeleton.len()).map(|j| skeleton.rest_position(j).y);
     let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
         (a.min(y), b.max(y))
     });
     hi - lo
 }
 
-fn rest_position(skeleton: &Skeleton, j: usize) -> DVec3 {
-    let joints = skeleton.joints();
-    let mut p = DVec3::ZERO;
-    let mut at = Some(j);
-    while let Some(k) = at {
-        p += joints[k].offset;
-        at = joints[k].parent;
-    }
-    p
-}
-
 /// The head: the joint named so, else the one highest above `root` in the rest pose (skeletons
 /// stand along y at rest). The name comes first because Human3.6M rests with its arms raised,
 /// so that its highest joint is a hand.
 fn head_joint(skeleton: &Skeleton, root: usize) -> usize {
-    if let Some(head) =
-        (0..skeleton.len()).find(|&j| skeleton.joints()[j].name.eq_ignore_ascii_case("head"))
-    {
+    if let Some(head) = skeleton.head() {
         return head;
     }
-    let base = rest_position(skeleton, root);
+    let base = skeleton.rest_position(root);
     (0..skeleton.len())
         .max_by(|&a, &b| {
             let (pa, pb) = (
-                rest_position(skeleton, a) - base,
-                rest_position(skeleton, b) - base,
+                skeleton.rest_position(a) - base,
+                skeleton.rest_position(b) - base,
             );
             pa.y.total_cmp(&pb.y)
         })

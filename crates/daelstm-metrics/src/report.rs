@@ -264,57 +264,50 @@ fn checks_tables(scores: &[GroupScore], about: &str) -> String {
         .iter()
         .map(|c| seconds(c.second as f64 + 1.0))
         .collect();
-    let row = |name: &str, checks: &[CheckSecond], cell: &dyn Fn(&CheckSecond) -> String| {
-        (
-            name.to_string(),
-            checks.iter().map(cell).collect::<Vec<_>>(),
-        )
+    // A row per method, and the ground truth's row where `truth` reads it.
+    let rows = |pred: &dyn Fn(&CheckSecond) -> String,
+                truth: Option<&dyn Fn(&CheckSecond) -> String>| {
+        let mut rows: Vec<(String, Vec<String>)> = with
+            .iter()
+            .map(|(m, c)| (m.to_string(), c.iter().map(pred).collect()))
+            .collect();
+        if let Some(truth) = truth {
+            rows.push(("ground truth".into(), first.iter().map(truth).collect()));
+        }
+        rows
     };
-    let mut out = String::new();
     let percent = |v: f64| format!("{:.1}", 100.0 * v);
-    let mut rows: Vec<_> = with
-        .iter()
-        .map(|(m, c)| row(m, c, &|c| percent(c.plausible)))
-        .collect();
-    rows.push(row("ground truth", first, &|c| percent(c.truth_plausible)));
-    out.push_str(&table(
+    let mut out = table(
         &format!(
             "Plausible frames per second (%: every joint angle in the training range), {about}"
         ),
         &columns,
-        &rows,
-    ));
-    let rows: Vec<_> = with
-        .iter()
-        .map(|(m, c)| {
-            row(m, c, &|c| {
-                let tilt = format!("{:.0}°", c.max_tilt_deg);
-                if c.upright() {
-                    tilt
-                } else {
-                    format!("**{tilt} no**")
-                }
-            })
-        })
-        .collect();
+        &rows(
+            &|c| percent(c.plausible),
+            Some(&|c| percent(c.truth_plausible)),
+        ),
+    );
+    let upright = |c: &CheckSecond| {
+        let tilt = format!("{:.0}°", c.max_tilt_deg);
+        if c.upright() {
+            tilt
+        } else {
+            format!("**{tilt} no**")
+        }
+    };
     out.push_str(&table(
         &format!("Upright per second (largest root tilt; no: root height or tilt out of the training range), {about}"),
         &columns,
-        &rows,
+        &rows(&upright, None),
     ));
     if first.iter().any(|c| c.truth_skating_cm_s.is_some()) {
         let cm = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1}"));
-        let mut rows: Vec<_> = with
-            .iter()
-            .map(|(m, c)| row(m, c, &|c| cm(c.skating_cm_s)))
-            .collect();
-        rows.push(row("ground truth", first, &|c| cm(c.truth_skating_cm_s)));
         out.push_str(&table(
             &format!(
                 "Foot skating per second (cm/s of a foot on the floor, figure at 1.7 m), {about}"
             ),
             &columns,
-            &rows,
+            &rows(&|c| cm(c.skating_cm_s), Some(&|c| cm(c.truth_skating_cm_s))),
         ));
     }
     out

@@ -267,8 +267,8 @@ impl Scene {
     }
 }
 
-/// The world axis pointing up and its sign: from the body root to the first joint named like a
-/// head in the first frame; failing that, the axis along which the pose is tallest.
+/// The world axis pointing up and its sign: from the body root to the head
+/// ([`Skeleton::head`]) in the first frame; failing that, the axis along which the pose is tallest.
 fn up_axis(skeleton: &Skeleton, points: &Array3<f64>, root: usize) -> (usize, f64) {
     let at = |j: usize| [points[[0, j, 0]], points[[0, j, 1]], points[[0, j, 2]]];
     let largest = |v: [f64; 3]| {
@@ -276,11 +276,7 @@ fn up_axis(skeleton: &Skeleton, points: &Array3<f64>, root: usize) -> (usize, f6
             .max_by(|&a, &b| v[a].abs().total_cmp(&v[b].abs()))
             .expect("three axes")
     };
-    let head = skeleton
-        .joints()
-        .iter()
-        .position(|j| j.name.to_lowercase().contains("head"));
-    if let Some(h) = head {
+    if let Some(h) = skeleton.head() {
         let (r, h) = (at(root), at(h));
         let d = [h[0] - r[0], h[1] - r[1], h[2] - r[2]];
         let k = largest(d);
