@@ -1319,6 +1319,36 @@ fn score_takes_a_folder_of_your_own_test_clips() {
         "{}",
         stdout(&o)
     );
+    // Clips shorter than the horizon are scored to their own end, and each horizon says how
+    // many windows reach it.
+    let part: Vec<&str> = motion.lines().skip(3).take(300).collect();
+    let part = format!(
+        "{hierarchy}MOTION\nFrames: 300\nFrame Time: 0.0083333\n{}\n",
+        part.join("\n")
+    );
+    std::fs::write(tmp.join("part.bvh"), part).unwrap();
+    let o = daelstm(&[
+        "score",
+        "--data",
+        &folder,
+        "--model",
+        arg(&model),
+        "--split",
+        "all",
+        "--horizon",
+        "4s",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("short.bvh (50 frames)"), "{text}");
+    assert!(text.contains("each to its own end"), "{text}");
+    let windows = &table_rows(&text, "| windows |")[0];
+    let first = windows[0];
+    assert!(first > *windows.last().unwrap(), "{text}");
+    assert!(windows.windows(2).all(|w| w[0] >= w[1]), "{text}");
+    let model_rows = table_rows(&text, "| dae-lstm");
+    assert_eq!(model_rows[0].len(), windows.len(), "{text}");
+    assert!(model_rows[0].iter().all(|e| e.is_finite()), "{text}");
 }
 
 /// The first predicted frame continues the seed: no joint turns further from the seed's last

@@ -132,6 +132,16 @@ fn horizon_frames(horizon: &str, fps: f64) -> Result<usize> {
     Ok(frames.round() as usize)
 }
 
+/// The frames to predict of a group's longest window.
+fn longest(group: &WindowGroup) -> usize {
+    group
+        .cases
+        .iter()
+        .map(|c| c.target.nrows())
+        .max()
+        .unwrap_or(0)
+}
+
 /// The windows and their provenance, for every action to score.
 struct TestSet {
     skeleton: Arc<Skeleton>,
@@ -339,9 +349,12 @@ fn file_set(
     };
     let target = horizon_frames(horizon, fps)?;
     let span = SEED_FRAMES + target;
-    let (long_enough, short): (Vec<_>, Vec<_>) = motions
-        .into_iter()
-        .partition(|(_, _, m)| m.num_frames() > span + 16);
+    // A file shorter than the horizon is scored to its own end; one that cannot reach the
+    // first reported horizon is too short.
+    let least = horizon_frames("80ms", fps)?.min(target);
+    let reach = |m: &Motion| m.num_frames().saturating_sub(SEED_FRAMES + 17).min(target);
+    let (long_enough, short): (Vec<_>, Vec<_>) =
+        motions.into_iter().partition(|(_, _, m)| reach(m) >= least);
     let mut labels: Vec<String> = long_enough.iter().map(|(l, _, _)| l.clone()).collect();
     labels.sort();
     labels.dedup();
@@ -355,11 +368,11 @@ fn file_set(
             .max()
             .unwrap_or(0);
         bail!(
-            "{}: no test file has the {} frames at {fps} fps a window needs (16 to skip, \
-             {SEED_FRAMES} of seed, {target} to predict); the longest of its {} has {longest}: \
-             lower --horizon",
+            "{}: no test file has the {} frames at {fps} fps the shortest window needs (16 to \
+             skip, {SEED_FRAMES} of seed, {least} to predict); the longest of its {} has \
+             {longest}",
             spec.dir.display(),
-            span + 17,
+            SEED_FRAMES + least + 17,
             short.len()
         );
     }
@@ -369,6 +382,7 @@ fn file_set(
         let mut cases = Vec::new();
         for (_, path, m) in &files {
             let mut rng = RandomState::new(TEST_WINDOW_SEED);
+            let span = SEED_FRAMES + reach(m);
             for _ in 0..args.windows {
                 let start = rng.randint(16, (m.num_frames() - span) as i64) as usize;
                 let seed_end = start + SEED_FRAMES;
@@ -432,10 +446,16 @@ fn file_set(
         ),
         windows: format!(
             "{} per file, numpy RandomState({TEST_WINDOW_SEED}) starts in [16, frames - {span}); \
-             {} files shorter than {} frames left out{}",
+             {} files shorter than {} frames scored to their own end; {} shorter than {} left \
+             out{}",
             args.windows,
-            short.len(),
+            long_enough
+                .iter()
+                .filter(|(_, _, m)| reach(m) < target)
+                .count(),
             span + 17,
+            short.len(),
+            SEED_FRAMES + least + 17,
             if other_skeletons > 0 {
                 format!("; {other_skeletons} files of another skeleton left out")
             } else {
@@ -576,8 +596,10 @@ pub fn run(args: ScoreArgs) -> Result<()> {
     let long_frames = set
         .groups
         .iter()
-        .find_map(|g| g.1.as_ref())
-        .map_or(0, |g| g.cases[0].target.nrows());
+        .filter_map(|g| g.1.as_ref())
+        .map(longest)
+        .max()
+        .unwrap_or(0);
     let mut long_ms: Vec<u32> = if spec.kind == DatasetKind::H36m {
         Vec::new()
     } else {
@@ -641,7 +663,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                 Some(g) if !short_metrics.is_empty() => score_all(&short, g)?,
                 _ => Vec::new(),
             },
-            long_frames: long_group.as_ref().map_or(0, |g| g.cases[0].target.nrows()),
+            long_frames: long_group.as_ref().map_or(0, longest),
             long: match long_group {
                 Some(g) => score_all(&long, g)?,
                 None => Vec::new(),

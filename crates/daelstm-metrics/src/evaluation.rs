@@ -92,7 +92,8 @@ pub struct TestCase {
     pub id: String,
     /// Seed full frames.
     pub seed: Array2<f64>,
-    /// Ground-truth full frames after the seed.
+    /// Ground-truth full frames after the seed. A group's windows may differ in length: each is
+    /// scored up to its own last frame.
     pub target: Array2<f64>,
 }
 
@@ -130,6 +131,8 @@ pub struct AtHorizons {
     pub unit: String,
     /// `(milliseconds, error)`.
     pub values: Vec<(u32, f64)>,
+    /// The windows long enough for each of `values`' horizons, which its error averages.
+    pub windows: Vec<usize>,
     /// The mean over the windows at every predicted frame.
     pub per_frame: Vec<f64>,
 }
@@ -194,6 +197,9 @@ pub struct GroupScore {
     pub group: String,
     /// Windows scored.
     pub windows: usize,
+    /// Windows as long as the longest, which the measures over the whole horizon (F1, the
+    /// classifier, NPSS, energy and the checks) score.
+    pub windows_whole: usize,
     /// Euler-angle error.
     pub euler: Option<AtHorizons>,
     /// Euler-angle error of each joint that moves in some window.
@@ -232,7 +238,9 @@ impl Evaluation<'_> {
     }
 
     /// Scores `method` on `group`. `predict(seeds, frames)` returns the predicted full frames of
-    /// every seed: all windows are rolled out as one batch.
+    /// every seed: all windows are rolled out as one batch, as long as the longest. The errors
+    /// at each frame average the windows that reach it; the measures over the whole horizon
+    /// take the windows as long as the longest.
     pub fn score(
         &self,
         method: &str,
@@ -240,9 +248,13 @@ impl Evaluation<'_> {
         predict: impl FnOnce(&[ArrayView2<f64>], usize) -> Result<Vec<Array2<f64>>>,
     ) -> Result<GroupScore> {
         let seeds: Vec<_> = group.cases.iter().map(|c| c.seed.view()).collect();
-        let frames = group.cases.first().map_or(0, |c| c.target.nrows());
-        let predictions = predict(&seeds, frames)?;
-        for (p, c) in predictions.iter().zip(&group.cases) {
+        let frames = group.cases.iter().map(|c| c.target.nrows()).max();
+        let frames = frames.unwrap_or(0);
+        let mut predictions = predict(&seeds, frames)?;
+        for (p, c) in predictions.iter_mut().zip(&group.cases) {
+            if p.ncols() == c.target.ncols() && p.nrows() > c.target.nrows() {
+                *p = p.slice(s![..c.target.nrows(), ..]).to_owned();
+            }
             if p.dim() != c.target.dim() {
                 return Err(Error::invalid(
                     method,
@@ -265,9 +277,17 @@ impl Evaluation<'_> {
                 ),
             ));
         }
+        let whole: Vec<(&TestCase, &Array2<f64>)> = pairs
+            .iter()
+            .copied()
+            .filter(|(c, _)| c.target.nrows() == frames)
+            .collect();
         let mean_curve = |per: Vec<Vec<f64>>| -> Vec<f64> {
             (0..frames)
-                .map(|t| per.iter().map(|v| v[t]).sum::<f64>() / per.len() as f64)
+                .map(|t| {
+                    let reach: Vec<f64> = per.iter().filter_map(|v| v.get(t).copied()).collect();
+                    reach.iter().sum::<f64>() / reach.len() as f64
+                })
                 .collect()
         };
         let at = |unit: &str, per_frame: Vec<f64>| -> Result<AtHorizons> {
@@ -277,9 +297,18 @@ impl Evaluation<'_> {
                 .copied()
                 .filter(|&ms| (ms as f64 * self.fps / 1000.0).round() as usize <= frames)
                 .collect();
+            let values = crate::mpjpe::at_horizons_ms(&per_frame, self.fps, &horizons)?;
+            let windows = horizons
+                .iter()
+                .map(|&ms| {
+                    let f = crate::mpjpe::frame_at_ms(ms.into(), self.fps).unwrap_or(0);
+                    pairs.iter().filter(|(c, _)| c.target.nrows() > f).count()
+                })
+                .collect();
             Ok(AtHorizons {
                 unit: unit.into(),
-                values: crate::mpjpe::at_horizons_ms(&per_frame, self.fps, &horizons)?,
+                values,
+                windows,
                 per_frame,
             })
         };
@@ -368,7 +397,7 @@ impl Evaluation<'_> {
             let joints = MainJoints::for_skeleton(sk)?;
             let horizons = horizon_frames(&seconds, self.fps);
             let mut sums = vec![0.0; seconds.len()];
-            for (c, p) in &pairs {
+            for (c, p) in &whole {
                 let scores = dependency_f1(sk, &joints, c.target.view(), p.view(), &horizons)?;
                 if let (None, Some(last)) = (&graphs, scores.last()) {
                     graphs = Some((last.truth.clone(), last.pred.clone()));
@@ -381,18 +410,18 @@ impl Evaluation<'_> {
                 seconds
                     .into_iter()
                     .zip(sums)
-                    .map(|(s, sum)| (s, sum / pairs.len() as f64))
+                    .map(|(s, sum)| (s, sum / whole.len() as f64))
                     .collect(),
             )
         } else {
             None
         };
         let classifier = match (self.wants(Metric::Classifier), self.classifier) {
-            (true, Some(c)) => Some(class_probability(c, &group.label, &pairs, self.fps)?),
+            (true, Some(c)) => Some(class_probability(c, &group.label, &whole, self.fps)?),
             _ => None,
         };
         let npss = if self.wants(Metric::Npss) {
-            let features = pairs
+            let features = whole
                 .iter()
                 .map(|(c, p)| self.npss_features(c.target.view(), p.view()))
                 .collect::<Result<Vec<_>>>()?;
@@ -402,7 +431,7 @@ impl Evaluation<'_> {
             None
         };
         let energy = if self.wants(Metric::Energy) {
-            let bins = pairs
+            let bins = whole
                 .iter()
                 .map(|(c, p)| energy(sk, c.target.view(), p.view(), self.fps))
                 .collect::<Result<Vec<_>>>()?;
@@ -427,7 +456,7 @@ impl Evaluation<'_> {
             None
         };
         let checks = match (self.wants(Metric::Plausible), self.range) {
-            (true, Some(range)) => Some(self.checks(range, &pairs)?),
+            (true, Some(range)) => Some(self.checks(range, &whole)?),
             (true, None) => {
                 return Err(Error::invalid(
                     "plausible",
@@ -440,6 +469,7 @@ impl Evaluation<'_> {
             method: method.into(),
             group: group.label.clone(),
             windows: pairs.len(),
+            windows_whole: whole.len(),
             euler,
             joints,
             position,

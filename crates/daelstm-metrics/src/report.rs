@@ -383,8 +383,14 @@ impl ScoreReport {
                     continue;
                 }
                 let n = windows(scores);
+                let whole = scores.first().map_or(0, |s| s.windows_whole);
                 let about = if kind == "protocol" {
                     format!("{n} protocol windows, 50 seed + 100 frames")
+                } else if whole < n {
+                    format!(
+                        "{n} windows, 50 seed + up to {} frames, each to its own end",
+                        g.long_frames
+                    )
                 } else {
                     format!("{n} windows, 50 seed + {} frames", g.long_frames)
                 };
@@ -392,7 +398,14 @@ impl ScoreReport {
                     ("Euler-angle error", euler as Part),
                     ("Joint-position error", position),
                 ] {
-                    let (columns, rows) = rows_of(scores, ms(part));
+                    let (columns, mut rows) = rows_of(scores, ms(part));
+                    // Shorter windows leave the later horizons: say how many each averages.
+                    if let Some(a) = scores.iter().find_map(part)
+                        && a.windows.iter().any(|&w| w != n)
+                    {
+                        let counts = a.windows.iter().map(|w| w.to_string()).collect();
+                        rows.push(("windows".into(), counts));
+                    }
                     if !rows.is_empty() {
                         out.push_str(&table(
                             &format!("{name} ({}), {about}", unit(scores, part)),
@@ -407,6 +420,12 @@ impl ScoreReport {
                 if kind == "protocol" {
                     continue;
                 }
+                // The measures over the whole horizon take the windows that reach its end.
+                let about = if whole < n {
+                    format!("{whole} windows of 50 seed + {} frames", g.long_frames)
+                } else {
+                    about
+                };
                 let (columns, rows) =
                     rows_of(scores, |s| s.npss.map(|v| vec![("NPSS".to_string(), v)]));
                 if !rows.is_empty() {
