@@ -1563,4 +1563,54 @@ fn every_command_runs_on_rigs_of_other_sources() {
             "render",
         );
     }
+    // A folder of two skeletons: each command names the file it leaves out and how it differs.
+    let mixed = tmp.join("mixed");
+    std::fs::create_dir_all(&mixed).unwrap();
+    std::fs::copy(common::fixture("cmu/131_01.bvh"), mixed.join("a.bvh")).unwrap();
+    let other = mixed.join("b.bvh");
+    std::fs::copy(common::fixture("cmu-walk/35_33.bvh"), &other).unwrap();
+    let data = format!("bvh:{}", mixed.display());
+    let why = "b.bvh: joint 3 is `LeftHip` against `LeftUpLeg`";
+    let info = stdout(&daelstm(&["data", "info", &data]));
+    assert!(
+        info.contains("1 clip of another skeleton") && info.contains(why),
+        "{info}"
+    );
+    let run = tmp.join("mixed-run");
+    let o = train(
+        "dae-lstm",
+        &data,
+        &run,
+        "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --dae-hidden 16 \
+         --finetune-epochs 1 --window 20",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("1 clip of another skeleton or rate skipped"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(stdout(&o).contains(why), "{}", stdout(&o));
+    let o = daelstm(&[
+        "score",
+        "--data",
+        &data,
+        "--model",
+        arg(&run),
+        "--split",
+        "all",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("1 file of another skeleton left out"),
+        "{}",
+        stdout(&o)
+    );
+    let o = predict(&[&run], arg(&other), &tmp.join("mixed.bvh"), "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("joint 3 is `LeftHip` against `LeftUpLeg`"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -172,9 +172,21 @@ fn dataset_info(spec: &DataSpec) -> Result<()> {
         .filter(|m| m.skeleton.same_layout(&motions[0].skeleton) && m.fps == motions[0].fps)
         .collect();
     if same.len() < motions.len() {
+        let first = &motions[0];
+        let (i, other) = motions
+            .iter()
+            .enumerate()
+            .find(|(_, m)| !(m.skeleton.same_layout(&first.skeleton) && m.fps == first.fps))
+            .expect("a clip unlike the first");
+        let why = first
+            .skeleton
+            .layout_difference(&other.skeleton)
+            .unwrap_or_else(|| format!("{} fps against {}", other.fps, first.fps));
+        let n = motions.len() - same.len();
         println!(
-            "  {} clips have other joints, channels or rate than the first; the summary covers {}",
-            motions.len() - same.len(),
+            "  {n} clip{} of another skeleton or rate than the first ({}: {why}); the summary covers the {} like the first",
+            if n == 1 { "" } else { "s" },
+            index.clips[i].path.display(),
             same.len()
         );
     }

@@ -147,10 +147,10 @@ pub fn run(args: DemoArgs) -> Result<()> {
         ),
     };
     let clip = clip.resample(model.fps())?;
-    if !clip.skeleton.same_layout(model.skeleton()) {
+    if let Some(difference) = model.skeleton().layout_difference(&clip.skeleton) {
         bail!(
-            "{model_name} was trained on another skeleton than {clip_name}'s: seed it with a \
-             walk of the skeleton it learnt"
+            "{model_name} was trained on another skeleton than {clip_name}'s ({difference}): seed \
+             it with a walk of the skeleton it learnt"
         );
     }
     let fps = clip.fps;

@@ -83,15 +83,11 @@ pub fn run(args: PredictArgs) -> Result<()> {
     }
     let (raw, window_start) = load_seed(&args.seed)?;
     for (model, path) in models.iter().zip(&args.model) {
-        if !model.skeleton().same_layout(&raw.skeleton) {
+        if let Some(difference) = model.skeleton().layout_difference(&raw.skeleton) {
             bail!(
-                "{} was trained on another skeleton ({} joints, {} channels) than the seed's \
-                 ({} joints, {} channels): seed it with motion of its training data",
+                "{} was trained on another skeleton than the seed's ({difference}): seed it with \
+                 motion of its training data",
                 path.display(),
-                model.skeleton().len(),
-                model.skeleton().num_channels(),
-                raw.skeleton.len(),
-                raw.skeleton.num_channels()
             );
         }
     }

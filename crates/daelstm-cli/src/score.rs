@@ -267,17 +267,14 @@ fn file_set(
         let (model_skeleton, fps) = like
             .get_or_insert_with(|| (m.skeleton.clone(), m.fps))
             .clone();
-        if motions.is_empty() && !cmu_train && !m.skeleton.same_layout(&model_skeleton) {
+        let difference = model_skeleton.layout_difference(&m.skeleton);
+        if let (true, false, Some(difference)) = (motions.is_empty(), cmu_train, difference) {
             // Before resampling: the rate of another skeleton's files may not divide the models'.
             bail!(
-                "{}: its first file {} has another skeleton than the models' ({} joints, {} \
-                 channels against {} and {}): score a model on the data it was trained on",
+                "{}: its first file {} has another skeleton than the models' ({difference}): \
+                 score a model on the data it was trained on",
                 spec.dir.display(),
                 clip.path.display(),
-                m.skeleton.len(),
-                m.skeleton.num_channels(),
-                model_skeleton.len(),
-                model_skeleton.num_channels()
             );
         }
         let m = m.resample(fps)?;
@@ -444,24 +441,29 @@ fn file_set(
                 _ => "the test split".into(),
             }
         ),
-        windows: format!(
-            "{} per file, numpy RandomState({TEST_WINDOW_SEED}) starts in [16, frames - {span}); \
-             {} files shorter than {} frames scored to their own end; {} shorter than {} left \
-             out{}",
-            args.windows,
-            long_enough
-                .iter()
-                .filter(|(_, _, m)| reach(m) < target)
-                .count(),
-            span + 17,
-            short.len(),
-            SEED_FRAMES + least + 17,
-            if other_skeletons > 0 {
-                format!("; {other_skeletons} files of another skeleton left out")
-            } else {
-                String::new()
+        windows: {
+            let files = |n: usize| format!("{n} file{}", if n == 1 { "" } else { "s" });
+            let mut windows = format!(
+                "{} per file, numpy RandomState({TEST_WINDOW_SEED}) starts in [16, frames - {span})",
+                args.windows
+            );
+            let shorter = long_enough.iter().filter(|(_, _, m)| reach(m) < target);
+            let left_out = [
+                (
+                    shorter.count(),
+                    format!("shorter than {} frames scored to their own end", span + 17),
+                ),
+                (
+                    short.len(),
+                    format!("shorter than {} left out", SEED_FRAMES + least + 17),
+                ),
+                (other_skeletons, "of another skeleton left out".into()),
+            ];
+            for (n, what) in left_out.into_iter().filter(|(n, _)| *n > 0) {
+                windows.push_str(&format!("; {} {what}", files(n)));
             }
-        ),
+            windows
+        },
         files_used: long_enough.len(),
         files_missing: Vec::new(),
         files_short: short

@@ -194,12 +194,55 @@ impl Skeleton {
     /// Whether `other` has the same joints, hierarchy and channels (offsets may differ): frames of
     /// the two mean the same thing, so a model can learn from both.
     pub fn same_layout(&self, other: &Skeleton) -> bool {
-        self.joints.len() == other.joints.len()
-            && self
-                .joints
-                .iter()
-                .zip(&other.joints)
-                .all(|(a, b)| a.name == b.name && a.parent == b.parent && a.channels == b.channels)
+        self.layout_difference(other).is_none()
+    }
+
+    /// The first way `other`'s layout differs from this one's, in words (this skeleton named
+    /// first), for errors that must say more than "another skeleton"; `None` if they match.
+    pub fn layout_difference(&self, other: &Skeleton) -> Option<String> {
+        let parent =
+            |s: &Skeleton, j: &Joint| j.parent.map_or("none".into(), |p| s.joints[p].name.clone());
+        for (i, (a, b)) in self.joints.iter().zip(&other.joints).enumerate() {
+            if a.name != b.name {
+                return Some(format!(
+                    "joint {} is `{}` against `{}`",
+                    i + 1,
+                    a.name,
+                    b.name
+                ));
+            }
+            if a.parent != b.parent {
+                return Some(format!(
+                    "`{}`'s parent is `{}` against `{}`",
+                    a.name,
+                    parent(self, a),
+                    parent(other, b)
+                ));
+            }
+            if a.channels != b.channels {
+                let names = |j: &Joint| -> String {
+                    let name = |c: &Channel| match c {
+                        Channel::Position(a) => format!("{a:?}position"),
+                        Channel::Rotation(a) => format!("{a:?}rotation"),
+                        Channel::ExpMap(a) => format!("{a:?}expmap"),
+                    };
+                    j.channels.iter().map(name).collect::<Vec<_>>().join(" ")
+                };
+                return Some(format!(
+                    "`{}`'s channels are {} against {}",
+                    a.name,
+                    names(a),
+                    names(b)
+                ));
+            }
+        }
+        (self.joints.len() != other.joints.len()).then(|| {
+            format!(
+                "{} joints against {}",
+                self.joints.len(),
+                other.joints.len()
+            )
+        })
     }
 
     /// The index of the joint called `name`.
@@ -428,6 +471,30 @@ const CMU_JOINTS: [(&str, i32, [f64; 3]); 38] = [
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_layout_difference_names_the_first_joint_that_differs() {
+        let h36m = Skeleton::h36m();
+        assert_eq!(h36m.layout_difference(&h36m), None);
+        let mut renamed = h36m.clone();
+        renamed.joints[2].name = "knee".into();
+        let said = h36m.layout_difference(&renamed).unwrap();
+        assert!(said.starts_with("joint 3 is `"), "{said}");
+        assert!(said.ends_with("against `knee`"), "{said}");
+        let mut fewer = h36m.clone();
+        fewer.joints.pop();
+        assert_eq!(
+            h36m.layout_difference(&fewer).as_deref(),
+            Some("32 joints against 31")
+        );
+        let mut turned = h36m.clone();
+        turned.joints[1].channels.reverse();
+        let said = h36m.layout_difference(&turned).unwrap();
+        assert!(
+            said.contains("channels are Xexpmap Yexpmap Zexpmap against Zexpmap"),
+            "{said}"
+        );
+    }
 
     #[test]
     fn h36m_layout_matches_the_99_columns() {

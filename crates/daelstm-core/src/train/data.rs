@@ -87,6 +87,17 @@ impl TrainData {
         // Bandai's clips, for one, come with slightly different offsets but one channel layout.
         let fits = |m: &crate::motion::Motion| m.skeleton.same_layout(&skeleton) && m.fps == rate;
         let skipped = motions.iter().filter(|m| !fits(m)).count();
+        // The first skipped clip, and how it differs, so that a mixed folder is told apart.
+        let first_skipped = motions
+            .iter()
+            .zip(&clips)
+            .find(|(m, _)| !fits(m))
+            .map(|(m, c)| {
+                let why = skeleton
+                    .layout_difference(&m.skeleton)
+                    .unwrap_or_else(|| format!("{} fps against {rate}", m.fps));
+                format!("{}: {why}", c.path.display())
+            });
         motions.retain(fits);
 
         let root = match spec.kind {
@@ -136,10 +147,13 @@ impl TrainData {
             } else {
                 ""
             },
-            if skipped > 0 {
-                format!("; {skipped} clips with another channel layout or rate skipped")
-            } else {
-                String::new()
+            match (skipped, first_skipped) {
+                (1, Some(first)) =>
+                    format!("; 1 clip of another skeleton or rate skipped ({first})"),
+                (n, Some(first)) => format!(
+                    "; {n} clips of another skeleton or rate than the first skipped (first {first})"
+                ),
+                _ => String::new(),
             }
         );
         Ok(TrainData {
