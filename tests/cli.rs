@@ -1282,13 +1282,25 @@ fn score_takes_a_folder_of_your_own_test_clips() {
     );
     assert!(zero[0].windows(2).all(|w| w[0] < w[1]), "{zero:?}");
     // The Euler-angle error, read on the file's own channels.
-    let o = baseline(&["--split", "all", "--metrics", "euler"]);
+    let o = baseline(&["--split", "all", "--metrics", "euler,joints"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         stdout(&o).contains("Euler-angle error (rad, BVH channels)"),
         "{}",
         stdout(&o)
     );
+    // And by joint, the root left out as in the total.
+    let text = stdout(&o);
+    let knee: Vec<f64> = text
+        .lines()
+        .find(|l| l.starts_with("| LeftLeg |"))
+        .unwrap_or_else(|| panic!("no knee row: {text}"))
+        .split(['|', ' '])
+        .filter_map(|c| c.parse().ok())
+        .collect();
+    assert_eq!(knee.len(), 6, "zero-velocity's at six horizons: {text}");
+    assert!(knee.iter().all(|&e| e > 0.0), "the knee moves: {text}");
+    assert!(!text.contains("| Hips |"), "{text}");
     // A clip too short for one window is named with its length, not dropped in silence.
     let tmp = scratch("own-clips");
     let take = std::fs::read_to_string(common::fixture("cmu-walk/35_33.bvh")).unwrap();

@@ -580,13 +580,6 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             set.fps
         );
     }
-    if spec.kind == DatasetKind::Bvh && metrics.contains(&Metric::Joints) {
-        // Said, not dropped silently.
-        eprintln!(
-            "note: joints measures exp-map data only (Human3.6M, CMU); on BVH, euler gives the \
-             error of the file's own rotation channels"
-        );
-    }
     let protocol_ms: Vec<u32> = REPORT_FRAMES.iter().map(|&(_, ms)| ms).collect();
     let short_metrics: Vec<Metric> = metrics
         .iter()

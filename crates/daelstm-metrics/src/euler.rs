@@ -78,23 +78,45 @@ pub fn frame_errors(gt_euler: ArrayView2<f64>, pred_euler: ArrayView2<f64>) -> V
 /// the file's, and one rotation may have two Euler triples, so this is comparable between
 /// models of one skeleton, not with Table 2's exp-map numbers.
 pub fn channel_errors(skeleton: &Skeleton, gt: ArrayView2<f64>, pred: ArrayView2<f64>) -> Vec<f64> {
-    let root = skeleton.channel_range(0);
-    let columns: Vec<usize> = skeleton
-        .euler_columns()
-        .into_iter()
-        .filter(|c| !root.contains(c))
-        .collect();
-    gt.outer_iter()
-        .zip(pred.outer_iter())
-        .map(|(g, p)| {
-            columns
-                .iter()
-                .map(|&c| {
-                    let d = (p[c] - g[c]).rem_euclid(360.0);
-                    d.min(360.0 - d).to_radians().powi(2)
+    let joints = joint_channel_errors(skeleton, gt, pred);
+    (0..gt.nrows())
+        .map(|t| joints.iter().map(|(_, e)| e[t].powi(2)).sum::<f64>().sqrt())
+        .collect()
+}
+
+/// [`channel_errors`] split by joint: for every joint but the root with Euler channels, the
+/// per-frame distance in radians over its own channels. The squares of a frame's joint errors
+/// sum to the square of its [`channel_errors`].
+pub fn joint_channel_errors(
+    skeleton: &Skeleton,
+    gt: ArrayView2<f64>,
+    pred: ArrayView2<f64>,
+) -> Vec<(usize, Vec<f64>)> {
+    let euler = skeleton.euler_columns();
+    (1..skeleton.len())
+        .filter_map(|j| {
+            let columns: Vec<usize> = skeleton
+                .channel_range(j)
+                .filter(|c| euler.contains(c))
+                .collect();
+            (!columns.is_empty()).then_some((j, columns))
+        })
+        .map(|(j, columns)| {
+            let errors = gt
+                .outer_iter()
+                .zip(pred.outer_iter())
+                .map(|(g, p)| {
+                    columns
+                        .iter()
+                        .map(|&c| {
+                            let d = (p[c] - g[c]).rem_euclid(360.0);
+                            d.min(360.0 - d).to_radians().powi(2)
+                        })
+                        .sum::<f64>()
+                        .sqrt()
                 })
-                .sum::<f64>()
-                .sqrt()
+                .collect();
+            (j, errors)
         })
         .collect()
 }
@@ -147,6 +169,26 @@ mod tests {
         pred[[1, wrist]] += 350.0;
         let e = channel_errors(&m.skeleton, truth, pred.view())[1];
         assert!((e - 200f64.sqrt().to_radians()).abs() < 1e-9, "{e}");
+        // By joint: each of the two 10 degrees off, every other joint exact.
+        let by_joint = joint_channel_errors(&m.skeleton, truth, pred.view());
+        let off: Vec<(&str, f64)> = by_joint
+            .iter()
+            .filter(|(_, e)| e[1] > 0.0)
+            .map(|(j, e)| (m.skeleton.joints()[*j].name.as_str(), e[1].to_degrees()))
+            .collect();
+        assert_eq!(off.len(), 2, "{off:?}");
+        assert!(
+            off[0].0 == "LeftKnee" && (off[0].1 - 10.0).abs() < 1e-9,
+            "{off:?}"
+        );
+        assert!(
+            off[1].0 == "LeftWrist" && (off[1].1 - 10.0).abs() < 1e-9,
+            "{off:?}"
+        );
+        assert!(
+            by_joint.iter().all(|(j, _)| *j != 0),
+            "the root is left out"
+        );
     }
     use ndarray::Array2;
 

@@ -13,7 +13,7 @@ use std::sync::Arc;
 use crate::classifier::ActionClassifier;
 use crate::dependency::{Graph, MainJoints, PAPER_HORIZONS_S, dependency_f1, horizon_frames};
 use crate::energy::energy;
-use crate::euler::{channel_errors, frame_errors, joint_errors, to_euler};
+use crate::euler::{channel_errors, frame_errors, joint_channel_errors, joint_errors, to_euler};
 use crate::mpjpe::mpjpe;
 use crate::npss::{Spectrum, euler_features, npss_batch};
 use crate::plausibility::{Checks, MotionRange};
@@ -338,10 +338,23 @@ impl Evaluation<'_> {
         } else {
             None
         };
-        let joints = if self.wants(Metric::Joints) && !angles.is_empty() {
+        // Per window, each joint's error: on the protocol's angles, or a BVH file's channels.
+        let by_joint: Vec<Vec<(usize, Vec<f64>)>> = if !self.wants(Metric::Joints) {
+            Vec::new()
+        } else if !angles.is_empty() {
+            angles
+                .iter()
+                .map(|(g, p)| joint_errors(sk, g.view(), p.view()))
+                .collect()
+        } else {
+            pairs
+                .iter()
+                .map(|(c, p)| joint_channel_errors(sk, c.target.view(), p.view()))
+                .collect()
+        };
+        let joints = if !by_joint.is_empty() && !by_joint[0].is_empty() {
             let mut per_joint: Vec<(usize, Vec<Vec<f64>>)> = Vec::new();
-            for (g, p) in &angles {
-                let errors = joint_errors(sk, g.view(), p.view());
+            for errors in by_joint {
                 if per_joint.is_empty() {
                     per_joint = errors.iter().map(|(j, _)| (*j, Vec::new())).collect();
                 }
