@@ -696,7 +696,9 @@ fn interrupted_dae_training_resumes_bit_identically() {
     let o = train("dae", &data, &parts, "--epochs 5 --seed 3 --resume");
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stderr(&o).contains("choose another --out"),
+        stderr(&o).contains("choose another --out")
+            && stderr(&o).contains("batches_per_epoch")
+            && stderr(&o).contains("differ"),
         "{}",
         stderr(&o)
     );
@@ -714,6 +716,16 @@ fn interrupted_dae_training_resumes_bit_identically() {
     let o = train("dae", &cmu, &parts, &format!("{options} --resume"));
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("another skeleton"), "{}", stderr(&o));
+    // More epochs with the run's own options train on from where it stopped.
+    let more = options.replace("--epochs 4", "--epochs 6");
+    let o = train("dae", &data, &parts, &format!("{more} --resume"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("epoch   5:") && stdout(&o).contains("epoch   6:"),
+        "{}",
+        stdout(&o)
+    );
+    assert_eq!(logs(&parts).lines().count(), 6);
 }
 
 /// LSTM-3LR and ERD train on real BVH windows: validation loss (eq. 2) falls, and the run folder

@@ -17,7 +17,7 @@ use crate::model::LayerDropout;
 use crate::train::checkpoint::{FORMAT_VERSION, RunDir, RunState};
 use crate::train::data::TrainData;
 use crate::train::schedule::{Plateau, curriculum};
-use crate::train::{EpochSummary, Progress, TrainJob};
+use crate::train::{EpochSummary, Progress, TrainConfig, TrainJob};
 
 /// The corruption settings of one epoch, from the config's curricula.
 #[derive(Clone, Copy, Debug)]
@@ -247,12 +247,21 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
                 };
                 return Err(Error::invalid(run.path.display().to_string(), why));
             }
+            // More epochs than the run was started with continue it: the curriculum's shares
+            // stretch over the new count from the next epoch on.
+            let mut s = s;
+            s.train.epochs = s.train.epochs.max(train.epochs);
             if s.model != kind || s.model_config != model_config || s.train != *train {
+                let differs = config_difference(&s, kind, &model_config, train);
                 return Err(Error::invalid(
                     run.path.display().to_string(),
-                    "holds a run with another model or config: choose another --out to start anew",
+                    format!(
+                        "holds a run with another {differs}: give the run's own options to \
+                         resume it, or choose another --out to start anew"
+                    ),
                 ));
             }
+
             if let Some(from) = &s.exported_from {
                 return Err(Error::invalid(
                     run.path.display().to_string(),
@@ -362,6 +371,41 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
         progress.end_epoch(&summary);
     }
     Ok(model)
+}
+
+/// What differs between a saved run and the one asked for, in words: the model, or the names
+/// of the config fields that differ.
+fn config_difference(
+    saved: &RunState,
+    kind: &str,
+    model_config: &serde_json::Value,
+    train: &TrainConfig,
+) -> String {
+    if saved.model != kind {
+        return format!("model ({}, not {kind})", saved.model);
+    }
+    let fields = |a: &serde_json::Value, b: &serde_json::Value| -> Vec<String> {
+        match (a.as_object(), b.as_object()) {
+            (Some(a), Some(b)) => {
+                let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                keys.into_iter()
+                    .filter(|k| a.get(*k) != b.get(*k))
+                    .cloned()
+                    .collect()
+            }
+            _ => Vec::new(),
+        }
+    };
+    let mut differ = fields(&saved.model_config, model_config);
+    let as_value = |t: &TrainConfig| serde_json::to_value(t).expect("configs serialise");
+    differ.extend(fields(&as_value(&saved.train), &as_value(train)));
+    if differ.is_empty() {
+        "config".into()
+    } else {
+        format!("config ({} differ)", differ.join(", "))
+    }
 }
 
 #[cfg(test)]
