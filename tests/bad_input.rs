@@ -601,16 +601,9 @@ fn finetuning_options_are_checked_before_training() {
     let tmp = scratch("bad-finetuning");
     let data = format!("bvh:{}", common::fixture("cmu").display());
     let run = tmp.join("run");
-    let not_dae_lstm = "--fed-back, --alternate, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative[-unit] apply to --model dae-lstm";
+    let not_dae_lstm = "--fed-back, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative[-unit] apply to --model dae-lstm";
     for (model, option, value, error) in [
         ("lstm3lr", "--fed-back", "24", not_dae_lstm),
-        ("erd", "--alternate", "5", not_dae_lstm),
-        (
-            "dae-lstm",
-            "--alternate",
-            "5",
-            "--alternate: runs of 5 fed-back frames need --fed-back above 5",
-        ),
         ("erd", "--finetune-noise", "0", not_dae_lstm),
         ("dae", "--finetune-lr", "1e-5", not_dae_lstm),
         ("lstm3lr", "--finetune-speed", "1", not_dae_lstm),

@@ -98,10 +98,6 @@ pub struct TrainArgs {
     /// what one with 0 (the paper) does.
     #[arg(long, value_name = "FRAMES", default_value_t = 0)]
     fed_back: usize,
-    /// DAE-LSTM with `--fed-back`: auto-conditioning (acLSTM, Li et al. 2018). The fed-back
-    /// inputs come in runs of FRAMES of the model's own, each followed by FRAMES of the data's.
-    #[arg(long, value_name = "FRAMES", default_value_t = 0)]
-    alternate: usize,
     /// DAE-LSTM with `--fed-back`: add to eq. 2 WEIGHT times the squared difference between
     /// each fed-back frame's step length (how far the pose moved from the frame before) and the
     /// truth's. Eq. 2 alone pays a rollout to slow down where it is unsure of the direction,
@@ -315,7 +311,6 @@ pub fn run(args: TrainArgs) -> Result<()> {
         bail!("--residual applies to --model lstm3lr, erd and dae-lstm");
     }
     if (args.fed_back > 0
-        || args.alternate > 0
         || args.finetune_noise.is_some()
         || args.finetune_lr.is_some()
         || args.finetune_speed != 0.0
@@ -324,7 +319,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         && !matches!(args.model, ModelKind::DaeLstm)
     {
         bail!(
-            "--fed-back, --alternate, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative[-unit] apply to --model dae-lstm (its fine-tuning)"
+            "--fed-back, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative[-unit] apply to --model dae-lstm (its fine-tuning)"
         );
     }
     if !(0.0..=2.0).contains(&args.finetune_relative) {
@@ -509,7 +504,6 @@ pub fn run(args: TrainArgs) -> Result<()> {
                         .finetune_noise
                         .map_or(paper_recipe.finetune.noise.clone(), |n| vec![n]),
                     fed_back: args.fed_back,
-                    alternate: args.alternate,
                     speed: args.finetune_speed,
                     relative: args.finetune_relative,
                     relative_unit: args.finetune_relative_unit.into(),

@@ -58,7 +58,6 @@ pub fn recipe() -> TrainConfig {
         dropout: vec![],
         layer_dropout: 0.3,
         fed_back: 0,
-        alternate: 0,
         speed: 0.0,
         relative: 0.0,
         relative_unit: Default::default(),

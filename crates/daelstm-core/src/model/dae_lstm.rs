@@ -68,28 +68,19 @@ impl DaeLstm {
 
     /// Filtered next-pose predictions for `seen` `[batch, time, features]` as a rollout makes
     /// them: the first `time - fed_back` frames are the seed, and each of the last `fed_back`
-    /// inputs is the model's own previous prediction instead of the frame in `seen`, except the
-    /// runs [`feeds_data`] picks by `alternate`. With `fed_back = 0` this is [`Self::forward`]
-    /// from a zero state.
-    pub fn forward_fed_back(
-        &self,
-        seen: Tensor<3>,
-        fed_back: usize,
-        alternate: usize,
-    ) -> Tensor<3> {
+    /// inputs is the model's own previous prediction instead of the frame in `seen` (which is
+    /// never read). With `fed_back = 0` this is [`Self::forward`] from a zero state.
+    pub fn forward_fed_back(&self, seen: Tensor<3>, fed_back: usize) -> Tensor<3> {
         let [_, time, _] = seen.dims();
         assert!(
             fed_back < time,
             "{fed_back} fed-back frames leave no seed in {time}"
         );
         let seed = time - fed_back;
-        let (seeded, mut state) = self.forward(seen.clone().slice(s![.., 0..seed, ..]), None);
+        let (seeded, mut state) = self.forward(seen.slice(s![.., 0..seed, ..]), None);
         let mut pose: Tensor<2> = seeded.clone().slice(s![.., seed - 1, ..]).squeeze_dim(1);
         let mut frames = vec![seeded];
-        for k in 0..fed_back {
-            if feeds_data(k, alternate) {
-                pose = seen.clone().slice(s![.., seed + k, ..]).squeeze_dim(1);
-            }
+        for _ in 0..fed_back {
             let (next, next_state) = self.step(pose, Some(state));
             frames.push(next.clone().unsqueeze_dim(1));
             (pose, state) = (next, next_state);
@@ -106,7 +97,6 @@ impl DaeLstm {
         let predicted = self.forward_fed_back(
             add_noise(seen.clone(), objective.input_noise),
             objective.fed_back,
-            objective.alternate,
         );
         objective.prediction_loss(predicted, target, seen) + self.reconstruction_loss(clean, mask)
     }
@@ -160,8 +150,7 @@ impl DaeLstm {
                 filter_output: self.dae.output(),
                 residual_filter: self.dae.residual(),
             };
-            let feed = (fed_back, objective.alternate);
-            return bptt::train_step_fed_back(self, &parts, seen, feed, |top, rolled| {
+            return bptt::train_step_fed_back(self, &parts, seen, fed_back, |top, rolled| {
                 let seeded = filter(self.lstm.read_out(top, fed));
                 let predicted = Tensor::cat(vec![seeded, rolled], 1);
                 objective.prediction_loss(predicted, target, clean_seen)
@@ -177,12 +166,6 @@ impl DaeLstm {
     }
 }
 
-/// Whether the `k`-th fed-back input is the data's frame under [`Objective::alternate`]: the
-/// odd runs of `alternate` frames, so that the rollout starts from its own prediction.
-pub fn feeds_data(k: usize, alternate: usize) -> bool {
-    alternate > 0 && (k / alternate) % 2 == 1
-}
-
 /// What the fine-tuning loss asks of a window's predictions, besides its frames and mask.
 #[derive(Clone, Debug, Default)]
 pub struct Objective {
@@ -190,12 +173,6 @@ pub struct Objective {
     pub input_noise: f64,
     /// Last inputs of the window that are the model's own previous predictions.
     pub fed_back: usize,
-    /// Auto-conditioning (acLSTM, Li et al. 2018): the fed-back inputs come in runs of this many
-    /// of the model's own, each followed by as many of the data's ([`feeds_data`]). Eq. 2 on a
-    /// long own run rewards the mean pose where the future is uncertain; short runs keep every
-    /// target near, and the data's frames bring the rollout back. 0: every fed-back input is
-    /// the model's own.
-    pub alternate: usize,
     /// Weight of the speed term on the fed-back frames: the squared difference between each
     /// predicted frame-to-frame step's length and the truth's. Eq. 2 alone rewards slowing down
     /// where the direction of motion is uncertain, which is how a rollout fades into a frozen
@@ -411,19 +388,17 @@ mod tests {
         let (batch, time, features) = (3, 10, 6);
         use RelativeUnit::{Feature, Frame};
         let cases = [
-            (true, 4, 0, 0.0, false, 0.0, Frame),
-            (false, 6, 0, 0.0, false, 0.0, Frame),
-            (true, 1, 0, 0.0, false, 0.0, Frame),
-            (true, 5, 0, 3.0, false, 0.0, Frame),
-            (true, 4, 0, 2.0, true, 0.0, Frame),
-            (true, 4, 0, 0.0, false, 1.0, Frame),
-            (false, 3, 0, 2.0, true, 0.5, Frame),
-            (true, 4, 0, 0.0, true, 1.0, Feature),
-            (false, 5, 0, 1.0, false, 0.5, Feature),
-            (true, 7, 2, 1.0, false, 0.0, Frame),
-            (false, 6, 1, 0.0, true, 0.0, Frame),
+            (true, 4, 0.0, false, 0.0, Frame),
+            (false, 6, 0.0, false, 0.0, Frame),
+            (true, 1, 0.0, false, 0.0, Frame),
+            (true, 5, 3.0, false, 0.0, Frame),
+            (true, 4, 2.0, true, 0.0, Frame),
+            (true, 4, 0.0, false, 1.0, Frame),
+            (false, 3, 2.0, true, 0.5, Frame),
+            (true, 4, 0.0, true, 1.0, Feature),
+            (false, 5, 1.0, false, 0.5, Feature),
         ];
-        for (residual, fed_back, alternate, speed, weighted, relative, relative_unit) in cases {
+        for (residual, fed_back, speed, weighted, relative, relative_unit) in cases {
             let config = DaeLstmConfig::new(
                 Lstm3Config::new(features)
                     .with_hidden(9)
@@ -450,7 +425,6 @@ mod tests {
                 .then(|| Tensor::<1>::random([features], Distribution::Uniform(0.2, 2.0), &device));
             let objective = Objective {
                 fed_back,
-                alternate,
                 speed,
                 weights,
                 relative,
@@ -463,22 +437,15 @@ mod tests {
             let step = model.loss_and_grads(clean, objective, mask);
             let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
-                "residual {residual}, {fed_back} fed back in runs of {alternate}, speed {speed}, weighted {weighted}, relative {relative} per {relative_unit:?}: worst relative gradient difference {worst:e}"
+                "residual {residual}, {fed_back} fed back, speed {speed}, weighted {weighted}, relative {relative} per {relative_unit:?}: worst relative gradient difference {worst:e}"
             );
         }
     }
 
     /// Fed-back predictions are the rollout the inference engine makes from the seed: an
-    /// independent implementation, which never sees the frames the fed-back ones replace. With
-    /// acLSTM's runs, the engine is fed the data's frames in those runs.
+    /// independent implementation, which never sees the frames the fed-back ones replace.
     #[test]
     fn fed_back_predictions_are_the_engines_rollout() {
-        for alternate in [0, 1, 3] {
-            fed_back_predictions_are_the_engines_rollout_in_runs_of(alternate);
-        }
-    }
-
-    fn fed_back_predictions_are_the_engines_rollout_in_runs_of(alternate: usize) {
         use crate::predict::{SequenceModel, engine::Engine};
         let device = Device::flex();
         let _rng = seeded(&device, 5);
@@ -487,10 +454,10 @@ mod tests {
             DaeConfig::new(5).with_hidden(6).with_layers(2),
         );
         let model = config.init(&device);
-        let (batch, time, fed_back, features) = (2, 12, 8, 5);
+        let (batch, time, fed_back, features) = (2, 9, 4, 5);
         let seen = Tensor::<3>::random([batch, time, features], Distribution::Default, &device);
         let ours: Vec<f32> = model
-            .forward_fed_back(seen.clone(), fed_back, alternate)
+            .forward_fed_back(seen.clone(), fed_back)
             .into_data()
             .try_into_vec()
             .unwrap();
@@ -501,8 +468,7 @@ mod tests {
         for t in 0..time {
             for b in 0..batch {
                 let row = b * features..(b + 1) * features;
-                let seed = time - fed_back;
-                if t < seed || feeds_data(t - seed, alternate) {
+                if t < time - fed_back {
                     let at = (b * time + t) * features;
                     input[row].copy_from_slice(&seen[at..at + features]);
                 } else {
@@ -514,10 +480,7 @@ mod tests {
                 let at = (b * time + t) * features;
                 for f in 0..features {
                     let diff = (ours[at + f] - output[b * features + f]).abs();
-                    assert!(
-                        diff < 1e-5,
-                        "runs of {alternate}, frame {t}, sequence {b}: {diff}"
-                    );
+                    assert!(diff < 1e-5, "frame {t}, sequence {b}: {diff}");
                 }
             }
         }

@@ -75,13 +75,6 @@ pub fn train_dae_lstm(
             "weighs the speed of fed-back frames: add --fed-back",
         ));
     }
-    let alternate = recipe.finetune.alternate;
-    if alternate != 0 && fed_back <= alternate {
-        return Err(crate::Error::invalid(
-            "--alternate",
-            format!("runs of {alternate} fed-back frames need --fed-back above {alternate}"),
-        ));
-    }
     if recipe.finetune.relative != 0.0 && fed_back == 0 {
         return Err(crate::Error::invalid(
             "--finetune-relative",
@@ -175,7 +168,6 @@ pub fn train_dae_lstm(
         let objective = Objective {
             input_noise: s.noise,
             fed_back,
-            alternate,
             speed: recipe.finetune.speed,
             relative: recipe.finetune.relative,
             relative_unit: recipe.finetune.relative_unit,
@@ -188,7 +180,7 @@ pub fn train_dae_lstm(
         }
     };
     // Validated as trained: with fed-back frames the validation loss includes rollout error.
-    let predict = |m: &DaeLstm, x: Tensor<3>| m.forward_fed_back(x, fed_back, alternate);
+    let predict = |m: &DaeLstm, x: Tensor<3>| m.forward_fed_back(x, fed_back);
     let id = ModelId {
         kind: "dae-lstm",
         config: serde_json::to_value(&config).expect("configs serialise"),

@@ -48,11 +48,6 @@ pub struct TrainConfig {
     /// sampling-based loss; not in the paper, which feeds the data: 0).
     #[serde(default)]
     pub fed_back: usize,
-    /// DAE-LSTM fine-tuning: acLSTM's runs of own and data inputs among the fed-back frames
-    /// ([`crate::model::dae_lstm::Objective::alternate`]; not in the paper: 0). Runs saved
-    /// before it existed read as 0.
-    #[serde(default, skip_serializing_if = "is_zero_frames")]
-    pub alternate: usize,
     /// DAE-LSTM fine-tuning: weight of the speed term on the fed-back frames
     /// ([`crate::model::dae_lstm::Objective::speed`]; not in the paper: 0). Runs saved before
     /// it existed read as 0, and keep reading back as they were written.
@@ -72,10 +67,6 @@ pub struct TrainConfig {
     /// before it existed read as [`LossIn::Features`].
     #[serde(default, skip_serializing_if = "LossIn::is_features")]
     pub loss_in: LossIn,
-}
-
-fn is_zero_frames(x: &usize) -> bool {
-    *x == 0
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -139,7 +130,6 @@ impl TrainConfig {
             dropout: vec![0.01, 0.02, 0.04, 0.08, 0.1],
             layer_dropout: 0.5,
             fed_back: 0,
-            alternate: 0,
             speed: 0.0,
             relative: 0.0,
             relative_unit: RelativeUnit::Frame,
@@ -165,7 +155,6 @@ impl TrainConfig {
             dropout: vec![],
             layer_dropout: 0.5,
             fed_back: 0,
-            alternate: 0,
             speed: 0.0,
             relative: 0.0,
             relative_unit: RelativeUnit::Frame,

@@ -21,7 +21,6 @@ use burn::tensor::TensorData;
 
 use super::{LayerGrads, LayerTape, Packed, StackTape, State, layer_backward, layer_forward};
 use super::{column_sums, matmul, register, swap01, values};
-use crate::model::dae_lstm::feeds_data;
 use crate::panels::Panels;
 
 /// The parts of a DAE-LSTM a rollout passes through.
@@ -225,8 +224,7 @@ struct FrameTape {
 
 /// One fine-tuning step of a DAE-LSTM on `seen` `[batch, time, features]` (its noisy inputs, on
 /// an autodiff device), the last `fed_back` of them replaced by the model's own filtered
-/// predictions except the data's runs that `alternate` picks, as
-/// [`crate::model::dae_lstm::DaeLstm::forward_fed_back`] makes them. `loss` maps
+/// predictions, as [`crate::model::dae_lstm::DaeLstm::forward_fed_back`] makes them. `loss` maps
 /// the seed's top-layer outputs for frames `0..seed - 1` and the filtered predictions of frames
 /// `seed - 1..time` (computed here; `seed = time - fed_back`) to the loss with burn's ops.
 /// Returns the loss and the gradients of every parameter of `model`: those of `parts` and those
@@ -235,7 +233,7 @@ pub(crate) fn train_step_fed_back<M: Module>(
     model: &M,
     parts: &Rollout,
     seen: Tensor<3>,
-    (fed_back, alternate): (usize, usize),
+    fed_back: usize,
     loss: impl FnOnce(Tensor<3>, Tensor<3>) -> Tensor<1>,
 ) -> (Tensor<1>, GradientsParams) {
     let device = seen.device();
@@ -250,8 +248,8 @@ pub(crate) fn train_step_fed_back<M: Module>(
         "{fed_back} fed-back frames in {time}"
     );
     let seed = time - fed_back;
-    let poses = swap01(&values(seen.clone().inner()), batch, time, features);
     let seed_frames = seen.slice(s![.., 0..seed, ..]).inner();
+    let poses = swap01(&values(seed_frames.clone()), batch, seed, features);
     let mut stack = StackTape::forward(parts.layers, seed_frames, None);
     stack.packed.iter_mut().for_each(Packed::pack_input);
     let hidden = stack.packed.last().map_or(0, |p| p.hidden);
@@ -264,10 +262,7 @@ pub(crate) fn train_step_fed_back<M: Module>(
     let mut rolled = pose.clone();
     let mut states = stack.final_states();
     let mut frames = Vec::with_capacity(fed_back);
-    for k in 0..fed_back {
-        if feeds_data(k, alternate) {
-            pose = poses[(seed + k) * pose_rows..][..pose_rows].to_vec();
-        }
+    for _ in 0..fed_back {
         let mut x = pose.clone();
         let mut layers = Vec::with_capacity(stack.packed.len());
         for (w, state) in stack.packed.iter().zip(&mut states) {
@@ -336,13 +331,9 @@ pub(crate) fn train_step_fed_back<M: Module>(
         }
         d_start.reverse();
         d_states = Some(d_start);
-        // The pose fed in reaches the frame before through the stack and the residual read-out,
-        // unless it was the data's.
+        // The pose fed in reaches the frame before through the stack and the residual read-out.
         d_pose = dy;
         d_pose.iter_mut().zip(&d_input).for_each(|(d, p)| *d += p);
-        if feeds_data(k, alternate) {
-            d_pose.fill(0.0);
-        }
     }
     let mut d_out = d_rolled[..pose_rows].to_vec();
     d_out.iter_mut().zip(&d_pose).for_each(|(d, p)| *d += p);
