@@ -6,7 +6,9 @@
 //! A batch of seeds advances together (a crowd of characters for the price of wider matrix
 //! products); each sequence keeps its own recurrent state.
 
+use std::ops::Deref;
 use std::path::Path;
+use std::sync::Arc;
 
 use glam::{Quat, Vec3};
 use ndarray::{Array2, ArrayView1, ArrayView2};
@@ -91,9 +93,27 @@ pub struct Pose<'a> {
     pub root: Vec3,
 }
 
+/// The model a predictor steps: borrowed, or shared by a predictor that outlives any borrow
+/// (a handle held across an engine's C calls).
+enum Held<'m> {
+    Borrowed(&'m Model),
+    Shared(Arc<Model>),
+}
+
+impl Deref for Held<'_> {
+    type Target = Model;
+
+    fn deref(&self) -> &Model {
+        match self {
+            Held::Borrowed(m) => m,
+            Held::Shared(m) => m,
+        }
+    }
+}
+
 /// Predicts, one frame per step, the motion that follows a batch of seeds.
 pub struct Predictor<'m> {
-    model: &'m Model,
+    model: Held<'m>,
     state: EngineState,
     /// The predicted poses not yet fed back, `[batch, features]`.
     next: Vec<f32>,
@@ -117,6 +137,11 @@ impl<'m> Predictor<'m> {
 
     /// Primes `model` with several seeds of the same length, advanced together.
     pub fn batched(model: &'m Model, seeds: &[ArrayView2<f64>]) -> Result<Self> {
+        Self::prime(Held::Borrowed(model), seeds)
+    }
+
+    fn prime(held: Held<'m>, seeds: &[ArrayView2<f64>]) -> Result<Self> {
+        let model = &*held;
         let normalizer = &model.run.normalizer;
         let (dim, frame_dim) = (normalizer.feature_dim(), normalizer.frame_dim());
         let batch = seeds.len();
@@ -159,7 +184,7 @@ impl<'m> Predictor<'m> {
         }
         let joints = model.run.skeleton.len();
         Ok(Predictor {
-            model,
+            model: held,
             state,
             next,
             fed,
@@ -170,6 +195,17 @@ impl<'m> Predictor<'m> {
             roots: vec![Vec3::ZERO; batch],
             started: false,
         })
+    }
+
+    /// [`Self::batched`] on a model it shares rather than borrows, so that the predictor can be
+    /// kept anywhere: in an engine's handle table, another thread, a struct of its own.
+    pub fn shared(model: Arc<Model>, seeds: &[ArrayView2<f64>]) -> Result<Predictor<'static>> {
+        Predictor::prime(Held::Shared(model), seeds)
+    }
+
+    /// The model this predictor steps.
+    pub fn model(&self) -> &Model {
+        &self.model
     }
 
     /// The same predictor with its root as the model predicts it, feet sliding where they

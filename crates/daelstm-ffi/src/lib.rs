@@ -1,0 +1,429 @@
+//! The C ABI of the daelstm predictor, for engines not written in Rust (Unity, Unreal, Godot,
+//! C++). `include/daelstm.h` is generated from this file by cbindgen.
+//!
+//! Load a run folder once, seed a predictor from frames or a BVH file, then step it once per
+//! frame and read each joint's local rotation and the root's position. Models and predictors
+//! are integer handles into a table, never pointers: a freed or made-up handle is an error, not
+//! undefined behaviour. Every function returns a [`DaelstmStatus`]; on an error,
+//! [`daelstm_last_error`] says what went wrong. No panic crosses the boundary.
+
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::ffi::{CStr, CString, c_char};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use daelstm_core::io::bvh::load_bvh;
+use daelstm_core::predict::predictor::{Model, Predictor};
+use ndarray::{ArrayView2, s};
+
+/// What a call did.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DaelstmStatus {
+    /// It worked.
+    Ok = 0,
+    /// A pointer argument was null.
+    NullPointer = 1,
+    /// An argument was out of range or a buffer had the wrong length.
+    InvalidArgument = 2,
+    /// The handle names no live model or predictor: never made, or already freed.
+    UnknownHandle = 3,
+    /// A file could not be read or parsed: a run folder, a BVH seed.
+    LoadFailed = 4,
+    /// A bug inside the library, caught before it could cross into the caller.
+    Internal = 5,
+}
+
+/// A loaded model; 0 is none.
+pub type DaelstmModel = u64;
+
+/// A predictor stepping from one seed; 0 is none.
+pub type DaelstmPredictor = u64;
+
+/// What an engine needs to know of a model to size its buffers.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DaelstmModelInfo {
+    /// Joints of the skeleton: a step writes `4 * joints` rotation values.
+    pub joints: usize,
+    /// Channels of one full frame, in the skeleton's file order and units.
+    pub channels: usize,
+    /// Frames per second: one step is one frame at this rate.
+    pub fps: f64,
+}
+
+struct ModelSlot {
+    model: Arc<Model>,
+    /// Joint names, kept alive for [`daelstm_model_joint_name`].
+    names: Vec<CString>,
+}
+
+#[derive(Default)]
+struct Table {
+    next: u64,
+    models: HashMap<u64, ModelSlot>,
+    predictors: HashMap<u64, Arc<Mutex<Predictor<'static>>>>,
+}
+
+static TABLE: Mutex<Option<Table>> = Mutex::new(None);
+
+thread_local! {
+    static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());
+}
+
+/// An error on its way back to the caller: the status and the message to keep.
+struct Failure(DaelstmStatus, String);
+
+type Outcome = Result<(), Failure>;
+
+fn fail(status: DaelstmStatus, message: impl Into<String>) -> Failure {
+    Failure(status, message.into())
+}
+
+fn table() -> MutexGuard<'static, Option<Table>> {
+    // A panic while the lock was held poisons it; the table itself is still whole.
+    TABLE.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn with_table<T>(f: impl FnOnce(&mut Table) -> T) -> T {
+    f(table().get_or_insert_with(Table::default))
+}
+
+/// Runs `body`, keeps its message for [`daelstm_last_error`], and catches any panic.
+fn guarded(body: impl FnOnce() -> Outcome) -> DaelstmStatus {
+    let (status, message) = match catch_unwind(AssertUnwindSafe(body)) {
+        Ok(Ok(())) => (DaelstmStatus::Ok, String::new()),
+        Ok(Err(Failure(status, message))) => (status, message),
+        Err(_) => (
+            DaelstmStatus::Internal,
+            "internal error (a panic inside daelstm); please report it".into(),
+        ),
+    };
+    let message = CString::new(message.replace('\0', " ")).unwrap_or_default();
+    LAST_ERROR.with(|e| *e.borrow_mut() = message);
+    status
+}
+
+fn non_null<T>(p: *const T, what: &str) -> Result<(), Failure> {
+    if p.is_null() {
+        Err(fail(DaelstmStatus::NullPointer, format!("{what} is null")))
+    } else {
+        Ok(())
+    }
+}
+
+/// # Safety
+/// `p` is null (refused) or a NUL-terminated string.
+unsafe fn text(p: *const c_char, what: &str) -> Result<String, Failure> {
+    non_null(p, what)?;
+    // SAFETY: the caller passes a NUL-terminated string.
+    let s = unsafe { CStr::from_ptr(p) };
+    s.to_str().map(str::to_owned).map_err(|_| {
+        fail(
+            DaelstmStatus::InvalidArgument,
+            format!("{what} is not UTF-8"),
+        )
+    })
+}
+
+fn model(handle: DaelstmModel) -> Result<Arc<Model>, Failure> {
+    with_table(|t| t.models.get(&handle).map(|m| m.model.clone()))
+        .ok_or_else(|| fail(DaelstmStatus::UnknownHandle, format!("no model {handle}")))
+}
+
+fn predictor(handle: DaelstmPredictor) -> Result<Arc<Mutex<Predictor<'static>>>, Failure> {
+    with_table(|t| t.predictors.get(&handle).cloned()).ok_or_else(|| {
+        fail(
+            DaelstmStatus::UnknownHandle,
+            format!("no predictor {handle}"),
+        )
+    })
+}
+
+fn insert_predictor(p: Predictor<'static>, out: *mut DaelstmPredictor) {
+    let handle = with_table(|t| {
+        t.next += 1;
+        t.predictors.insert(t.next, Arc::new(Mutex::new(p)));
+        t.next
+    });
+    // SAFETY: checked non-null by the caller of this function.
+    unsafe { *out = handle };
+}
+
+/// The message of the last call on this thread that failed (empty after one that worked).
+/// Valid until the thread's next daelstm call.
+#[unsafe(no_mangle)]
+pub extern "C" fn daelstm_last_error() -> *const c_char {
+    LAST_ERROR.with(|e| e.borrow().as_ptr())
+}
+
+/// Loads the run folder at `path` (`daelstm train` or `daelstm export` made it) into `*out`.
+///
+/// # Safety
+/// `path` is a NUL-terminated string; `out` points to writable memory.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_model_load(
+    path: *const c_char,
+    out: *mut DaelstmModel,
+) -> DaelstmStatus {
+    guarded(|| {
+        non_null(out, "out")?;
+        // SAFETY: as the caller promises.
+        let path = unsafe { text(path, "path") }?;
+        let model = Model::load(&path)
+            .map_err(|e| fail(DaelstmStatus::LoadFailed, format!("{path}: {e}")))?;
+        let names = model
+            .skeleton()
+            .joints()
+            .iter()
+            .map(|j| CString::new(j.name.replace('\0', " ")).unwrap_or_default())
+            .collect();
+        let handle = with_table(|t| {
+            t.next += 1;
+            let slot = ModelSlot {
+                model: Arc::new(model),
+                names,
+            };
+            t.models.insert(t.next, slot);
+            t.next
+        });
+        // SAFETY: checked non-null above.
+        unsafe { *out = handle };
+        Ok(())
+    })
+}
+
+/// The sizes and rate of `model`, into `*out`.
+///
+/// # Safety
+/// `out` points to writable memory.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_model_info(
+    model_handle: DaelstmModel,
+    out: *mut DaelstmModelInfo,
+) -> DaelstmStatus {
+    guarded(|| {
+        non_null(out, "out")?;
+        let m = model(model_handle)?;
+        let info = DaelstmModelInfo {
+            joints: m.skeleton().len(),
+            channels: m.skeleton().num_channels(),
+            fps: m.fps(),
+        };
+        // SAFETY: checked non-null above.
+        unsafe { *out = info };
+        Ok(())
+    })
+}
+
+/// The name of joint `joint` (skeleton order, from 0) into `*out`; it lives as long as the model.
+///
+/// # Safety
+/// `out` points to writable memory.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_model_joint_name(
+    model_handle: DaelstmModel,
+    joint: usize,
+    out: *mut *const c_char,
+) -> DaelstmStatus {
+    guarded(|| {
+        non_null(out, "out")?;
+        let name = with_table(|t| {
+            let slot = t.models.get(&model_handle).ok_or_else(|| {
+                fail(
+                    DaelstmStatus::UnknownHandle,
+                    format!("no model {model_handle}"),
+                )
+            })?;
+            let n = slot.names.len();
+            slot.names.get(joint).map(|c| c.as_ptr()).ok_or_else(|| {
+                let why = format!(
+                    "joint {joint}: the skeleton has {n} (0 to {})",
+                    n.max(1) - 1
+                );
+                fail(DaelstmStatus::InvalidArgument, why)
+            })
+        })?;
+        // SAFETY: checked non-null above.
+        unsafe { *out = name };
+        Ok(())
+    })
+}
+
+/// Frees `model`. Predictors made from it keep working until they are freed.
+#[unsafe(no_mangle)]
+pub extern "C" fn daelstm_model_free(model_handle: DaelstmModel) -> DaelstmStatus {
+    guarded(|| {
+        with_table(|t| t.models.remove(&model_handle))
+            .map(|_| ())
+            .ok_or_else(|| {
+                fail(
+                    DaelstmStatus::UnknownHandle,
+                    format!("no model {model_handle}"),
+                )
+            })
+    })
+}
+
+/// A predictor seeded with `seed_frames` full frames at `frames` (`seed_frames * channels`
+/// values, frame after frame, in the model's channel order, units and rate), into `*out`.
+///
+/// # Safety
+/// `frames` points to `frames_len` readable values; `out` points to writable memory.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_predictor_new(
+    model_handle: DaelstmModel,
+    frames: *const f64,
+    frames_len: usize,
+    seed_frames: usize,
+    out: *mut DaelstmPredictor,
+) -> DaelstmStatus {
+    guarded(|| {
+        non_null(frames, "frames")?;
+        non_null(out, "out")?;
+        let m = model(model_handle)?;
+        let channels = m.skeleton().num_channels();
+        if seed_frames == 0 || frames_len != seed_frames * channels {
+            return Err(fail(
+                DaelstmStatus::InvalidArgument,
+                format!(
+                    "frames_len is {frames_len}: {seed_frames} seed frames of {channels} channels \
+                     are {} values, and at least one frame is needed",
+                    seed_frames * channels
+                ),
+            ));
+        }
+        // SAFETY: the caller passes `frames_len` readable values.
+        let values = unsafe { std::slice::from_raw_parts(frames, frames_len) };
+        let seed = ArrayView2::from_shape((seed_frames, channels), values)
+            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
+        let p = Predictor::shared(m, &[seed])
+            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
+        insert_predictor(p, out);
+        Ok(())
+    })
+}
+
+/// A predictor seeded with the last `seed_frames` frames of the BVH file at `path`, resampled to
+/// the model's rate, into `*out`. The file must have the model's skeleton.
+///
+/// # Safety
+/// `path` is a NUL-terminated string; `out` points to writable memory.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_predictor_from_bvh(
+    model_handle: DaelstmModel,
+    path: *const c_char,
+    seed_frames: usize,
+    out: *mut DaelstmPredictor,
+) -> DaelstmStatus {
+    guarded(|| {
+        non_null(out, "out")?;
+        // SAFETY: as the caller promises.
+        let path = unsafe { text(path, "path") }?;
+        let m = model(model_handle)?;
+        let load = |e: daelstm_core::Error| fail(DaelstmStatus::LoadFailed, format!("{path}: {e}"));
+        let clip = load_bvh(&path)
+            .map_err(load)?
+            .resample(m.fps())
+            .map_err(load)?;
+        if let Some(why) = m.skeleton().layout_difference(&clip.skeleton) {
+            let why = format!("{path}: another skeleton than the model's ({why})");
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
+        let n = clip.num_frames();
+        if seed_frames == 0 || seed_frames > n {
+            let why =
+                format!("seed_frames is {seed_frames}: {path} has {n} frames at the model's rate");
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
+        let seed = clip.frames.slice(s![n - seed_frames.., ..]);
+        let p = Predictor::shared(m, &[seed])
+            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
+        insert_predictor(p, out);
+        Ok(())
+    })
+}
+
+/// Advances `predictor` by one frame. Writes each joint's rotation relative to its parent as a
+/// quaternion `x, y, z, w` into `rotations` (`4 * joints` values) and the root's position into
+/// `root` (3 values). Either may be null to skip it.
+///
+/// # Safety
+/// Non-null `rotations` and `root` point to `rotations_len` and 3 writable values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_predictor_step(
+    predictor_handle: DaelstmPredictor,
+    rotations: *mut f32,
+    rotations_len: usize,
+    root: *mut f32,
+) -> DaelstmStatus {
+    guarded(|| {
+        let p = predictor(predictor_handle)?;
+        let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+        let joints = p.model().skeleton().len();
+        if !rotations.is_null() && rotations_len != 4 * joints {
+            let why = format!(
+                "rotations_len is {rotations_len}: {joints} joints need {}",
+                4 * joints
+            );
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
+        let pose = p.step();
+        if !rotations.is_null() {
+            // SAFETY: the caller passes `rotations_len` writable values, checked above.
+            let out = unsafe { std::slice::from_raw_parts_mut(rotations, rotations_len) };
+            for (o, q) in out.chunks_exact_mut(4).zip(pose.rotations) {
+                o.copy_from_slice(&q.to_array());
+            }
+        }
+        if !root.is_null() {
+            // SAFETY: the caller passes 3 writable values.
+            let out = unsafe { std::slice::from_raw_parts_mut(root, 3) };
+            out.copy_from_slice(&pose.root.to_array());
+        }
+        Ok(())
+    })
+}
+
+/// The full frame of the last step (every channel, in the skeleton's file order and units) into
+/// `frame` (`channels` values): what a BVH file of the prediction would hold.
+///
+/// # Safety
+/// `frame` points to `frame_len` writable values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_predictor_frame(
+    predictor_handle: DaelstmPredictor,
+    frame: *mut f64,
+    frame_len: usize,
+) -> DaelstmStatus {
+    guarded(|| {
+        non_null(frame, "frame")?;
+        let p = predictor(predictor_handle)?;
+        let p = p.lock().unwrap_or_else(|e| e.into_inner());
+        let channels = p.model().skeleton().num_channels();
+        if frame_len != channels {
+            let why = format!("frame_len is {frame_len}: a frame has {channels} channels");
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
+        // SAFETY: the caller passes `frame_len` writable values, checked above.
+        let out = unsafe { std::slice::from_raw_parts_mut(frame, frame_len) };
+        out.copy_from_slice(p.pose(0).frame);
+        Ok(())
+    })
+}
+
+/// Frees `predictor`.
+#[unsafe(no_mangle)]
+pub extern "C" fn daelstm_predictor_free(predictor_handle: DaelstmPredictor) -> DaelstmStatus {
+    guarded(|| {
+        with_table(|t| t.predictors.remove(&predictor_handle))
+            .map(|_| ())
+            .ok_or_else(|| {
+                fail(
+                    DaelstmStatus::UnknownHandle,
+                    format!("no predictor {predictor_handle}"),
+                )
+            })
+    })
+}

@@ -1,0 +1,92 @@
+/* Drives a character for 60 s through the C ABI, as an engine would, and checks every error
+ * path a caller can hit. Usage: drive MODEL_DIR SEED.bvh. Exits 0 when all is well. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "daelstm.h"
+
+#define CHECK(call, want)                                                             \
+    do {                                                                              \
+        DaelstmStatus got = (call);                                                   \
+        if (got != (want)) {                                                          \
+            fprintf(stderr, "%s:%d: %s gave %d, not %d: %s\n", __FILE__, __LINE__,    \
+                    #call, (int)got, (int)(want), daelstm_last_error());              \
+            return 1;                                                                 \
+        }                                                                             \
+    } while (0)
+
+int main(int argc, char **argv) {
+    if (argc != 3) {
+        fprintf(stderr, "usage: drive MODEL_DIR SEED.bvh\n");
+        return 2;
+    }
+    DaelstmModel model = 0;
+    CHECK(daelstm_model_load(argv[1], &model), DAELSTM_STATUS_OK);
+    DaelstmModelInfo info;
+    CHECK(daelstm_model_info(model, &info), DAELSTM_STATUS_OK);
+    const char *name = NULL;
+    CHECK(daelstm_model_joint_name(model, 0, &name), DAELSTM_STATUS_OK);
+    printf("model: %zu joints, %zu channels, %.0f fps, root %s\n", info.joints, info.channels,
+           info.fps, name);
+
+    DaelstmPredictor walker = 0;
+    CHECK(daelstm_predictor_from_bvh(model, argv[2], 50, &walker), DAELSTM_STATUS_OK);
+    size_t steps = (size_t)(60.0 * info.fps);
+    float *rotations = malloc(4 * info.joints * sizeof(float));
+    double *frame = malloc(info.channels * sizeof(double));
+    float root[3], start[3];
+    double travelled = 0.0;
+    for (size_t t = 0; t < steps; t++) {
+        CHECK(daelstm_predictor_step(walker, rotations, 4 * info.joints, root),
+              DAELSTM_STATUS_OK);
+        if (t == 0) memcpy(start, root, sizeof root);
+        for (size_t j = 0; j < info.joints; j++) {
+            float *q = rotations + 4 * j;
+            float norm = sqrtf(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+            if (!(fabsf(norm - 1.0f) < 1e-3f)) {
+                fprintf(stderr, "step %zu, joint %zu: |q| = %f\n", t, j, norm);
+                return 1;
+            }
+        }
+    }
+    travelled = hypot(root[0] - start[0], root[2] - start[2]);
+    CHECK(daelstm_predictor_frame(walker, frame, info.channels), DAELSTM_STATUS_OK);
+    printf("walked %zu steps, %.1f units from the start on the floor\n", steps, travelled);
+
+    /* Seeding from frames: the last frame predicted seeds a second character. */
+    DaelstmPredictor second = 0;
+    CHECK(daelstm_predictor_new(model, frame, info.channels, 1, &second), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_step(second, NULL, 0, root), DAELSTM_STATUS_OK);
+
+    /* What a caller can get wrong: each is an error with a message, never a crash. */
+    CHECK(daelstm_model_load(NULL, &model), DAELSTM_STATUS_NULL_POINTER);
+    DaelstmModel none = 0;
+    CHECK(daelstm_model_load("no/such/run", &none), DAELSTM_STATUS_LOAD_FAILED);
+    if (strstr(daelstm_last_error(), "no/such/run") == NULL) {
+        fprintf(stderr, "the message names the folder: %s\n", daelstm_last_error());
+        return 1;
+    }
+    CHECK(daelstm_predictor_step(walker, rotations, 3, root), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_new(model, frame, info.channels - 1, 1, &second),
+          DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_new(model, NULL, 0, 1, &second), DAELSTM_STATUS_NULL_POINTER);
+    CHECK(daelstm_model_joint_name(model, info.joints, &name), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_from_bvh(model, argv[2], 100000, &second),
+          DAELSTM_STATUS_INVALID_ARGUMENT);
+
+    /* Freed handles stay dead; a predictor outlives its model's handle. */
+    CHECK(daelstm_model_free(model), DAELSTM_STATUS_OK);
+    CHECK(daelstm_model_free(model), DAELSTM_STATUS_UNKNOWN_HANDLE);
+    CHECK(daelstm_model_info(model, &info), DAELSTM_STATUS_UNKNOWN_HANDLE);
+    CHECK(daelstm_predictor_step(walker, rotations, 4 * info.joints, root), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_free(walker), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_step(walker, rotations, 4 * info.joints, root),
+          DAELSTM_STATUS_UNKNOWN_HANDLE);
+    CHECK(daelstm_predictor_free(12345), DAELSTM_STATUS_UNKNOWN_HANDLE);
+    free(rotations);
+    free(frame);
+    printf("ok\n");
+    return 0;
+}
