@@ -38,7 +38,7 @@ typedef struct DaelstmModelInfo {
   double fps;
 } DaelstmModelInfo;
 
-// A predictor stepping from one seed; 0 is none.
+// A predictor stepping one character or a crowd from their seeds; 0 is none.
 typedef uint64_t DaelstmPredictor;
 
 #ifdef __cplusplus
@@ -72,16 +72,25 @@ enum DaelstmStatus daelstm_model_joint_name(DaelstmModel model_handle,
 // Frees `model`. Predictors made from it keep working until they are freed.
 enum DaelstmStatus daelstm_model_free(DaelstmModel model_handle);
 
-// A predictor seeded with `seed_frames` full frames at `frames` (`seed_frames * channels`
-// values, frame after frame, in the model's channel order, units and rate), into `*out`.
+// A predictor for `characters` characters (a crowd advanced together for the price of wider
+// matrix products), each seeded with `seed_frames` full frames, into `*out`. `frames` holds
+// `characters * seed_frames * channels` values: character after character, frame after frame,
+// in the model's channel order, units and rate.
 //
 // # Safety
 // `frames` points to `frames_len` readable values; `out` points to writable memory.
 enum DaelstmStatus daelstm_predictor_new(DaelstmModel model_handle,
                                          const double *frames,
                                          size_t frames_len,
+                                         size_t characters,
                                          size_t seed_frames,
                                          DaelstmPredictor *out);
+
+// The number of characters `predictor` advances, into `*out`.
+//
+// # Safety
+// `out` points to writable memory.
+enum DaelstmStatus daelstm_predictor_characters(DaelstmPredictor predictor_handle, size_t *out);
 
 // A predictor seeded with the last `seed_frames` frames of the BVH file at `path`, resampled to
 // the model's rate, into `*out`. The file must have the model's skeleton.
@@ -93,23 +102,27 @@ enum DaelstmStatus daelstm_predictor_from_bvh(DaelstmModel model_handle,
                                               size_t seed_frames,
                                               DaelstmPredictor *out);
 
-// Advances `predictor` by one frame. Writes each joint's rotation relative to its parent as a
-// quaternion `x, y, z, w` into `rotations` (`4 * joints` values) and the root's position into
-// `root` (3 values). Either may be null to skip it.
+// Advances every character of `predictor` by one frame. Writes each joint's rotation relative
+// to its parent as a quaternion `x, y, z, w` into `rotations` (`characters * 4 * joints`
+// values, character after character) and each root's position into `roots` (`characters * 3`).
+// Either may be null to skip it.
 //
 // # Safety
-// Non-null `rotations` and `root` point to `rotations_len` and 3 writable values.
+// Non-null `rotations` and `roots` point to `rotations_len` and `roots_len` writable values.
 enum DaelstmStatus daelstm_predictor_step(DaelstmPredictor predictor_handle,
                                           float *rotations,
                                           size_t rotations_len,
-                                          float *root);
+                                          float *roots,
+                                          size_t roots_len);
 
-// The full frame of the last step (every channel, in the skeleton's file order and units) into
-// `frame` (`channels` values): what a BVH file of the prediction would hold.
+// The full frame of `character`'s last step (every channel, in the skeleton's file order and
+// units; zeros before the first step) into `frame` (`channels` values): what a BVH file of the
+// prediction holds.
 //
 // # Safety
 // `frame` points to `frame_len` writable values.
 enum DaelstmStatus daelstm_predictor_frame(DaelstmPredictor predictor_handle,
+                                           size_t character,
                                            double *frame,
                                            size_t frame_len);
 

@@ -38,7 +38,7 @@ pub enum DaelstmStatus {
 /// A loaded model; 0 is none.
 pub type DaelstmModel = u64;
 
-/// A predictor stepping from one seed; 0 is none.
+/// A predictor stepping one character or a crowd from their seeds; 0 is none.
 pub type DaelstmPredictor = u64;
 
 /// What an engine needs to know of a model to size its buffers.
@@ -266,8 +266,10 @@ pub extern "C" fn daelstm_model_free(model_handle: DaelstmModel) -> DaelstmStatu
     })
 }
 
-/// A predictor seeded with `seed_frames` full frames at `frames` (`seed_frames * channels`
-/// values, frame after frame, in the model's channel order, units and rate), into `*out`.
+/// A predictor for `characters` characters (a crowd advanced together for the price of wider
+/// matrix products), each seeded with `seed_frames` full frames, into `*out`. `frames` holds
+/// `characters * seed_frames * channels` values: character after character, frame after frame,
+/// in the model's channel order, units and rate.
 ///
 /// # Safety
 /// `frames` points to `frames_len` readable values; `out` points to writable memory.
@@ -276,6 +278,7 @@ pub unsafe extern "C" fn daelstm_predictor_new(
     model_handle: DaelstmModel,
     frames: *const f64,
     frames_len: usize,
+    characters: usize,
     seed_frames: usize,
     out: *mut DaelstmPredictor,
 ) -> DaelstmStatus {
@@ -284,23 +287,46 @@ pub unsafe extern "C" fn daelstm_predictor_new(
         non_null(out, "out")?;
         let m = model(model_handle)?;
         let channels = m.skeleton().num_channels();
-        if seed_frames == 0 || frames_len != seed_frames * channels {
+        let per_character = seed_frames * channels;
+        if characters == 0 || seed_frames == 0 || frames_len != characters * per_character {
             return Err(fail(
                 DaelstmStatus::InvalidArgument,
                 format!(
-                    "frames_len is {frames_len}: {seed_frames} seed frames of {channels} channels \
-                     are {} values, and at least one frame is needed",
-                    seed_frames * channels
+                    "frames_len is {frames_len}: {characters} characters of {seed_frames} seed \
+                     frames of {channels} channels are {} values, and each needs a frame",
+                    characters * per_character
                 ),
             ));
         }
         // SAFETY: the caller passes `frames_len` readable values.
         let values = unsafe { std::slice::from_raw_parts(frames, frames_len) };
-        let seed = ArrayView2::from_shape((seed_frames, channels), values)
+        let seeds = values
+            .chunks_exact(per_character)
+            .map(|c| ArrayView2::from_shape((seed_frames, channels), c))
+            .collect::<Result<Vec<_>, _>>()
             .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
-        let p = Predictor::shared(m, &[seed])
+        let p = Predictor::shared(m, &seeds)
             .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
         insert_predictor(p, out);
+        Ok(())
+    })
+}
+
+/// The number of characters `predictor` advances, into `*out`.
+///
+/// # Safety
+/// `out` points to writable memory.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_predictor_characters(
+    predictor_handle: DaelstmPredictor,
+    out: *mut usize,
+) -> DaelstmStatus {
+    guarded(|| {
+        non_null(out, "out")?;
+        let p = predictor(predictor_handle)?;
+        let n = p.lock().unwrap_or_else(|e| e.into_inner()).batch();
+        // SAFETY: checked non-null above.
+        unsafe { *out = n };
         Ok(())
     })
 }
@@ -345,55 +371,68 @@ pub unsafe extern "C" fn daelstm_predictor_from_bvh(
     })
 }
 
-/// Advances `predictor` by one frame. Writes each joint's rotation relative to its parent as a
-/// quaternion `x, y, z, w` into `rotations` (`4 * joints` values) and the root's position into
-/// `root` (3 values). Either may be null to skip it.
+/// Advances every character of `predictor` by one frame. Writes each joint's rotation relative
+/// to its parent as a quaternion `x, y, z, w` into `rotations` (`characters * 4 * joints`
+/// values, character after character) and each root's position into `roots` (`characters * 3`).
+/// Either may be null to skip it.
 ///
 /// # Safety
-/// Non-null `rotations` and `root` point to `rotations_len` and 3 writable values.
+/// Non-null `rotations` and `roots` point to `rotations_len` and `roots_len` writable values.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn daelstm_predictor_step(
     predictor_handle: DaelstmPredictor,
     rotations: *mut f32,
     rotations_len: usize,
-    root: *mut f32,
+    roots: *mut f32,
+    roots_len: usize,
 ) -> DaelstmStatus {
     guarded(|| {
         let p = predictor(predictor_handle)?;
         let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
-        let joints = p.model().skeleton().len();
-        if !rotations.is_null() && rotations_len != 4 * joints {
-            let why = format!(
-                "rotations_len is {rotations_len}: {joints} joints need {}",
-                4 * joints
-            );
-            return Err(fail(DaelstmStatus::InvalidArgument, why));
-        }
-        let pose = p.step();
-        if !rotations.is_null() {
-            // SAFETY: the caller passes `rotations_len` writable values, checked above.
-            let out = unsafe { std::slice::from_raw_parts_mut(rotations, rotations_len) };
-            for (o, q) in out.chunks_exact_mut(4).zip(pose.rotations) {
-                o.copy_from_slice(&q.to_array());
+        let (characters, joints) = (p.batch(), p.model().skeleton().len());
+        let check = |given: *mut f32, len: usize, what: &str, each: usize| {
+            if given.is_null() || len == characters * each {
+                return Ok(());
             }
-        }
-        if !root.is_null() {
-            // SAFETY: the caller passes 3 writable values.
-            let out = unsafe { std::slice::from_raw_parts_mut(root, 3) };
-            out.copy_from_slice(&pose.root.to_array());
+            let why = format!(
+                "{what}_len is {len}: {characters} characters need {}",
+                characters * each
+            );
+            Err(fail(DaelstmStatus::InvalidArgument, why))
+        };
+        check(rotations, rotations_len, "rotations", 4 * joints)?;
+        check(roots, roots_len, "roots", 3)?;
+        p.advance();
+        for c in 0..characters {
+            let pose = p.pose(c);
+            if !rotations.is_null() {
+                // SAFETY: the caller passes `rotations_len` writable values, checked above.
+                let out = unsafe { std::slice::from_raw_parts_mut(rotations, rotations_len) };
+                let out = &mut out[c * 4 * joints..(c + 1) * 4 * joints];
+                for (o, q) in out.chunks_exact_mut(4).zip(pose.rotations) {
+                    o.copy_from_slice(&q.to_array());
+                }
+            }
+            if !roots.is_null() {
+                // SAFETY: the caller passes `roots_len` writable values, checked above.
+                let out = unsafe { std::slice::from_raw_parts_mut(roots, roots_len) };
+                out[c * 3..(c + 1) * 3].copy_from_slice(&pose.root.to_array());
+            }
         }
         Ok(())
     })
 }
 
-/// The full frame of the last step (every channel, in the skeleton's file order and units) into
-/// `frame` (`channels` values): what a BVH file of the prediction would hold.
+/// The full frame of `character`'s last step (every channel, in the skeleton's file order and
+/// units; zeros before the first step) into `frame` (`channels` values): what a BVH file of the
+/// prediction holds.
 ///
 /// # Safety
 /// `frame` points to `frame_len` writable values.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn daelstm_predictor_frame(
     predictor_handle: DaelstmPredictor,
+    character: usize,
     frame: *mut f64,
     frame_len: usize,
 ) -> DaelstmStatus {
@@ -401,14 +440,18 @@ pub unsafe extern "C" fn daelstm_predictor_frame(
         non_null(frame, "frame")?;
         let p = predictor(predictor_handle)?;
         let p = p.lock().unwrap_or_else(|e| e.into_inner());
-        let channels = p.model().skeleton().num_channels();
+        let (characters, channels) = (p.batch(), p.model().skeleton().num_channels());
+        if character >= characters {
+            let why = format!("character {character}: the predictor has {characters}");
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
         if frame_len != channels {
             let why = format!("frame_len is {frame_len}: a frame has {channels} channels");
             return Err(fail(DaelstmStatus::InvalidArgument, why));
         }
         // SAFETY: the caller passes `frame_len` writable values, checked above.
         let out = unsafe { std::slice::from_raw_parts_mut(frame, frame_len) };
-        out.copy_from_slice(p.pose(0).frame);
+        out.copy_from_slice(p.pose(character).frame);
         Ok(())
     })
 }

@@ -36,12 +36,19 @@ int main(int argc, char **argv) {
     size_t steps = (size_t)(60.0 * info.fps);
     float *rotations = malloc(4 * info.joints * sizeof(float));
     double *frame = malloc(info.channels * sizeof(double));
+    /* The walk's last 30 frames, to seed a crowd from. */
+    enum { KEPT = 30 };
+    double *kept = malloc(KEPT * info.channels * sizeof(double));
     float root[3], start[3];
     double travelled = 0.0;
     for (size_t t = 0; t < steps; t++) {
-        CHECK(daelstm_predictor_step(walker, rotations, 4 * info.joints, root),
+        CHECK(daelstm_predictor_step(walker, rotations, 4 * info.joints, root, 3),
               DAELSTM_STATUS_OK);
         if (t == 0) memcpy(start, root, sizeof root);
+        if (t + KEPT >= steps) {
+            double *at = kept + (t + KEPT - steps) * info.channels;
+            CHECK(daelstm_predictor_frame(walker, 0, at, info.channels), DAELSTM_STATUS_OK);
+        }
         for (size_t j = 0; j < info.joints; j++) {
             float *q = rotations + 4 * j;
             float norm = sqrtf(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
@@ -52,13 +59,31 @@ int main(int argc, char **argv) {
         }
     }
     travelled = hypot(root[0] - start[0], root[2] - start[2]);
-    CHECK(daelstm_predictor_frame(walker, frame, info.channels), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_frame(walker, 0, frame, info.channels), DAELSTM_STATUS_OK);
     printf("walked %zu steps, %.1f units from the start on the floor\n", steps, travelled);
 
-    /* Seeding from frames: the last frame predicted seeds a second character. */
-    DaelstmPredictor second = 0;
-    CHECK(daelstm_predictor_new(model, frame, info.channels, 1, &second), DAELSTM_STATUS_OK);
-    CHECK(daelstm_predictor_step(second, NULL, 0, root), DAELSTM_STATUS_OK);
+    /* A crowd: three characters seeded with 10 frames each, 10 frames apart in the walk. */
+    enum { CROWD = 3, SEED = 10 };
+    double *seeds = malloc(CROWD * SEED * info.channels * sizeof(double));
+    for (size_t c = 0; c < CROWD; c++)
+        memcpy(seeds + c * SEED * info.channels, kept + c * SEED * info.channels,
+               SEED * info.channels * sizeof(double));
+    DaelstmPredictor crowd = 0, second = 0;
+    CHECK(daelstm_predictor_new(model, seeds, CROWD * SEED * info.channels, CROWD, SEED, &crowd),
+          DAELSTM_STATUS_OK);
+    size_t characters = 0;
+    CHECK(daelstm_predictor_characters(crowd, &characters), DAELSTM_STATUS_OK);
+    float *poses = malloc(CROWD * 4 * info.joints * sizeof(float));
+    float roots[CROWD * 3];
+    for (size_t t = 0; t < steps; t++)
+        CHECK(daelstm_predictor_step(crowd, poses, CROWD * 4 * info.joints, roots, CROWD * 3),
+              DAELSTM_STATUS_OK);
+    int apart = memcmp(poses, poses + 4 * info.joints, 4 * info.joints * sizeof(float)) != 0;
+    for (size_t i = 0; i < CROWD * 4 * info.joints; i++)
+        if (!isfinite(poses[i])) apart = 0;
+    printf("crowd of %zu walked %zu steps, poses apart: %s\n", characters, steps,
+           apart ? "yes" : "no");
+    if (characters != CROWD || !apart) return 1;
 
     /* What a caller can get wrong: each is an error with a message, never a crash. */
     CHECK(daelstm_model_load(NULL, &model), DAELSTM_STATUS_NULL_POINTER);
@@ -68,10 +93,14 @@ int main(int argc, char **argv) {
         fprintf(stderr, "the message names the folder: %s\n", daelstm_last_error());
         return 1;
     }
-    CHECK(daelstm_predictor_step(walker, rotations, 3, root), DAELSTM_STATUS_INVALID_ARGUMENT);
-    CHECK(daelstm_predictor_new(model, frame, info.channels - 1, 1, &second),
+    CHECK(daelstm_predictor_step(walker, rotations, 3, root, 3), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_step(crowd, poses, CROWD * 4 * info.joints, roots, 3),
           DAELSTM_STATUS_INVALID_ARGUMENT);
-    CHECK(daelstm_predictor_new(model, NULL, 0, 1, &second), DAELSTM_STATUS_NULL_POINTER);
+    CHECK(daelstm_predictor_new(model, frame, info.channels - 1, 1, 1, &second),
+          DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_new(model, NULL, 0, 1, 1, &second), DAELSTM_STATUS_NULL_POINTER);
+    CHECK(daelstm_predictor_frame(crowd, CROWD, frame, info.channels),
+          DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_model_joint_name(model, info.joints, &name), DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_predictor_from_bvh(model, argv[2], 100000, &second),
           DAELSTM_STATUS_INVALID_ARGUMENT);
@@ -80,13 +109,17 @@ int main(int argc, char **argv) {
     CHECK(daelstm_model_free(model), DAELSTM_STATUS_OK);
     CHECK(daelstm_model_free(model), DAELSTM_STATUS_UNKNOWN_HANDLE);
     CHECK(daelstm_model_info(model, &info), DAELSTM_STATUS_UNKNOWN_HANDLE);
-    CHECK(daelstm_predictor_step(walker, rotations, 4 * info.joints, root), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_step(walker, rotations, 4 * info.joints, root, 3), DAELSTM_STATUS_OK);
     CHECK(daelstm_predictor_free(walker), DAELSTM_STATUS_OK);
-    CHECK(daelstm_predictor_step(walker, rotations, 4 * info.joints, root),
+    CHECK(daelstm_predictor_step(walker, rotations, 4 * info.joints, root, 3),
           DAELSTM_STATUS_UNKNOWN_HANDLE);
+    CHECK(daelstm_predictor_free(crowd), DAELSTM_STATUS_OK);
     CHECK(daelstm_predictor_free(12345), DAELSTM_STATUS_UNKNOWN_HANDLE);
     free(rotations);
     free(frame);
+    free(kept);
+    free(seeds);
+    free(poses);
     printf("ok\n");
     return 0;
 }
