@@ -1375,6 +1375,33 @@ fn score_takes_a_folder_of_your_own_test_clips() {
     assert!(model_rows[0].iter().all(|e| e.is_finite()), "{text}");
 }
 
+/// A next-pose model far behind zero-velocity says that its first frame will jump, and what
+/// fixes it; a residual one, which starts from zero-velocity, does not (issue 30's first-frame
+/// jump on a briefly trained rig).
+#[test]
+fn an_undertrained_model_warns_that_it_jumps_from_the_seed() {
+    let tmp = scratch("undertrained");
+    let data = format!("bvh:{}", common::fixture("cmu").display());
+    let options = "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --window 20";
+    let o = train("lstm3lr", &data, &tmp.join("plain"), options);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = stdout(&o);
+    assert!(
+        said.contains("warning: the validation loss")
+            && said.contains("times zero-velocity's")
+            && said.contains("add --residual"),
+        "{said}"
+    );
+    let o = train(
+        "lstm3lr",
+        &data,
+        &tmp.join("residual"),
+        &format!("{options} --residual"),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stdout(&o).contains("warning:"), "{}", stdout(&o));
+}
+
 /// The first predicted frame continues the seed: no joint turns further from the seed's last
 /// frame to it than in the seed's own largest step (issue 30: a rig's hips jumped by 47 degrees).
 #[test]

@@ -257,6 +257,10 @@ impl Progress for Bars {
         println!("stage {name}");
     }
 
+    fn warn(&mut self, message: &str) {
+        println!("warning: {message}");
+    }
+
     fn end_epoch(&mut self, s: &EpochSummary) {
         if let Some(bar) = self.bar.take() {
             bar.finish_and_clear();

@@ -67,8 +67,14 @@ fn a_c_program_drives_a_character_for_a_minute() {
         .unwrap();
     let out = text(&ran.stdout);
     assert!(ran.status.success(), "{out}{}", text(&ran.stderr));
-    assert!(out.contains("walked 1800 steps") && out.ends_with("ok\n"), "{out}");
-    assert!(out.contains("crowd of 3 walked 1800 steps, poses apart: yes"), "{out}");
+    assert!(
+        out.contains("walked 1800 steps") && out.ends_with("ok\n"),
+        "{out}"
+    );
+    assert!(
+        out.contains("crowd of 3 walked 1800 steps, poses apart: yes"),
+        "{out}"
+    );
     // The walker travels: the CMU walk covers about 25 units (inches / 0.45) a second.
     let walked: f64 = out
         .split("steps, ")

@@ -223,6 +223,10 @@ pub trait Progress {
     fn stage(&mut self, name: &str) {
         let _ = name;
     }
+    /// Something the user should act on, though training went through.
+    fn warn(&mut self, message: &str) {
+        let _ = message;
+    }
 }
 
 /// Reports nothing.

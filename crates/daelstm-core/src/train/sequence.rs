@@ -30,6 +30,10 @@ pub trait SequenceModel: Module + LayerDropout {
         let _ = (clean, noise, weights);
         None
     }
+
+    /// Whether the read-out adds its output to the input pose, so that the untrained model is
+    /// zero-velocity.
+    fn is_residual(&self) -> bool;
 }
 
 /// Models with their own hand-written `loss_and_grads`, used where it pays ([`bptt::is_worthwhile`]).
@@ -44,6 +48,10 @@ macro_rules! back_propagated_by_hand {
             ) -> Option<(Tensor<1>, GradientsParams)> {
                 bptt::is_worthwhile(&clean.device())
                     .then(|| <$model>::loss_and_grads(self, clean, noise, weights))
+            }
+
+            fn is_residual(&self) -> bool {
+                self.residual()
             }
         }
     )*};
@@ -90,7 +98,63 @@ pub fn train_sequence<M: SequenceModel>(
         }
         next_pose_loss(clean, weights, |x| predict(model, add_noise(x, s.noise))).into()
     };
-    train_windows(job, id, model, loss, &predict, progress)
+    let mut watch = Watch {
+        inner: progress,
+        zero_velocity: None,
+        last: None,
+    };
+    let model = train_windows(job, id, model, loss, &predict, &mut watch)?;
+    // A predictor far behind repeating the last frame jumps away from every seed at its first
+    // frame; say so while the fix is one flag away.
+    if let (Some(bar), Some(last)) = (watch.zero_velocity, watch.last)
+        && last > 2.0 * bar
+    {
+        let residual = if !model.is_residual() {
+            ", or add --residual, which starts from zero-velocity"
+        } else {
+            ""
+        };
+        watch.inner.warn(&format!(
+            "the validation loss {last:.4} is {:.0} times zero-velocity's {bar:.4}: the first \
+             predicted frame will jump away from the seed. Train longer (--epochs, \
+             --batches-per-epoch){residual}",
+            last / bar
+        ));
+    }
+    Ok(model)
+}
+
+/// Passes every report on, keeping the zero-velocity bar and the last epoch's validation loss.
+struct Watch<'a> {
+    inner: &'a mut dyn Progress,
+    zero_velocity: Option<f64>,
+    last: Option<f64>,
+}
+
+impl Progress for Watch<'_> {
+    fn start_epoch(&mut self, epoch: usize, epochs: usize, batches: usize) {
+        self.inner.start_epoch(epoch, epochs, batches)
+    }
+    fn batch(&mut self, loss: f64) {
+        self.inner.batch(loss)
+    }
+    fn end_epoch(&mut self, summary: &crate::train::EpochSummary) {
+        self.last = Some(summary.valid_loss);
+        self.inner.end_epoch(summary)
+    }
+    fn model(&mut self, kind: &str, params: usize) {
+        self.inner.model(kind, params)
+    }
+    fn reference(&mut self, what: &str, loss: f64) {
+        self.zero_velocity = Some(loss);
+        self.inner.reference(what, loss)
+    }
+    fn stage(&mut self, name: &str) {
+        self.inner.stage(name)
+    }
+    fn warn(&mut self, message: &str) {
+        self.inner.warn(message)
+    }
 }
 
 /// Trains (or resumes) a model on random training windows with `loss`, validating eq. 2 of
