@@ -868,7 +868,8 @@ fn sequence_models_train_on_real_windows() {
         for g in groups {
             let (frozen, rolled) = (&g["long"][0], &g["long"][1]);
             assert_eq!(frozen["position"]["unit"], "cm/joint");
-            assert_eq!(g["long_frames"], 60, "2 s at 30 fps");
+            // Files shorter than the horizon are scored to their own end.
+            assert!(g["long_frames"].as_u64().unwrap() <= 60, "2 s at 30 fps");
             assert!(
                 frozen["energy"]
                     .as_array()
@@ -879,27 +880,45 @@ fn sequence_models_train_on_real_windows() {
             let errors = rolled["position"]["per_frame"].as_array().unwrap();
             assert!(errors.iter().all(|e| e.as_f64().unwrap().is_finite()));
         }
-        // The last group pools every window: its error is the window-weighted mean of the
-        // actions' (one window per file here, so a group's weight is its file count).
+        // The last group pools every window: at each horizon its error is the mean of the
+        // actions' weighted by the windows that reach it there.
         let (all, actions) = groups.split_last().unwrap();
         assert_eq!(all["label"], "all");
+        assert_eq!(all["long_frames"], 60, "the longest files reach 2 s");
         let weight = |g: &serde_json::Value| g["source"].as_str().unwrap().split(", ").count();
         let files: usize = actions.iter().map(weight).sum();
         assert_eq!(all["source"], format!("{files} files"));
         for row in 0..2 {
-            let error = |g: &serde_json::Value, t: usize| {
-                g["long"][row]["position"]["per_frame"][t].as_f64().unwrap()
-            };
-            for t in [0, 29, 59] {
-                let pooled: f64 = actions
+            let at = |g: &serde_json::Value| -> Vec<(u64, f64, f64)> {
+                let p = &g["long"][row]["position"];
+                let values = p["values"].as_array().unwrap();
+                let windows = p["windows"].as_array().unwrap();
+                values
                     .iter()
-                    .map(|g| error(g, t) * weight(g) as f64)
-                    .sum::<f64>()
-                    / files as f64;
-                let got = error(all, t);
+                    .zip(windows)
+                    .map(|(v, n)| {
+                        let v = v.as_array().unwrap();
+                        let ms = v[0].as_u64().unwrap();
+                        (ms, v[1].as_f64().unwrap(), n.as_f64().unwrap())
+                    })
+                    .collect()
+            };
+            let pooled_all = at(all);
+            assert_eq!(pooled_all[0].2 as usize, files, "one window per file");
+            assert!(
+                pooled_all.last().unwrap().2 < files as f64,
+                "short files stop early"
+            );
+            for (ms, got, n) in pooled_all {
+                let (sum, count) = actions
+                    .iter()
+                    .flat_map(|g| at(g).into_iter().filter(|h| h.0 == ms))
+                    .fold((0.0, 0.0), |(s, c), (_, e, w)| (s + e * w, c + w));
+                assert_eq!(count, n, "{ms} ms");
+                let pooled = sum / count;
                 assert!(
                     (got - pooled).abs() <= 1e-6 * pooled.abs().max(1.0),
-                    "{got} {pooled}"
+                    "{ms} ms: {got} {pooled}"
                 );
             }
         }
