@@ -739,7 +739,9 @@ mod tests {
         let euler = perfect.euler.unwrap();
         assert_eq!(euler.unit, "rad, BVH channels");
         assert!(euler.per_frame.iter().all(|&e| e == 0.0));
-        assert!(perfect.joints.is_none() && perfect.classifier.is_none());
+        // By joint on the BVH channels: every joint exact, so none is listed as moving.
+        assert!(perfect.joints.as_ref().is_some_and(|j| j.is_empty()));
+        assert!(perfect.classifier.is_none());
 
         let frozen = ev
             .score("zero-velocity", &group, |seeds, n| {
