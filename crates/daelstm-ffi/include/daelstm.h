@@ -126,6 +126,17 @@ enum DaelstmStatus daelstm_predictor_frame(DaelstmPredictor predictor_handle,
                                            double *frame,
                                            size_t frame_len);
 
+// Each joint's translation from its parent in `character`'s last step (its position channels,
+// or its offset; zeros before the first step) into `translations` (`3 * joints` values). A rig
+// whose hips travel below a static root (Bandai-Namco, iClone) moves them here, not in `roots`.
+//
+// # Safety
+// `translations` points to `translations_len` writable values.
+enum DaelstmStatus daelstm_predictor_translations(DaelstmPredictor predictor_handle,
+                                                  size_t character,
+                                                  float *translations,
+                                                  size_t translations_len);
+
 // Frees `predictor`.
 enum DaelstmStatus daelstm_predictor_free(DaelstmPredictor predictor_handle);
 

@@ -456,6 +456,44 @@ pub unsafe extern "C" fn daelstm_predictor_frame(
     })
 }
 
+/// Each joint's translation from its parent in `character`'s last step (its position channels,
+/// or its offset; zeros before the first step) into `translations` (`3 * joints` values). A rig
+/// whose hips travel below a static root (Bandai-Namco, iClone) moves them here, not in `roots`.
+///
+/// # Safety
+/// `translations` points to `translations_len` writable values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_predictor_translations(
+    predictor_handle: DaelstmPredictor,
+    character: usize,
+    translations: *mut f32,
+    translations_len: usize,
+) -> DaelstmStatus {
+    guarded(|| {
+        non_null(translations, "translations")?;
+        let p = predictor(predictor_handle)?;
+        let p = p.lock().unwrap_or_else(|e| e.into_inner());
+        let (characters, joints) = (p.batch(), p.model().skeleton().len());
+        if character >= characters {
+            let why = format!("character {character}: the predictor has {characters}");
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
+        if translations_len != 3 * joints {
+            let why = format!(
+                "translations_len is {translations_len}: {joints} joints need {}",
+                3 * joints
+            );
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
+        // SAFETY: the caller passes `translations_len` writable values, checked above.
+        let out = unsafe { std::slice::from_raw_parts_mut(translations, translations_len) };
+        for (o, t) in out.chunks_exact_mut(3).zip(p.pose(character).translations) {
+            o.copy_from_slice(&t.to_array());
+        }
+        Ok(())
+    })
+}
+
 /// Frees `predictor`.
 #[unsafe(no_mangle)]
 pub extern "C" fn daelstm_predictor_free(predictor_handle: DaelstmPredictor) -> DaelstmStatus {

@@ -30,11 +30,12 @@ fn the_header_is_what_cbindgen_makes_of_the_source() {
     );
 }
 
-/// The folder of the shared library cargo built beside this test.
+/// The folder of the shared library cargo built for this test: `deps/`, where a test build
+/// puts it, before the profile folder that `cargo build` copies it to, which may be older.
 fn library_dir() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let deps = exe.parent().unwrap();
-    [deps.parent().unwrap(), deps]
+    [deps, deps.parent().unwrap()]
         .into_iter()
         .find(|d| d.join("libdaelstm_ffi.so").exists() || d.join("libdaelstm_ffi.dylib").exists())
         .unwrap_or_else(|| panic!("no libdaelstm_ffi beside {}", deps.display()))
@@ -60,7 +61,10 @@ fn a_c_program_drives_a_character_for_a_minute() {
         .expect("the system C compiler `cc` (install gcc or clang)");
     let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
     assert!(built.status.success(), "cc: {}", text(&built.stderr));
+    // cargo's own library path may name an older copy of the library; this one wins.
     let ran = Command::new(&exe)
+        .env("LD_LIBRARY_PATH", &lib)
+        .env("DYLD_LIBRARY_PATH", &lib)
         .arg(root.join("models/cmu-walk-dae-lstm"))
         .arg(root.join("tests/fixtures/cmu-walk/35_33.bvh"))
         .output()

@@ -89,6 +89,9 @@ pub struct Pose<'a> {
     pub frame: &'a [f64],
     /// Each joint's rotation relative to its parent, in skeleton order.
     pub rotations: &'a [Quat],
+    /// Each joint's translation from its parent: its position channels, or its offset. A rig
+    /// whose body travels below a static root (Bandai-Namco's `joint_Root`) moves its hips here.
+    pub translations: &'a [Vec3],
     /// The root joint's translation (its position channels, or its offset).
     pub root: Vec3,
 }
@@ -125,6 +128,7 @@ pub struct Predictor<'m> {
     /// Each sequence's foot plant, where its model's root travels by steps.
     plants: Vec<Option<FootPlant>>,
     rotations: Vec<Quat>,
+    translations: Vec<Vec3>,
     roots: Vec<Vec3>,
     started: bool,
 }
@@ -192,6 +196,7 @@ impl<'m> Predictor<'m> {
             tracks,
             plants,
             rotations: vec![Quat::IDENTITY; batch * joints],
+            translations: vec![Vec3::ZERO; batch * joints],
             roots: vec![Vec3::ZERO; batch],
             started: false,
         })
@@ -254,8 +259,10 @@ impl<'m> Predictor<'m> {
             let view = ArrayView1::from(&*frame);
             for j in 0..joints {
                 self.rotations[b * joints + j] = local_rotation(&run.skeleton, j, view).as_quat();
+                self.translations[b * joints + j] =
+                    local_translation(&run.skeleton, j, view).as_vec3();
             }
-            self.roots[b] = local_translation(&run.skeleton, 0, view).as_vec3();
+            self.roots[b] = self.translations[b * joints];
         }
     }
 
@@ -268,6 +275,7 @@ impl<'m> Predictor<'m> {
             features: &self.next[i * dim..(i + 1) * dim],
             frame: &self.frames[i * frame_dim..(i + 1) * frame_dim],
             rotations: &self.rotations[i * joints..(i + 1) * joints],
+            translations: &self.translations[i * joints..(i + 1) * joints],
             root: self.roots[i],
         }
     }
@@ -426,13 +434,18 @@ mod tests {
         let skeleton = model.skeleton();
         for _ in 0..5 {
             let pose = predictor.step();
-            // What an engine does: compose local rotations down the hierarchy from the root.
+            // What an engine does: compose local translations and rotations down the hierarchy.
+            assert_eq!(pose.translations[0], pose.root);
             let mut world: Vec<(Vec3, Quat)> = Vec::new();
             for (j, joint) in skeleton.joints().iter().enumerate() {
-                let t = match joint.parent {
-                    None => pose.root,
-                    Some(_) => joint.offset.as_vec3(),
-                };
+                let t = pose.translations[j];
+                if j > 0 {
+                    assert_eq!(
+                        t,
+                        joint.offset.as_vec3(),
+                        "only the root has position channels"
+                    );
+                }
                 let l = pose.rotations[j];
                 world.push(match joint.parent {
                     None => (t, l),

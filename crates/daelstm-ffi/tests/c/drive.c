@@ -60,6 +60,17 @@ int main(int argc, char **argv) {
     }
     travelled = hypot(root[0] - start[0], root[2] - start[2]);
     CHECK(daelstm_predictor_frame(walker, 0, frame, info.channels), DAELSTM_STATUS_OK);
+    /* Each joint's translation: the root's is the root position the step wrote. */
+    float *translations = malloc(3 * info.joints * sizeof(float));
+    CHECK(daelstm_predictor_translations(walker, 0, translations, 3 * info.joints),
+          DAELSTM_STATUS_OK);
+    if (memcmp(translations, root, sizeof root) != 0) {
+        fprintf(stderr, "the root's translation is not the root\n");
+        return 1;
+    }
+    CHECK(daelstm_predictor_translations(walker, 0, translations, 3),
+          DAELSTM_STATUS_INVALID_ARGUMENT);
+    free(translations);
     printf("walked %zu steps, %.1f units from the start on the floor\n", steps, travelled);
 
     /* A crowd: three characters seeded with 10 frames each, 10 frames apart in the walk. */
