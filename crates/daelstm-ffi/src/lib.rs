@@ -127,6 +127,15 @@ unsafe fn text(p: *const c_char, what: &str) -> Result<String, Failure> {
     })
 }
 
+/// Refuses a character index past the predictor's crowd.
+fn one_of(character: usize, characters: usize) -> Result<(), Failure> {
+    if character < characters {
+        return Ok(());
+    }
+    let why = format!("character {character}: the predictor has {characters}");
+    Err(fail(DaelstmStatus::InvalidArgument, why))
+}
+
 fn model(handle: DaelstmModel) -> Result<Arc<Model>, Failure> {
     with_table(|t| t.models.get(&handle).map(|m| m.model.clone()))
         .ok_or_else(|| fail(DaelstmStatus::UnknownHandle, format!("no model {handle}")))
@@ -441,10 +450,7 @@ pub unsafe extern "C" fn daelstm_predictor_frame(
         let p = predictor(predictor_handle)?;
         let p = p.lock().unwrap_or_else(|e| e.into_inner());
         let (characters, channels) = (p.batch(), p.model().skeleton().num_channels());
-        if character >= characters {
-            let why = format!("character {character}: the predictor has {characters}");
-            return Err(fail(DaelstmStatus::InvalidArgument, why));
-        }
+        one_of(character, characters)?;
         if frame_len != channels {
             let why = format!("frame_len is {frame_len}: a frame has {channels} channels");
             return Err(fail(DaelstmStatus::InvalidArgument, why));
@@ -474,10 +480,7 @@ pub unsafe extern "C" fn daelstm_predictor_translations(
         let p = predictor(predictor_handle)?;
         let p = p.lock().unwrap_or_else(|e| e.into_inner());
         let (characters, joints) = (p.batch(), p.model().skeleton().len());
-        if character >= characters {
-            let why = format!("character {character}: the predictor has {characters}");
-            return Err(fail(DaelstmStatus::InvalidArgument, why));
-        }
+        one_of(character, characters)?;
         if translations_len != 3 * joints {
             let why = format!(
                 "translations_len is {translations_len}: {joints} joints need {}",
