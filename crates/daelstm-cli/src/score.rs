@@ -448,7 +448,7 @@ fn file_set(
                 args.windows
             );
             let shorter = long_enough.iter().filter(|(_, _, m)| reach(m) < target);
-            let left_out = [
+            let notes = [
                 (
                     shorter.count(),
                     format!("shorter than {} frames scored to their own end", span + 17),
@@ -459,7 +459,7 @@ fn file_set(
                 ),
                 (other_skeletons, "of another skeleton left out".into()),
             ];
-            for (n, what) in left_out.into_iter().filter(|(n, _)| *n > 0) {
+            for (n, what) in notes.into_iter().filter(|(n, _)| *n > 0) {
                 windows.push_str(&format!("; {} {what}", files(n)));
             }
             windows
