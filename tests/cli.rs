@@ -31,6 +31,10 @@ fn predict(models: &[&Path], seed: &str, out: &Path, options: &str) -> Output {
     daelstm(&args)
 }
 
+/// The options of a training that takes a second: every stage runs, nothing is learnt.
+const TINY: &str = "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --dae-hidden 16 \
+                    --finetune-epochs 1 --window 20";
+
 /// The numbers of every markdown table row of `text` that starts with `prefix`, row by row.
 fn table_rows(text: &str, prefix: &str) -> Vec<Vec<f64>> {
     text.lines()
@@ -1234,13 +1238,7 @@ fn a_folder_of_one_bvh_file_trains() {
     let data = format!("bvh:{}", folder.display());
     for model in ["dae", "lstm3lr", "dae-lstm"] {
         let out = tmp.join(model);
-        let o = train(
-            model,
-            &data,
-            &out,
-            "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --dae-hidden 16 \
-             --finetune-epochs 1 --window 20",
-        );
+        let o = train(model, &data, &out, TINY);
         assert!(o.status.success(), "{model}: {}", stderr(&o));
         assert!(
             stdout(&o).contains("1 training and 1 validation clips"),
@@ -1571,16 +1569,7 @@ fn every_command_runs_on_rigs_of_other_sources() {
         };
         assert!(info.contains(&format!("{joints} joints")), "{name}: {info}");
         let run = tmp.join(format!("{name}-run"));
-        ok(
-            train(
-                "dae-lstm",
-                &data,
-                &run,
-                "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --dae-hidden 16 \
-                 --finetune-epochs 1 --window 20",
-            ),
-            "train",
-        );
+        ok(train("dae-lstm", &data, &run, TINY), "train");
         let pred = tmp.join(format!("{name}-pred.bvh"));
         ok(
             predict(&[&run], arg(&file), &pred, "--frames 60"),
@@ -1647,13 +1636,7 @@ fn every_command_runs_on_rigs_of_other_sources() {
         "{info}"
     );
     let run = tmp.join("mixed-run");
-    let o = train(
-        "dae-lstm",
-        &data,
-        &run,
-        "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --dae-hidden 16 \
-         --finetune-epochs 1 --window 20",
-    );
+    let o = train("dae-lstm", &data, &run, TINY);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         stdout(&o).contains("1 clip of another skeleton or rate skipped"),

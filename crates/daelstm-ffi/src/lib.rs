@@ -136,25 +136,33 @@ fn one_of(character: usize, characters: usize) -> Result<(), Failure> {
     Err(fail(DaelstmStatus::InvalidArgument, why))
 }
 
+/// The error for a handle the table does not hold.
+fn unknown(what: &str, handle: u64) -> Failure {
+    fail(DaelstmStatus::UnknownHandle, format!("no {what} {handle}"))
+}
+
+impl Table {
+    /// A handle never given out before.
+    fn new_handle(&mut self) -> u64 {
+        self.next += 1;
+        self.next
+    }
+}
+
 fn model(handle: DaelstmModel) -> Result<Arc<Model>, Failure> {
     with_table(|t| t.models.get(&handle).map(|m| m.model.clone()))
-        .ok_or_else(|| fail(DaelstmStatus::UnknownHandle, format!("no model {handle}")))
+        .ok_or_else(|| unknown("model", handle))
 }
 
 fn predictor(handle: DaelstmPredictor) -> Result<Arc<Mutex<Predictor<'static>>>, Failure> {
-    with_table(|t| t.predictors.get(&handle).cloned()).ok_or_else(|| {
-        fail(
-            DaelstmStatus::UnknownHandle,
-            format!("no predictor {handle}"),
-        )
-    })
+    with_table(|t| t.predictors.get(&handle).cloned()).ok_or_else(|| unknown("predictor", handle))
 }
 
 fn insert_predictor(p: Predictor<'static>, out: *mut DaelstmPredictor) {
     let handle = with_table(|t| {
-        t.next += 1;
-        t.predictors.insert(t.next, Arc::new(Mutex::new(p)));
-        t.next
+        let handle = t.new_handle();
+        t.predictors.insert(handle, Arc::new(Mutex::new(p)));
+        handle
     });
     // SAFETY: checked non-null by the caller of this function.
     unsafe { *out = handle };
@@ -189,13 +197,13 @@ pub unsafe extern "C" fn daelstm_model_load(
             .map(|j| CString::new(j.name.replace('\0', " ")).unwrap_or_default())
             .collect();
         let handle = with_table(|t| {
-            t.next += 1;
+            let handle = t.new_handle();
             let slot = ModelSlot {
                 model: Arc::new(model),
                 names,
             };
-            t.models.insert(t.next, slot);
-            t.next
+            t.models.insert(handle, slot);
+            handle
         });
         // SAFETY: checked non-null above.
         unsafe { *out = handle };
@@ -239,12 +247,10 @@ pub unsafe extern "C" fn daelstm_model_joint_name(
     guarded(|| {
         non_null(out, "out")?;
         let name = with_table(|t| {
-            let slot = t.models.get(&model_handle).ok_or_else(|| {
-                fail(
-                    DaelstmStatus::UnknownHandle,
-                    format!("no model {model_handle}"),
-                )
-            })?;
+            let slot = t
+                .models
+                .get(&model_handle)
+                .ok_or_else(|| unknown("model", model_handle))?;
             let n = slot.names.len();
             slot.names.get(joint).map(|c| c.as_ptr()).ok_or_else(|| {
                 let why = format!(
@@ -266,12 +272,7 @@ pub extern "C" fn daelstm_model_free(model_handle: DaelstmModel) -> DaelstmStatu
     guarded(|| {
         with_table(|t| t.models.remove(&model_handle))
             .map(|_| ())
-            .ok_or_else(|| {
-                fail(
-                    DaelstmStatus::UnknownHandle,
-                    format!("no model {model_handle}"),
-                )
-            })
+            .ok_or_else(|| unknown("model", model_handle))
     })
 }
 
@@ -411,20 +412,21 @@ pub unsafe extern "C" fn daelstm_predictor_step(
         };
         check(rotations, rotations_len, "rotations", 4 * joints)?;
         check(roots, roots_len, "roots", 3)?;
+        // SAFETY: non-null outputs hold the lengths the caller passes, checked above.
+        let mut rotations = (!rotations.is_null())
+            .then(|| unsafe { std::slice::from_raw_parts_mut(rotations, rotations_len) });
+        let mut roots =
+            (!roots.is_null()).then(|| unsafe { std::slice::from_raw_parts_mut(roots, roots_len) });
         p.advance();
         for c in 0..characters {
             let pose = p.pose(c);
-            if !rotations.is_null() {
-                // SAFETY: the caller passes `rotations_len` writable values, checked above.
-                let out = unsafe { std::slice::from_raw_parts_mut(rotations, rotations_len) };
+            if let Some(out) = rotations.as_deref_mut() {
                 let out = &mut out[c * 4 * joints..(c + 1) * 4 * joints];
                 for (o, q) in out.chunks_exact_mut(4).zip(pose.rotations) {
                     o.copy_from_slice(&q.to_array());
                 }
             }
-            if !roots.is_null() {
-                // SAFETY: the caller passes `roots_len` writable values, checked above.
-                let out = unsafe { std::slice::from_raw_parts_mut(roots, roots_len) };
+            if let Some(out) = roots.as_deref_mut() {
                 out[c * 3..(c + 1) * 3].copy_from_slice(&pose.root.to_array());
             }
         }
@@ -503,11 +505,6 @@ pub extern "C" fn daelstm_predictor_free(predictor_handle: DaelstmPredictor) -> 
     guarded(|| {
         with_table(|t| t.predictors.remove(&predictor_handle))
             .map(|_| ())
-            .ok_or_else(|| {
-                fail(
-                    DaelstmStatus::UnknownHandle,
-                    format!("no predictor {predictor_handle}"),
-                )
-            })
+            .ok_or_else(|| unknown("predictor", predictor_handle))
     })
 }

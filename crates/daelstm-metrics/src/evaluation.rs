@@ -285,8 +285,9 @@ impl Evaluation<'_> {
         let mean_curve = |per: Vec<Vec<f64>>| -> Vec<f64> {
             (0..frames)
                 .map(|t| {
-                    let reach: Vec<f64> = per.iter().filter_map(|v| v.get(t).copied()).collect();
-                    reach.iter().sum::<f64>() / reach.len() as f64
+                    let reach = per.iter().filter_map(|v| v.get(t));
+                    let (sum, n) = reach.fold((0.0, 0), |(s, n), e| (s + e, n + 1));
+                    sum / n as f64
                 })
                 .collect()
         };
