@@ -234,7 +234,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
 }
 
 /// A run folder's model and the range of its training motion.
-fn load_run(run: &Path) -> Result<(Model, String, MotionRange)> {
+pub fn load_run(run: &Path) -> Result<(Model, String, MotionRange)> {
     let name = run.display().to_string();
     let model = Model::load(run).with_context(|| format!("loading {name}"))?;
     let path = run.join(RANGE_FILE);

@@ -5,6 +5,7 @@
 
 mod data;
 mod demo;
+mod drive;
 mod export;
 mod predict;
 mod render;
@@ -39,6 +40,8 @@ enum Command {
     /// The main job, with nothing to download: predict 12 s from a real CMU seed with the shipped
     /// DAE-LSTM, score it against the truth and the zero-velocity baseline, write BVH and pictures.
     Demo(demo::DemoArgs),
+    /// Steer a character of a steerable model by a script of timed headings and speeds.
+    Drive(drive::DriveArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -53,6 +56,7 @@ fn main() -> std::process::ExitCode {
         Command::Data(cmd) => data::run(cmd),
         Command::Score(args) => score::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Drive(args) => drive::run(args),
         Command::Export(args) => export::run(args),
         Command::Train(args) => train::run(*args),
         Command::Predict(args) => predict::run(args),

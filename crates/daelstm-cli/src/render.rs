@@ -323,6 +323,7 @@ fn dropout(args: &DropoutArgs) -> Result<()> {
             Some(state.fps),
             state.normalizer.scaling,
             state.train.seed,
+            matches!(state.root, daelstm_core::features::RootMotion::Facing(_)),
         )?;
         let config: DaeConfig = serde_json::from_value(state.model_config.clone())
             .with_context(|| format!("{}: model_config", run.display()))?;

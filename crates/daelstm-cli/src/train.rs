@@ -41,6 +41,9 @@ pub struct TrainArgs {
     /// Epochs (default: the paper's 20).
     #[arg(long)]
     epochs: Option<usize>,
+    /// A steerable model of BVH takes: it also reads the facing wanted in 0.5 s and the speed.
+    #[arg(long, value_name = "LAYOUT", value_parser = ["heading,speed"])]
+    control: Option<String>,
     /// Batches per epoch (default: one pass over the training frames).
     #[arg(long)]
     batches_per_epoch: Option<usize>,
@@ -404,7 +407,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
     };
     let data = match &labelled {
         Some(l) => l.train_data()?,
-        None => TrainData::load(&spec, args.fps, Scaling::MinMax, args.seed)?,
+        None => TrainData::load(
+            &spec,
+            args.fps,
+            Scaling::MinMax,
+            args.seed,
+            args.control.is_some(),
+        )?,
     };
     println!("data: {}", data.description);
     // Every window a stage cuts must fit a training and a validation clip. Checked before the

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::skeleton::Skeleton;
+use crate::steering::{CONTROL_WIDTH, FacingTrack, Steering};
 
 /// Standard deviation below which a dimension counts as constant (Martinez et al.).
 pub const CONSTANT_STD: f64 = 1e-4;
@@ -271,7 +272,7 @@ impl Normalizer {
 }
 
 /// How the root's horizontal position (x and z; y is up) reaches the model.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RootMotion {
     /// As recorded. Human3.6M's protocol trains so (its takes share one capture volume) and its
@@ -288,6 +289,9 @@ pub enum RootMotion {
     /// ends. (Joints whose position channels only repeat their offset get steps of 0, which the
     /// normaliser drops as constant.)
     Steps,
+    /// The body root's step and rotation in the previous frame's facing, then a control per
+    /// frame: a steerable model ([`crate::steering`]).
+    Facing(Steering),
 }
 
 impl RootMotion {
@@ -301,12 +305,24 @@ impl RootMotion {
             RootMotion::Absolute => Vec::new(),
             RootMotion::Velocity => horizontal(0).collect(),
             RootMotion::Steps => (0..skeleton.len()).flat_map(horizontal).collect(),
+            RootMotion::Facing(_) => horizontal(skeleton.body_root()).collect(),
+        }
+    }
+
+    /// Columns the model's data adds after the skeleton's channels: a steerable model's control.
+    pub fn extra_columns(self) -> usize {
+        match self {
+            RootMotion::Facing(_) => CONTROL_WIDTH,
+            _ => 0,
         }
     }
 
     /// Recorded `frames` of `skeleton` as the model's data. The first frame, having no
     /// predecessor, repeats the second one's step.
     pub fn encode(self, skeleton: &Skeleton, frames: ArrayView2<f64>) -> Array2<f64> {
+        if let RootMotion::Facing(steering) = self {
+            return steering.encode(skeleton, frames);
+        }
         let mut out = frames.to_owned();
         let n = frames.nrows();
         for c in self.columns(skeleton) {
@@ -325,23 +341,46 @@ impl RootMotion {
 pub struct RootTrack {
     columns: Vec<usize>,
     at: Vec<f64>,
+    /// A steered character's facing and place, which it decodes instead.
+    facing: Option<FacingTrack>,
 }
 
 impl RootTrack {
     /// A track that continues from the last of the recorded `frames` (the seed).
     pub fn after(root: RootMotion, skeleton: &Skeleton, frames: ArrayView2<f64>) -> Self {
+        let facing = match root {
+            RootMotion::Facing(steering) => Some(steering.track(skeleton, frames)),
+            _ => None,
+        };
         let columns = root.columns(skeleton);
         let last = frames.nrows().checked_sub(1);
         let at = columns
             .iter()
             .map(|&c| last.map_or(0.0, |t| frames[[t, c]]))
             .collect();
-        RootTrack { columns, at }
+        RootTrack {
+            columns,
+            at,
+            facing,
+        }
+    }
+
+    /// A steered character's facing and place, or none for other models.
+    pub fn facing(&self) -> Option<&FacingTrack> {
+        self.facing.as_ref()
     }
 
     /// Moves the track's position in frame column `column` by `by` (a correction of the frame
     /// last decoded, such as the foot plant's).
     pub fn shift(&mut self, column: usize, by: f64) {
+        if let Some(f) = &mut self.facing {
+            let [x, z] = f.columns();
+            let axis = [(x, glam::DVec3::X), (z, glam::DVec3::Z)];
+            if let Some((_, a)) = axis.iter().find(|(c, _)| *c == column) {
+                f.shift(*a * by);
+            }
+            return;
+        }
         if let Some(k) = self.columns.iter().position(|&c| c == column) {
             self.at[k] += by;
         }
@@ -349,6 +388,10 @@ impl RootTrack {
 
     /// Rewrites the predicted `frame` as a recorded one, and moves the track on to it.
     pub fn decode(&mut self, frame: &mut [f64]) {
+        if let Some(f) = &mut self.facing {
+            f.decode(frame);
+            return;
+        }
         for (&c, at) in self.columns.iter().zip(&mut self.at) {
             *at += frame[c];
             frame[c] = *at;

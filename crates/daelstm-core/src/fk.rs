@@ -14,7 +14,12 @@ use crate::skeleton::{JointRotation, Skeleton};
 
 /// Joint `j`'s local rotation in `frame`.
 pub fn local_rotation(skeleton: &Skeleton, j: usize, frame: ArrayView1<f64>) -> DQuat {
-    match skeleton.rotation(j) {
+    rotation_from(skeleton.rotation(j), frame)
+}
+
+/// The rotation that `rotation`'s channels hold in `frame`.
+pub fn rotation_from(rotation: JointRotation, frame: ArrayView1<f64>) -> DQuat {
+    match rotation {
         JointRotation::None => DQuat::IDENTITY,
         JointRotation::Euler(order, cols) => {
             euler_to_quat(order, cols.map(|c| frame[c].to_radians()))

@@ -20,6 +20,7 @@ mod panels;
 pub mod predict;
 pub mod rotation;
 pub mod skeleton;
+pub mod steering;
 pub mod train;
 
 pub use error::{Error, Result};

@@ -272,6 +272,23 @@ impl Skeleton {
         }
     }
 
+    /// The body's root: from joint 0 down the hierarchy to the first joint with more than one
+    /// child (joint 0 itself for Human3.6M and CMU's BVH, whose hips carry the legs and the
+    /// spine). Some exporters put a ground-level joint above the hips (Bandai-Namco's
+    /// `joint_Root`, which stays at the origin while `Hips` travels).
+    pub fn body_root(&self) -> usize {
+        let mut j = 0;
+        loop {
+            let mut children = (0..self.len()).filter(|&c| self.joints[c].parent == Some(j));
+            match (children.next(), children.next()) {
+                (Some(only), None) => j = only,
+                // A single chain (no branch at all) has no better candidate than its first joint.
+                (None, _) => return 0,
+                _ => return j,
+            }
+        }
+    }
+
     /// The head: the joint named so (in any case), else the first whose name holds "head".
     pub fn head(&self) -> Option<usize> {
         let name = |j: usize| self.joints[j].name.to_lowercase();

@@ -50,24 +50,10 @@ impl Body {
     }
 }
 
-/// The body's root: from joint 0 down the hierarchy to the first joint with more than one child
-/// joint (joint 0 itself for Human3.6M and CMU's BVH, whose hips carry the legs and the spine).
-/// Some BVH exporters put a ground-level joint above the hips (Bandai-Namco's `joint_Root`, which
-/// stays at the origin while `Hips` travels); measuring from it would count the travel.
+/// The body's root ([`Skeleton::body_root`]): measuring from a ground-level joint above the hips
+/// would count the travel.
 pub fn body_root(skeleton: &Skeleton) -> usize {
-    let joints = skeleton.joints();
-    let mut j = 0;
-    loop {
-        let children: Vec<usize> = (0..joints.len())
-            .filter(|&c| joints[c].parent == Some(j))
-            .collect();
-        match children[..] {
-            [only] => j = only,
-            // A single chain (no branch at all) has no better candidate than its first joint.
-            [] => return 0,
-            _ => return j,
-        }
-    }
+    skeleton.body_root()
 }
 
 /// Names of the 22 Human3.6M joints that LTD / HRI (Mao et al.) average position errors over: all

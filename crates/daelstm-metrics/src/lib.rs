@@ -25,6 +25,7 @@ pub mod plausibility;
 pub mod plot;
 pub mod position;
 pub mod report;
+pub mod steering;
 pub mod targets;
 
 /// A BVH file of the repository's `tests/fixtures/`, for the unit tests.

@@ -68,19 +68,30 @@ impl DaeLstm {
 
     /// Filtered next-pose predictions for `seen` `[batch, time, features]` as a rollout makes
     /// them: the first `time - fed_back` frames are the seed, and each of the last `fed_back`
-    /// inputs is the model's own previous prediction instead of the frame in `seen` (which is
-    /// never read). With `fed_back = 0` this is [`Self::forward`] from a zero state.
-    pub fn forward_fed_back(&self, seen: Tensor<3>, fed_back: usize) -> Tensor<3> {
-        let [_, time, _] = seen.dims();
+    /// inputs is the model's own previous prediction instead of the frame in `seen`. Only the
+    /// features `given` (a steerable model's controls) are read from `seen` there. With
+    /// `fed_back = 0` this is [`Self::forward`] from a zero state.
+    pub fn forward_fed_back(&self, seen: Tensor<3>, fed_back: usize, given: &[usize]) -> Tensor<3> {
+        let [batch, time, features] = seen.dims();
         assert!(
             fed_back < time,
-            "{fed_back} fed-back frames leave no seed in {time}"
+            "{fed_back} fed-back frames in {time} leave no seed"
         );
         let seed = time - fed_back;
-        let (seeded, mut state) = self.forward(seen.slice(s![.., 0..seed, ..]), None);
+        let (seeded, mut state) = self.forward(seen.clone().slice(s![.., 0..seed, ..]), None);
         let mut pose: Tensor<2> = seeded.clone().slice(s![.., seed - 1, ..]).squeeze_dim(1);
+        let mut mask = vec![0.0f32; features];
+        given.iter().for_each(|&k| mask[k] = 1.0);
+        let mask = Tensor::<1>::from_floats(mask.as_slice(), &seen.device()).unsqueeze::<2>();
         let mut frames = vec![seeded];
-        for _ in 0..fed_back {
+        for k in 0..fed_back {
+            if !given.is_empty() {
+                let data: Tensor<2> = seen
+                    .clone()
+                    .slice(s![.., seed + k, ..])
+                    .reshape([batch, features]);
+                pose = pose * (mask.clone().neg().add_scalar(1.0)) + data * mask.clone();
+            }
             let (next, next_state) = self.step(pose, Some(state));
             frames.push(next.clone().unsqueeze_dim(1));
             (pose, state) = (next, next_state);
@@ -97,6 +108,7 @@ impl DaeLstm {
         let predicted = self.forward_fed_back(
             add_noise(seen.clone(), objective.input_noise),
             objective.fed_back,
+            &objective.given,
         );
         objective.prediction_loss(predicted, target, seen) + self.reconstruction_loss(clean, mask)
     }
@@ -149,6 +161,7 @@ impl DaeLstm {
                 filter_hidden: self.dae.hidden(),
                 filter_output: self.dae.output(),
                 residual_filter: self.dae.residual(),
+                given: &objective.given,
             };
             return bptt::train_step_fed_back(self, &parts, seen, fed_back, |top, rolled| {
                 let seeded = filter(self.lstm.read_out(top, fed));
@@ -193,6 +206,8 @@ pub struct Objective {
     /// Each feature's weight in both terms (`[features]`;
     /// [`crate::features::Normalizer::radian_weights`]), or none: every feature alike (eq. 2).
     pub weights: Option<Tensor<1>>,
+    /// Features that the data gives on fed-back frames too: a steerable model's controls.
+    pub given: Vec<usize>,
 }
 
 /// What one weight of [`Objective::relative`] covers: per feature, a joint that zero-velocity
@@ -380,7 +395,8 @@ mod tests {
     /// Through fed-back frames too: the hand-written rollout (every layer frame by frame, the
     /// read-out and the D-AE, with the gradient of each fed-back pose passed to the frame before)
     /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts, with
-    /// and without the speed term, feature weights and the frames' weights.
+    /// and without the speed term, feature weights, the frames' weights and features the data
+    /// gives (a steerable model's controls).
     #[test]
     fn fed_back_gradients_equal_burns_autodiff_graph() {
         let device = Device::flex().autodiff();
@@ -388,17 +404,19 @@ mod tests {
         let (batch, time, features) = (3, 10, 6);
         use RelativeUnit::{Feature, Frame};
         let cases = [
-            (true, 4, 0.0, false, 0.0, Frame),
-            (false, 6, 0.0, false, 0.0, Frame),
-            (true, 1, 0.0, false, 0.0, Frame),
-            (true, 5, 3.0, false, 0.0, Frame),
-            (true, 4, 2.0, true, 0.0, Frame),
-            (true, 4, 0.0, false, 1.0, Frame),
-            (false, 3, 2.0, true, 0.5, Frame),
-            (true, 4, 0.0, true, 1.0, Feature),
-            (false, 5, 1.0, false, 0.5, Feature),
+            (true, 4, 0.0, false, 0.0, Frame, vec![]),
+            (false, 6, 0.0, false, 0.0, Frame, vec![]),
+            (true, 1, 0.0, false, 0.0, Frame, vec![]),
+            (true, 5, 3.0, false, 0.0, Frame, vec![]),
+            (true, 4, 2.0, true, 0.0, Frame, vec![]),
+            (true, 4, 0.0, false, 1.0, Frame, vec![]),
+            (false, 3, 2.0, true, 0.5, Frame, vec![]),
+            (true, 4, 0.0, true, 1.0, Feature, vec![]),
+            (false, 5, 1.0, false, 0.5, Feature, vec![]),
+            (true, 4, 1.0, true, 0.0, Frame, vec![1, 5]),
+            (false, 5, 0.0, false, 0.5, Feature, vec![0]),
         ];
-        for (residual, fed_back, speed, weighted, relative, relative_unit) in cases {
+        for (residual, fed_back, speed, weighted, relative, relative_unit, given) in cases {
             let config = DaeLstmConfig::new(
                 Lstm3Config::new(features)
                     .with_hidden(9)
@@ -429,6 +447,7 @@ mod tests {
                 weights,
                 relative,
                 relative_unit,
+                given: given.clone(),
                 ..Objective::default()
             };
             let reference = model.loss(clean.clone(), objective.clone(), mask.clone());
@@ -437,13 +456,14 @@ mod tests {
             let step = model.loss_and_grads(clean, objective, mask);
             let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
-                "residual {residual}, {fed_back} fed back, speed {speed}, weighted {weighted}, relative {relative} per {relative_unit:?}: worst relative gradient difference {worst:e}"
+                "residual {residual}, {fed_back} fed back, speed {speed}, weighted {weighted}, relative {relative} per {relative_unit:?}, given {given:?}: worst relative gradient difference {worst:e}"
             );
         }
     }
 
     /// Fed-back predictions are the rollout the inference engine makes from the seed: an
-    /// independent implementation, which never sees the frames the fed-back ones replace.
+    /// independent implementation, which never sees the frames the fed-back ones replace but
+    /// for the features given (here feature 2, as a steerable model's control).
     #[test]
     fn fed_back_predictions_are_the_engines_rollout() {
         use crate::predict::{SequenceModel, engine::Engine};
@@ -457,7 +477,7 @@ mod tests {
         let (batch, time, fed_back, features) = (2, 9, 4, 5);
         let seen = Tensor::<3>::random([batch, time, features], Distribution::Default, &device);
         let ours: Vec<f32> = model
-            .forward_fed_back(seen.clone(), fed_back)
+            .forward_fed_back(seen.clone(), fed_back, &[2])
             .into_data()
             .try_into_vec()
             .unwrap();
@@ -472,7 +492,8 @@ mod tests {
                     let at = (b * time + t) * features;
                     input[row].copy_from_slice(&seen[at..at + features]);
                 } else {
-                    input[row.clone()].copy_from_slice(&output[row]);
+                    input[row.clone()].copy_from_slice(&output[row.clone()]);
+                    input[row.start + 2] = seen[(b * time + t) * features + 2];
                 }
             }
             engine.step(&mut state, &input, &mut output);

@@ -2,6 +2,7 @@
 //! recurrent state; then every predicted pose (filtered by the D-AE for a DAE-LSTM) is fed back as
 //! the next input. Runs in inference mode, no autodiff, on any backend.
 
+pub mod drive;
 pub mod engine;
 pub mod foot_plant;
 pub mod predictor;
@@ -160,6 +161,8 @@ impl Trained {
         for mut frame in frames.outer_iter_mut() {
             track.decode(frame.as_slice_mut().expect("a fresh array is contiguous"));
         }
-        Ok(frames)
+        // A steerable model's controls are its own, not the skeleton's.
+        let channels = self.state.skeleton.num_channels();
+        Ok(frames.slice(ndarray::s![.., ..channels]).to_owned())
     }
 }

@@ -18,9 +18,10 @@ use super::engine::{Engine, EngineState};
 use super::foot_plant::FootPlant;
 use super::{SequenceModel, Trained};
 use crate::error::{Error, Result};
-use crate::features::RootTrack;
+use crate::features::{RootMotion, RootTrack};
 use crate::fk::{local_rotation, local_translation};
 use crate::skeleton::Skeleton;
+use crate::steering::Control;
 use crate::train::checkpoint::RunState;
 
 /// A trained next-pose predictor, loaded once and shared by any number of [`Predictor`]s.
@@ -171,7 +172,7 @@ impl<'m> Predictor<'m> {
             .collect();
         let engine = &model.engine;
         let mut state = engine.state(batch);
-        let (mut fed, mut next) = (vec![0.0; batch * dim], vec![0.0; batch * dim]);
+        let (mut fed, next) = (vec![0.0; batch * dim], vec![0.0; batch * dim]);
         for t in 0..len {
             for (b, f) in features.iter().enumerate() {
                 fed[b * dim..(b + 1) * dim]
@@ -179,10 +180,8 @@ impl<'m> Predictor<'m> {
                     .zip(f.row(t))
                     .for_each(|(x, &v)| *x = v);
             }
-            // Only the last seed frame's prediction is needed; the others just advance the state.
-            if t + 1 == len {
-                engine.step(&mut state, &fed, &mut next);
-            } else {
+            // The last seed frame is stepped by the first advance, after any control is set.
+            if t + 1 < len {
                 engine.observe(&mut state, &fed);
             }
         }
@@ -232,10 +231,10 @@ impl<'m> Predictor<'m> {
         if self.started {
             // The prediction becomes the next input: the model rolls out on its own output.
             std::mem::swap(&mut self.next, &mut self.fed);
-            self.model
-                .engine
-                .step(&mut self.state, &self.fed, &mut self.next);
         }
+        self.model
+            .engine
+            .step(&mut self.state, &self.fed, &mut self.next);
         self.started = true;
         let run = &self.model.run;
         let (dim, frame_dim) = (run.normalizer.feature_dim(), run.normalizer.frame_dim());
@@ -266,14 +265,54 @@ impl<'m> Predictor<'m> {
         }
     }
 
+    /// Asks sequence `i` of a steerable model for `control` from its next step on; without a
+    /// call the model goes on as it predicts itself. The control is held within the range the
+    /// model was trained on. Fails for a model trained without `--control`.
+    pub fn steer(&mut self, i: usize, control: Control) -> Result<()> {
+        let run = &self.model.run;
+        if !matches!(run.root, RootMotion::Facing(_)) {
+            return Err(Error::invalid(
+                "steer",
+                "this model was trained without controls (train --control heading,speed)",
+            ));
+        }
+        let n = &run.normalizer;
+        let dim = n.feature_dim();
+        let channels = run.skeleton.num_channels();
+        let input = if self.started {
+            &mut self.next
+        } else {
+            &mut self.fed
+        };
+        let features = &mut input[i * dim..(i + 1) * dim];
+        for (k, v) in control.columns().into_iter().enumerate() {
+            let d = channels + k;
+            n.set_feature(d, v.clamp(n.min[d], n.max[d]), features);
+        }
+        Ok(())
+    }
+
+    /// Where sequence `i` of a steerable model faces, in radians about the vertical (not wrapped;
+    /// see [`crate::steering`]), and its body root's place on the floor.
+    pub fn facing(&self, i: usize) -> Option<(f64, glam::DVec3)> {
+        self.tracks[i].facing().map(|f| (f.facing(), f.position()))
+    }
+
+    /// [`Self::steer`] the first sequence with `control`, then [`Self::step`].
+    pub fn step_with(&mut self, control: Control) -> Result<Pose<'_>> {
+        self.steer(0, control)?;
+        Ok(self.step())
+    }
+
     /// The current pose of sequence `i` (after at least one [`Self::advance`]).
     pub fn pose(&self, i: usize) -> Pose<'_> {
         let run = &self.model.run;
         let (dim, frame_dim) = (run.normalizer.feature_dim(), run.normalizer.frame_dim());
         let joints = run.skeleton.len();
+        let channels = run.skeleton.num_channels();
         Pose {
             features: &self.next[i * dim..(i + 1) * dim],
-            frame: &self.frames[i * frame_dim..(i + 1) * frame_dim],
+            frame: &self.frames[i * frame_dim..][..channels],
             rotations: &self.rotations[i * joints..(i + 1) * joints],
             translations: &self.translations[i * joints..(i + 1) * joints],
             root: self.roots[i],
@@ -288,16 +327,16 @@ impl<'m> Predictor<'m> {
 
     /// The next `frames` full frames of every sequence, one array `[frames, channels]` each.
     pub fn rollout(&mut self, frames: usize) -> Vec<Array2<f64>> {
-        let frame_dim = self.model.run.normalizer.frame_dim();
+        let channels = self.model.run.skeleton.num_channels();
         let mut out: Vec<Array2<f64>> = (0..self.batch())
-            .map(|_| Array2::zeros((frames, frame_dim)))
+            .map(|_| Array2::zeros((frames, channels)))
             .collect();
         for t in 0..frames {
             self.advance();
             for (b, o) in out.iter_mut().enumerate() {
                 o.row_mut(t)
                     .iter_mut()
-                    .zip(&self.frames[b * frame_dim..(b + 1) * frame_dim])
+                    .zip(self.pose(b).frame)
                     .for_each(|(o, &v)| *o = v);
             }
         }

@@ -151,7 +151,7 @@ impl RunState {
     /// keeps increasing in-range dimensions, and scales none of them by zero or a non-number.
     fn check(&self) -> std::result::Result<(), String> {
         let n = &self.normalizer;
-        let width = self.skeleton.num_channels();
+        let width = self.skeleton.num_channels() + self.root.extra_columns();
         for (field, len) in [
             ("mean", n.mean.len()),
             ("std", n.std.len()),
@@ -160,9 +160,12 @@ impl RunState {
         ] {
             if len != width {
                 return Err(format!(
-                    "normalizer.{field}: {len} values for a skeleton of {width} channels"
+                    "normalizer.{field}: {len} values for {width} columns of skeleton and controls"
                 ));
             }
+        }
+        if let RootMotion::Facing(_) = self.root {
+            crate::steering::Steering::supports(&self.skeleton).map_err(|e| e.to_string())?;
         }
         if n.kept.is_empty()
             || n.kept.windows(2).any(|w| w[0] >= w[1])

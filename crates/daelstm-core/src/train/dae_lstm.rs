@@ -162,6 +162,7 @@ pub fn train_dae_lstm(
         ..*job
     };
     let weights = finetune.loss_weights(device);
+    let given = job.data.control_features();
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);
@@ -172,6 +173,7 @@ pub fn train_dae_lstm(
             relative: recipe.finetune.relative,
             relative_unit: recipe.finetune.relative_unit,
             weights: weights.clone(),
+            given: given.clone(),
         };
         if bptt::is_worthwhile(device) && model.hand_written_backward(time, fed_back) {
             model.loss_and_grads(clean, objective, mask).into()
@@ -180,7 +182,7 @@ pub fn train_dae_lstm(
         }
     };
     // Validated as trained: with fed-back frames the validation loss includes rollout error.
-    let predict = |m: &DaeLstm, x: Tensor<3>| m.forward_fed_back(x, fed_back);
+    let predict = |m: &DaeLstm, x: Tensor<3>| m.forward_fed_back(x, fed_back, &given);
     let id = ModelId {
         kind: "dae-lstm",
         config: serde_json::to_value(&config).expect("configs serialise"),

@@ -10,6 +10,7 @@ use crate::dataset::{DataSpec, DatasetKind, H36M_TRAIN_SUBJECTS};
 use crate::error::{Error, Result};
 use crate::features::{Normalizer, RootMotion, RootTrack, Scaling};
 use crate::skeleton::Skeleton;
+use crate::steering::Steering;
 
 /// Share of each clip (Human3.6M, CMU) or of the files (BVH) held out for validation.
 pub const VALIDATION_SHARE: f64 = 0.1;
@@ -54,8 +55,16 @@ impl TrainData {
     /// tenth of every clip for validation, so that every action is validated and S5 stays unseen.
     /// CMU: the `train` split, likewise. BVH: every file with the first file's skeleton, resampled
     /// to `fps` when given, a tenth of the files (at least one) drawn with `seed` for validation;
-    /// a single file validates on its last tenth.
-    pub fn load(spec: &DataSpec, fps: Option<f64>, scaling: Scaling, seed: u32) -> Result<Self> {
+    /// a single file validates on its last tenth. With `steer` (BVH only), a steerable model's
+    /// data: the root in its facing, a control per frame, and each clip's last
+    /// [`Steering::horizon`] frames left out, for they have no future to read a control from.
+    pub fn load(
+        spec: &DataSpec,
+        fps: Option<f64>,
+        scaling: Scaling,
+        seed: u32,
+        steer: bool,
+    ) -> Result<Self> {
         let index = spec.index()?;
         let clips: Vec<_> = index
             .clips
@@ -100,9 +109,26 @@ impl TrainData {
             });
         motions.retain(fits);
 
-        let root = match spec.kind {
-            DatasetKind::Bvh => RootMotion::Steps,
+        let root = match (spec.kind, steer) {
+            (DatasetKind::Bvh, true) => {
+                let first = motions.first().expect("the first clip fits");
+                RootMotion::Facing(Steering::new(&skeleton, rate, first.frames.view())?)
+            }
+            (_, true) => {
+                return Err(Error::invalid(
+                    "--control",
+                    "steering needs BVH takes (bvh:DIR), whose root travels",
+                ));
+            }
+            (DatasetKind::Bvh, false) => RootMotion::Steps,
             _ => RootMotion::Absolute,
+        };
+        for m in motions.iter().filter(|_| steer) {
+            Steering::new(&skeleton, rate, m.frames.view())?;
+        }
+        let future = match root {
+            RootMotion::Facing(s) => s.horizon,
+            _ => 0,
         };
         let (train_frames, valid_frames): (Vec<Array2<f64>>, Vec<Array2<f64>>) = match spec.kind {
             DatasetKind::Bvh => {
@@ -110,6 +136,8 @@ impl TrainData {
                 let (mut t, mut v) = (Vec::new(), Vec::new());
                 for (i, m) in motions.into_iter().enumerate() {
                     let frames = root.encode(&m.skeleton, m.frames.view());
+                    let keep = frames.nrows().saturating_sub(future);
+                    let frames = frames.slice(s![..keep, ..]).to_owned();
                     if valid.contains(&i) {
                         v.push(frames)
                     } else {
@@ -142,10 +170,10 @@ impl TrainData {
             valid.len(),
             normalizer.feature_dim(),
             normalizer.frame_dim(),
-            if root == RootMotion::Steps {
-                ", horizontal positions as steps"
-            } else {
-                ""
+            match root {
+                RootMotion::Steps => ", horizontal positions as steps",
+                RootMotion::Facing(_) => ", the root in its facing, with controls",
+                _ => "",
             },
             match (skipped, first_skipped) {
                 (1, Some(first)) =>
@@ -167,6 +195,15 @@ impl TrainData {
         })
     }
 
+    /// The model features of a steerable model's controls (none for other models): what a
+    /// rollout reads from the data or the engine rather than from its own prediction.
+    pub fn control_features(&self) -> Vec<usize> {
+        let channels = self.skeleton.num_channels();
+        (0..self.normalizer.feature_dim())
+            .filter(|&k| self.normalizer.kept[k] >= channels)
+            .collect()
+    }
+
     /// Every training frame as one `[frames, features]` matrix (the D-AE ignores time).
     pub fn train_poses(&self) -> Array2<f32> {
         stack(&self.train)
@@ -184,7 +221,8 @@ impl TrainData {
                 for mut frame in frames.outer_iter_mut() {
                     track.decode(frame.as_slice_mut().expect("a fresh array is contiguous"));
                 }
-                Ok(frames)
+                let channels = self.skeleton.num_channels();
+                Ok(frames.slice(s![.., ..channels]).to_owned())
             })
             .collect()
     }

@@ -37,6 +37,8 @@ pub(crate) struct Rollout<'a> {
     pub filter_output: &'a Linear,
     /// Whether the D-AE's output is added to its input.
     pub residual_filter: bool,
+    /// Features of a fed-back frame read from the data rather than the prediction.
+    pub given: &'a [usize],
 }
 
 /// A burn `Linear` as plain values: `weight` `[inputs, outputs]`, row-major like burn's.
@@ -248,6 +250,12 @@ pub(crate) fn train_step_fed_back<M: Module>(
         "{fed_back} fed-back frames in {time}"
     );
     let seed = time - fed_back;
+    // The data's own values of the features a fed-back frame takes from it.
+    let data = if parts.given.is_empty() {
+        Vec::new()
+    } else {
+        swap01(&values(seen.clone().inner()), batch, time, features)
+    };
     let seed_frames = seen.slice(s![.., 0..seed, ..]).inner();
     let poses = swap01(&values(seed_frames.clone()), batch, seed, features);
     let mut stack = StackTape::forward(parts.layers, seed_frames, None);
@@ -262,7 +270,12 @@ pub(crate) fn train_step_fed_back<M: Module>(
     let mut rolled = pose.clone();
     let mut states = stack.final_states();
     let mut frames = Vec::with_capacity(fed_back);
-    for _ in 0..fed_back {
+    for k in 0..fed_back {
+        for (b, row) in pose.chunks_mut(features).enumerate() {
+            for &c in parts.given {
+                row[c] = data[(seed + k) * pose_rows + b * features + c];
+            }
+        }
         let mut x = pose.clone();
         let mut layers = Vec::with_capacity(stack.packed.len());
         for (w, state) in stack.packed.iter().zip(&mut states) {
@@ -334,6 +347,10 @@ pub(crate) fn train_step_fed_back<M: Module>(
         // The pose fed in reaches the frame before through the stack and the residual read-out.
         d_pose = dy;
         d_pose.iter_mut().zip(&d_input).for_each(|(d, p)| *d += p);
+        // The features the data gave did not come from the frame before.
+        for row in d_pose.chunks_mut(features) {
+            parts.given.iter().for_each(|&c| row[c] = 0.0);
+        }
     }
     let mut d_out = d_rolled[..pose_rows].to_vec();
     d_out.iter_mut().zip(&d_pose).for_each(|(d, p)| *d += p);

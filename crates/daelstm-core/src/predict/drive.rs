@@ -1,0 +1,215 @@
+//! Driving a steerable model by a script of timed commands: what `daelstm drive` and an engine's
+//! game loop do. A command gives a heading in the room, relative to where the seed ends facing,
+//! and a speed; every frame, the character is asked to turn by what it still lacks.
+
+use std::path::Path;
+
+use glam::DVec3;
+use ndarray::Array2;
+
+use super::predictor::Predictor;
+use crate::error::{Error, Result};
+use crate::steering::{Control, wrap};
+
+/// One timed command of a [`Script`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command {
+    /// When it starts, in seconds after the seed.
+    pub at: f64,
+    /// The heading wanted in the room, in degrees from the seed's last facing; positive is left.
+    pub heading_deg: f64,
+    /// The speed wanted, in m/s.
+    pub speed: f64,
+}
+
+/// Timed commands, in order; each holds until the next.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Script {
+    /// The commands, by start time.
+    pub commands: Vec<Command>,
+}
+
+/// The scripts built in, by name: what the steering issue's tests drive.
+pub const BUILT_IN: [&str; 5] = ["straight", "circle", "zigzag", "ramp", "stop-and-go"];
+
+impl Script {
+    /// A built-in script of `seconds`: `straight` (walk ahead at 1.4 m/s), `circle` (turn 30
+    /// degrees left every second), `zigzag` (45 degrees left and right every 4 s), `ramp`
+    /// (0.5 m/s up to 3 m/s in steps of 0.25 every 3 s) or `stop-and-go` (walk 8 s, stand 4 s).
+    pub fn built_in(name: &str, seconds: f64) -> Option<Script> {
+        let every = |step: f64, f: &dyn Fn(usize) -> (f64, f64)| {
+            let n = (seconds / step).ceil().max(1.0) as usize;
+            (0..n)
+                .map(|k| {
+                    let (heading_deg, speed) = f(k);
+                    Command {
+                        at: k as f64 * step,
+                        heading_deg,
+                        speed,
+                    }
+                })
+                .collect()
+        };
+        let commands = match name {
+            "straight" => every(seconds.max(1.0), &|_| (0.0, 1.4)),
+            "circle" => every(1.0, &|k| (30.0 * k as f64, 1.4)),
+            "zigzag" => every(4.0, &|k| (if k % 2 == 0 { 45.0 } else { -45.0 }, 1.4)),
+            "ramp" => every(3.0, &|k| (0.0, (0.5 + 0.25 * k as f64).min(3.0))),
+            "stop-and-go" => every(4.0, &|k| (0.0, if k % 3 == 2 { 0.0 } else { 1.4 })),
+            _ => return None,
+        };
+        Some(Script { commands })
+    }
+
+    /// Parses a script file: one command a line, `SECONDS HEADING_DEGREES SPEED_M_S`, in
+    /// increasing time; `#` starts a comment. `path` names the file in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Script> {
+        let mut commands: Vec<Command> = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            let line = line.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let error = |message: String| Error::Parse {
+                path: path.to_path_buf(),
+                line: i + 1,
+                column: None,
+                message,
+            };
+            let values: Vec<f64> = line
+                .split_whitespace()
+                .map(|v| {
+                    v.parse::<f64>()
+                        .ok()
+                        .filter(|x| x.is_finite())
+                        .ok_or_else(|| error(format!("`{v}` is not a number")))
+                })
+                .collect::<Result<_>>()?;
+            let [at, heading_deg, speed] = values[..] else {
+                return Err(error(format!(
+                    "expected `SECONDS HEADING_DEGREES SPEED_M_S`, found {} values",
+                    values.len()
+                )));
+            };
+            if at < 0.0 || speed < 0.0 {
+                return Err(error("time and speed cannot be negative".into()));
+            }
+            if commands.last().is_some_and(|c| c.at >= at) {
+                return Err(error(format!(
+                    "{at} s does not come after the command before"
+                )));
+            }
+            commands.push(Command {
+                at,
+                heading_deg,
+                speed,
+            });
+        }
+        if commands.is_empty() {
+            return Err(Error::invalid(
+                path.display().to_string(),
+                "holds no command (lines of `SECONDS HEADING_DEGREES SPEED_M_S`)",
+            ));
+        }
+        Ok(Script { commands })
+    }
+
+    /// The command in force `seconds` after the seed (the first one before it starts).
+    pub fn at(&self, seconds: f64) -> Command {
+        let k = self.commands.partition_point(|c| c.at <= seconds);
+        self.commands[k.saturating_sub(1)]
+    }
+}
+
+/// What a drive did, frame by frame.
+#[derive(Clone, Debug)]
+pub struct Drive {
+    /// The predicted full frames `[frames, channels]`.
+    pub frames: Array2<f64>,
+    /// The body root's facing after each frame, in radians from the seed's last facing.
+    pub facing: Vec<f64>,
+    /// The body root's place on the floor after each frame, in the room's units.
+    pub at: Vec<DVec3>,
+    /// The command in force at each frame.
+    pub commands: Vec<Command>,
+}
+
+/// Drives the first character of `predictor` by `script` for `frames` frames at `fps`.
+pub fn drive(predictor: &mut Predictor, script: &Script, frames: usize) -> Result<Drive> {
+    let fps = predictor.model().fps();
+    let channels = predictor.model().skeleton().num_channels();
+    let Some((start, _)) = predictor.facing(0) else {
+        return Err(Error::invalid(
+            "drive",
+            "the model was trained without controls (train --control heading,speed)",
+        ));
+    };
+    let mut out = Array2::zeros((frames, channels));
+    let (mut facing, mut at, mut commands) = (Vec::new(), Vec::new(), Vec::new());
+    for t in 0..frames {
+        let command = script.at(t as f64 / fps);
+        let (now, _) = predictor.facing(0).expect("checked above");
+        let wanted = start + command.heading_deg.to_radians();
+        predictor.steer(
+            0,
+            Control {
+                heading: wrap(wanted - now),
+                speed: command.speed,
+            },
+        )?;
+        let pose = predictor.step();
+        out.row_mut(t)
+            .assign(&ndarray::ArrayView1::from(pose.frame));
+        let (f, p) = predictor.facing(0).expect("checked above");
+        facing.push(f - start);
+        at.push(p);
+        commands.push(command);
+    }
+    Ok(Drive {
+        frames: out,
+        facing,
+        at,
+        commands,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scripts_parse_and_bad_lines_are_named() {
+        let path = Path::new("walk.txt");
+        let s = Script::parse(
+            "# a walk\n0 0 1.4\n5 90 1.4  # turn left\n\n10 90 3\n",
+            path,
+        )
+        .unwrap();
+        assert_eq!(s.commands.len(), 3);
+        assert_eq!(s.at(0.0).speed, 1.4);
+        assert_eq!(s.at(7.0).heading_deg, 90.0);
+        assert_eq!(s.at(12.0).speed, 3.0);
+        for (text, line, says) in [
+            ("0 0 1.4\n2 x 1\n", 2, "`x` is not a number"),
+            ("0 0\n", 1, "found 2 values"),
+            ("0 0 1\n0 5 1\n", 2, "does not come after"),
+            ("0 0 -1\n", 1, "cannot be negative"),
+        ] {
+            let err = Script::parse(text, path).unwrap_err();
+            let msg = err.to_string();
+            assert!(msg.contains(says), "{msg}");
+            assert!(
+                matches!(err, Error::Parse { line: l, .. } if l == line),
+                "{msg}"
+            );
+        }
+        assert!(Script::parse("# nothing\n", path).is_err());
+        for name in BUILT_IN {
+            let s = Script::built_in(name, 60.0).unwrap();
+            assert!(
+                s.commands.iter().all(|c| c.at < 60.0 && c.speed <= 3.0),
+                "{name}"
+            );
+        }
+    }
+}

@@ -1,0 +1,124 @@
+//! How well a steered character follows its commands: the steering issue's measures, one
+//! second after each command.
+
+use daelstm_core::predict::drive::Drive;
+use serde::Serialize;
+
+/// When a command's result is read, in seconds after it starts.
+pub const AFTER_S: f64 = 1.0;
+/// Half the span the speed is averaged over around that time: about one step each side.
+pub const SPEED_SPAN_S: f64 = 0.5;
+
+/// One command, and what the character did a second later.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Followed {
+    /// When the command started, in seconds.
+    pub at: f64,
+    /// The heading asked for, in degrees from the seed's facing.
+    pub heading_deg: f64,
+    /// The speed asked for, in m/s.
+    pub speed: f64,
+    /// The facing's distance from the heading asked for, in degrees.
+    pub heading_error_deg: f64,
+    /// The mean speed over the floor around that time, in m/s.
+    pub walked_speed: f64,
+}
+
+impl Followed {
+    /// The speed's distance from the one asked for, in m/s.
+    pub fn speed_error(&self) -> f64 {
+        (self.walked_speed - self.speed).abs()
+    }
+}
+
+/// Every command of `drive` (at `fps`, `units_per_metre`) that has a second to show its result.
+pub fn followed(drive: &Drive, fps: f64, units_per_metre: f64) -> Vec<Followed> {
+    let n = drive.at.len();
+    let frame = |s: f64| (s * fps).round() as usize;
+    let mut starts: Vec<usize> = Vec::new();
+    for (t, c) in drive.commands.iter().enumerate() {
+        if t == 0 || drive.commands[t - 1] != *c {
+            starts.push(t);
+        }
+    }
+    starts
+        .into_iter()
+        .filter_map(|t| {
+            let c = drive.commands[t];
+            let read = t + frame(AFTER_S);
+            let (from, to) = (
+                read.checked_sub(frame(SPEED_SPAN_S))?,
+                read + frame(SPEED_SPAN_S),
+            );
+            if to >= n || to <= from {
+                return None;
+            }
+            let metres = (drive.at[to] - drive.at[from]).length() / units_per_metre;
+            let facing = drive.facing[read];
+            let error = daelstm_core::steering::wrap(facing - c.heading_deg.to_radians());
+            Some(Followed {
+                at: c.at,
+                heading_deg: c.heading_deg,
+                speed: c.speed,
+                heading_error_deg: error.abs().to_degrees(),
+                walked_speed: metres * fps / (to - from) as f64,
+            })
+        })
+        .collect()
+}
+
+/// The `q` quantile (0 to 1) of `values`, nearest rank; `None` when there are none.
+pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let k = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+    Some(v[k])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use daelstm_core::predict::drive::Command;
+    use glam::DVec3;
+
+    /// A character that walks 1 m/s ahead and turns to 90 degrees within half a second of the
+    /// command at 2 s: read a second later, it has no heading error and walks 1 m/s.
+    #[test]
+    fn a_command_is_read_a_second_after_it_starts() {
+        let fps = 10.0;
+        let n = 60;
+        let ahead = Command {
+            at: 0.0,
+            heading_deg: 0.0,
+            speed: 1.0,
+        };
+        let left = Command {
+            heading_deg: 90.0,
+            at: 2.0,
+            ..ahead
+        };
+        let commands: Vec<Command> = (0..n).map(|t| if t < 20 { ahead } else { left }).collect();
+        let facing = (0..n)
+            .map(|t| (t.saturating_sub(20).min(5) as f64 / 5.0) * 90f64.to_radians())
+            .collect();
+        let at = (0..n)
+            .map(|t| DVec3::new(0.0, 0.0, t as f64 * 10.0))
+            .collect();
+        let drive = Drive {
+            frames: ndarray::Array2::zeros((n, 1)),
+            facing,
+            at,
+            commands,
+        };
+        let f = followed(&drive, fps, 100.0);
+        assert_eq!(f.len(), 2);
+        assert!(f[1].heading_error_deg < 1e-9);
+        assert!((f[1].walked_speed - 1.0).abs() < 1e-9);
+        assert!((f[0].heading_error_deg).abs() < 1e-9);
+        assert_eq!(quantile(&[3.0, 1.0, 2.0], 0.5), Some(2.0));
+        assert_eq!(quantile(&[], 0.5), None);
+    }
+}
