@@ -126,6 +126,26 @@ enum DaelstmStatus daelstm_predictor_frame(DaelstmPredictor predictor_handle,
                                            double *frame,
                                            size_t frame_len);
 
+// Asks `character` of a steerable model (`daelstm train --control heading,speed`) to turn to
+// `heading` radians from its current facing (positive turns left) and to move at `speed` m/s,
+// from its next step on. Without a call it goes on as the model predicts itself. A model
+// trained without controls gives `DAELSTM_INVALID_ARGUMENT`.
+enum DaelstmStatus daelstm_predictor_steer(DaelstmPredictor predictor_handle,
+                                           size_t character,
+                                           double heading,
+                                           double speed);
+
+// Where `character` of a steerable model faces after its last step, in radians about the
+// vertical (not wrapped), into `*facing`, and its body root's x and z on the floor into
+// `xz` (2 values).
+//
+// # Safety
+// `facing` points to a writable value and `xz` to 2.
+enum DaelstmStatus daelstm_predictor_facing(DaelstmPredictor predictor_handle,
+                                            size_t character,
+                                            double *facing,
+                                            double *xz);
+
 // Each joint's translation from its parent in `character`'s last step (its position channels,
 // or its offset; zeros before the first step) into `translations` (`3 * joints` values). A rig
 // whose hips travel below a static root (Bandai-Namco, iClone) moves them here, not in `roots`.

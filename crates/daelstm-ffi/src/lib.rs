@@ -464,6 +464,64 @@ pub unsafe extern "C" fn daelstm_predictor_frame(
     })
 }
 
+/// Asks `character` of a steerable model (`daelstm train --control heading,speed`) to turn to
+/// `heading` radians from its current facing (positive turns left) and to move at `speed` m/s,
+/// from its next step on. Without a call it goes on as the model predicts itself. A model
+/// trained without controls gives `DAELSTM_INVALID_ARGUMENT`.
+#[unsafe(no_mangle)]
+pub extern "C" fn daelstm_predictor_steer(
+    predictor_handle: DaelstmPredictor,
+    character: usize,
+    heading: f64,
+    speed: f64,
+) -> DaelstmStatus {
+    guarded(|| {
+        let p = predictor(predictor_handle)?;
+        let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+        one_of(character, p.batch())?;
+        if !(heading.is_finite() && speed.is_finite() && speed >= 0.0) {
+            let why = format!("heading {heading} and speed {speed}: finite, the speed >= 0");
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
+        let control = daelstm_core::steering::Control { heading, speed };
+        p.steer(character, control)
+            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))
+    })
+}
+
+/// Where `character` of a steerable model faces after its last step, in radians about the
+/// vertical (not wrapped), into `*facing`, and its body root's x and z on the floor into
+/// `xz` (2 values).
+///
+/// # Safety
+/// `facing` points to a writable value and `xz` to 2.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn daelstm_predictor_facing(
+    predictor_handle: DaelstmPredictor,
+    character: usize,
+    facing: *mut f64,
+    xz: *mut f64,
+) -> DaelstmStatus {
+    guarded(|| {
+        non_null(facing, "facing")?;
+        non_null(xz, "xz")?;
+        let p = predictor(predictor_handle)?;
+        let p = p.lock().unwrap_or_else(|e| e.into_inner());
+        one_of(character, p.batch())?;
+        let Some((f, at)) = p.facing(character) else {
+            let why = "this model was trained without controls".to_string();
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        };
+        // SAFETY: checked non-null above; the caller passes 1 and 2 writable values.
+        unsafe {
+            *facing = f;
+            *xz = at.x;
+            *xz.add(1) = at.z;
+        }
+        Ok(())
+    })
+}
+
 /// Each joint's translation from its parent in `character`'s last step (its position channels,
 /// or its offset; zeros before the first step) into `translations` (`3 * joints` values). A rig
 /// whose hips travel below a static root (Bandai-Namco, iClone) moves them here, not in `roots`.

@@ -1,0 +1,130 @@
+//! The shipped steering model (`models/bandai-steer-dae-lstm`) driven for 60 s by each built-in
+//! script from a Bandai-Namco walk its training held out (`tests/fixtures/bandai2`). Each test
+//! asserts the steering issue's targets that the model meets; `docs/steering.md` gives every
+//! number, the missed ones too.
+
+use std::path::PathBuf;
+
+use daelstm_core::features::RootMotion;
+use daelstm_core::io::bvh::load_bvh;
+use daelstm_core::predict::drive::{Drive, Script, drive};
+use daelstm_core::predict::predictor::{Model, Predictor};
+use daelstm_core::steering::Steering;
+use daelstm_metrics::plausibility::{Checks, MotionRange};
+use daelstm_metrics::steering::{Followed, followed, quantile};
+
+fn repo(path: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(path)
+}
+
+/// What a drive of `script` for 60 s did: each command's result, the 10 s spans' checks, the
+/// whole drive's checks and the seed take's own.
+struct Driven {
+    followed: Vec<Followed>,
+    spans: Vec<Checks>,
+    whole: Checks,
+    take: Checks,
+}
+
+fn drive_for_a_minute(script: &str) -> Driven {
+    let run = repo("models/bandai-steer-dae-lstm");
+    let model = Model::load(&run).unwrap();
+    let range: MotionRange =
+        serde_json::from_slice(&std::fs::read(run.join("range.json")).unwrap()).unwrap();
+    let RootMotion::Facing(Steering {
+        units_per_metre, ..
+    }) = model.run().root
+    else {
+        panic!("the shipped steering model reads no controls");
+    };
+    let take = load_bvh(repo("tests/fixtures/bandai2/dataset-2_walk_normal_008.bvh")).unwrap();
+    let n = take.num_frames();
+    let seed = take.frames.slice(ndarray::s![n - 50.., ..]);
+    let mut predictor = Predictor::new(&model, seed).unwrap();
+    let fps = model.fps();
+    let script = Script::built_in(script, 60.0).unwrap();
+    let walked: Drive = drive(&mut predictor, &script, (60.0 * fps) as usize).unwrap();
+    let sk = &take.skeleton;
+    let floor = range.floor(sk, seed);
+    let frames = walked.frames.view();
+    Driven {
+        followed: followed(&walked, fps, units_per_metre),
+        spans: range.check_spans(sk, frames, fps, 10.0, floor).unwrap(),
+        whole: range.check(sk, frames, fps, floor).unwrap(),
+        take: range
+            .check(
+                sk,
+                take.frames.view(),
+                fps,
+                range.floor(sk, take.frames.view()),
+            )
+            .unwrap(),
+    }
+}
+
+/// Never frozen (energy at least half the training data's in every 10 s) and never lying down.
+fn keeps_walking(d: &Driven, script: &str) {
+    for (k, c) in d.spans.iter().enumerate() {
+        assert!(c.energy >= 0.5, "{script}, span {k}: energy {}", c.energy);
+    }
+    assert!(d.whole.upright(), "{script}: not upright");
+}
+
+fn headings(d: &Driven) -> (f64, f64) {
+    let h: Vec<f64> = d.followed.iter().map(|f| f.heading_error_deg).collect();
+    (quantile(&h, 0.5).unwrap(), quantile(&h, 0.9).unwrap())
+}
+
+#[test]
+fn a_straight_walk_holds_its_heading_for_a_minute_without_skating() {
+    let d = drive_for_a_minute("straight");
+    keeps_walking(&d, "straight");
+    let (median, _) = headings(&d);
+    assert!(median <= 10.0, "heading error {median}");
+    let (ours, own) = (d.whole.skating_cm_s.unwrap(), d.take.skating_cm_s.unwrap());
+    assert!(
+        ours <= 2.0 * own,
+        "skating {ours} cm/s against the take's {own}"
+    );
+}
+
+#[test]
+fn a_circle_follows_each_turn_within_the_targets() {
+    let d = drive_for_a_minute("circle");
+    keeps_walking(&d, "circle");
+    assert!(d.followed.len() >= 50);
+    let (median, p90) = headings(&d);
+    assert!(
+        median <= 10.0 && p90 <= 25.0,
+        "heading error median {median}, p90 {p90}"
+    );
+    let (ours, own) = (d.whole.skating_cm_s.unwrap(), d.take.skating_cm_s.unwrap());
+    assert!(
+        ours <= 2.0 * own,
+        "skating {ours} cm/s against the take's {own}"
+    );
+}
+
+#[test]
+fn a_speed_ramp_walks_into_a_run() {
+    let d = drive_for_a_minute("ramp");
+    keeps_walking(&d, "ramp");
+    let errors: Vec<f64> = d.followed.iter().map(Followed::speed_error).collect();
+    let median = quantile(&errors, 0.5).unwrap();
+    assert!(median <= 0.2, "speed error median {median}");
+    let last = d.followed.last().unwrap();
+    assert!(
+        last.walked_speed > 2.5,
+        "runs at {} m/s when asked for 3",
+        last.walked_speed
+    );
+}
+
+#[test]
+fn zigzags_and_stops_keep_it_walking_upright() {
+    for script in ["zigzag", "stop-and-go"] {
+        keeps_walking(&drive_for_a_minute(script), script);
+    }
+}
