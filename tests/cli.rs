@@ -1667,3 +1667,79 @@ fn every_command_runs_on_rigs_of_other_sources() {
         stderr(&o)
     );
 }
+
+/// `drive` steers the shipped steering model by a script file: a table row per command, the
+/// 10 s spans, BVH of seed and drive, measures and pictures. A model without controls, a
+/// script line that is not a command and a built-in name it does not know are named.
+#[test]
+fn drive_steers_the_shipped_model_by_a_script() {
+    let tmp = scratch("drive");
+    let script = tmp.join("turn.txt");
+    std::fs::write(&script, "# walk, then turn left\n0 0 1.2\n3 90 1.2\n").unwrap();
+    let seed = common::fixture("bandai2/dataset-2_walk_normal_008.bvh");
+    let out = tmp.join("out");
+    let steer = common::root().join("models/bandai-steer-dae-lstm");
+    let walker = common::root().join("models/cmu-walk-dae-lstm");
+    let model = arg(&steer);
+    let run = daelstm(&[
+        "drive",
+        "--model",
+        model,
+        "--seed",
+        arg(&seed),
+        "--script",
+        arg(&script),
+        "--seconds",
+        "6",
+        "--out",
+        arg(&out),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let text = stdout(&run);
+    let rows = table_rows(&text, "| 3.0 |");
+    assert_eq!(rows.len(), 1, "{text}");
+    // Asked for 90 degrees at 3 s, it faces within 25 of it a second later.
+    let (asked, error) = (rows[0][1], rows[0][3]);
+    assert_eq!(asked, 90.0);
+    assert!(error < 25.0, "{text}");
+    assert!(text.contains("| 0-10 s |"), "{text}");
+    let take = load_bvh(&seed).unwrap();
+    check_bvh(&out.join("drive.bvh"), 50 + 180, &take.skeleton);
+    let measures: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("measures.json")).unwrap()).unwrap();
+    assert_eq!(measures["followed"].as_array().unwrap().len(), 2);
+    for picture in ["path.png", "strip.png", "viewer.html"] {
+        assert!(out.join("pictures").join(picture).exists(), "{picture}");
+    }
+
+    let bad = tmp.join("bad.txt");
+    std::fs::write(&bad, "0 0 1.2\n2 left 1.2\n").unwrap();
+    let cmu = common::fixture("cmu/131_01.bvh");
+    for (args, says) in [
+        (
+            vec![
+                "--model",
+                model,
+                "--seed",
+                arg(&seed),
+                "--script",
+                arg(&bad),
+            ],
+            format!("{}:2: `left` is not a number", bad.display()),
+        ),
+        (
+            vec!["--model", model, "--seed", arg(&seed), "--script", "spiral"],
+            "neither a file nor a built-in".into(),
+        ),
+        (
+            vec!["--model", arg(&walker), "--seed", arg(&cmu)],
+            "trained without controls".into(),
+        ),
+    ] {
+        let mut full = vec!["drive", "--out", arg(&out)];
+        full.extend(args);
+        let run = daelstm(&full);
+        assert!(!run.status.success());
+        assert!(stderr(&run).contains(&says), "{}", stderr(&run));
+    }
+}

@@ -166,11 +166,12 @@ pub fn run(args: DriveArgs) -> Result<()> {
 /// Prints each command's result and the medians the steering issue sets targets on.
 fn print_followed(results: &[Followed]) {
     println!(
-        "\n| command at | heading asked | speed asked | heading error 1 s later | speed 1 s later |\n|---:|---:|---:|---:|---:|"
+        "\n| command at (s) | heading asked (deg) | speed asked (m/s) | heading error 1 s later (deg) \
+         | speed 1 s later (m/s) |\n|---:|---:|---:|---:|---:|"
     );
     for f in results {
         println!(
-            "| {:.1} s | {:.0} deg | {:.2} m/s | {:.1} deg | {:.2} m/s |",
+            "| {:.1} | {:.0} | {:.2} | {:.1} | {:.2} |",
             f.at, f.heading_deg, f.speed, f.heading_error_deg, f.walked_speed
         );
     }

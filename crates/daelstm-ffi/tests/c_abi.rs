@@ -67,12 +67,16 @@ fn a_c_program_drives_a_character_for_a_minute() {
         .env("DYLD_LIBRARY_PATH", &lib)
         .arg(root.join("models/cmu-walk-dae-lstm"))
         .arg(root.join("tests/fixtures/cmu-walk/35_33.bvh"))
+        .arg(root.join("models/bandai-steer-dae-lstm"))
+        .arg(root.join("tests/fixtures/bandai2/dataset-2_walk_normal_008.bvh"))
         .output()
         .unwrap();
     let out = text(&ran.stdout);
     assert!(ran.status.success(), "{out}{}", text(&ran.stderr));
     assert!(
-        out.contains("walked 1800 steps") && out.ends_with("ok\n"),
+        out.contains("walked 1800 steps")
+            && out.contains("steered: turned")
+            && out.ends_with("ok\n"),
         "{out}"
     );
     assert!(

@@ -1,5 +1,6 @@
 /* Drives a character for 60 s through the C ABI, as an engine would, and checks every error
- * path a caller can hit. Usage: drive MODEL_DIR SEED.bvh. Exits 0 when all is well. */
+ * path a caller can hit, then steers a character of a steerable model through a left turn.
+ * Usage: drive MODEL_DIR SEED.bvh STEER_MODEL_DIR STEER_SEED.bvh. Exits 0 when all is well. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,8 +19,8 @@
     } while (0)
 
 int main(int argc, char **argv) {
-    if (argc != 3) {
-        fprintf(stderr, "usage: drive MODEL_DIR SEED.bvh\n");
+    if (argc != 5) {
+        fprintf(stderr, "usage: drive MODEL_DIR SEED.bvh STEER_MODEL_DIR STEER_SEED.bvh\n");
         return 2;
     }
     DaelstmModel model = 0;
@@ -116,6 +117,11 @@ int main(int argc, char **argv) {
     CHECK(daelstm_predictor_from_bvh(model, argv[2], 100000, &second),
           DAELSTM_STATUS_INVALID_ARGUMENT);
 
+    /* The walk model reads no controls. */
+    CHECK(daelstm_predictor_steer(walker, 0, 1.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
+    double facing, xz[2];
+    CHECK(daelstm_predictor_facing(walker, 0, &facing, xz), DAELSTM_STATUS_INVALID_ARGUMENT);
+
     /* Freed handles stay dead; a predictor outlives its model's handle. */
     CHECK(daelstm_model_free(model), DAELSTM_STATUS_OK);
     CHECK(daelstm_model_free(model), DAELSTM_STATUS_UNKNOWN_HANDLE);
@@ -131,6 +137,37 @@ int main(int argc, char **argv) {
     free(kept);
     free(seeds);
     free(poses);
+
+    /* A steerable model: asked to face 90 degrees left of where it starts, it turns there
+     * within two seconds, walking on. */
+    DaelstmModel steer = 0;
+    DaelstmPredictor steered = 0;
+    CHECK(daelstm_model_load(argv[3], &steer), DAELSTM_STATUS_OK);
+    CHECK(daelstm_model_info(steer, &info), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_from_bvh(steer, argv[4], 50, &steered), DAELSTM_STATUS_OK);
+    rotations = malloc(4 * info.joints * sizeof(float));
+    CHECK(daelstm_predictor_step(steered, rotations, 4 * info.joints, root, 3), DAELSTM_STATUS_OK);
+    double facing0, from[2];
+    CHECK(daelstm_predictor_facing(steered, 0, &facing0, from), DAELSTM_STATUS_OK);
+    const double pi = 3.14159265358979323846, left = facing0 + 0.5 * pi;
+    for (size_t t = 0; t < (size_t)(2.0 * info.fps); t++) {
+        CHECK(daelstm_predictor_facing(steered, 0, &facing, xz), DAELSTM_STATUS_OK);
+        CHECK(daelstm_predictor_steer(steered, 0, left - facing, 1.2), DAELSTM_STATUS_OK);
+        CHECK(daelstm_predictor_step(steered, rotations, 4 * info.joints, root, 3),
+              DAELSTM_STATUS_OK);
+    }
+    CHECK(daelstm_predictor_facing(steered, 0, &facing, xz), DAELSTM_STATUS_OK);
+    double turned = (facing - facing0) * 180.0 / pi;
+    double moved = hypot(xz[0] - from[0], xz[1] - from[1]);
+    printf("steered: turned %.0f degrees, moved %.0f units\n", turned, moved);
+    if (fabs(turned - 90.0) > 25.0 || !(moved > 0.0)) return 1;
+    CHECK(daelstm_predictor_steer(steered, 1, 0.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_steer(steered, 0, NAN, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_steer(steered, 0, 0.0, -1.0), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_facing(steered, 0, NULL, xz), DAELSTM_STATUS_NULL_POINTER);
+    CHECK(daelstm_predictor_free(steered), DAELSTM_STATUS_OK);
+    CHECK(daelstm_model_free(steer), DAELSTM_STATUS_OK);
+    free(rotations);
     printf("ok\n");
     return 0;
 }
