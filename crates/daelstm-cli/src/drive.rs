@@ -126,6 +126,14 @@ pub fn run(args: DriveArgs) -> Result<()> {
         skating(&own),
         whole.max_tilt_deg
     );
+    if let Some((joint, share)) = &whole.worst_joint {
+        println!(
+            "plausible frames: {:.1}%; the joint most often outside the training range: {joint}, \
+             {:.1}% of frames",
+            100.0 * whole.plausible,
+            100.0 * share
+        );
+    }
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;

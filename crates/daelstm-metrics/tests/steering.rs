@@ -1,7 +1,7 @@
 //! The shipped steering model (`models/bandai-steer-dae-lstm`) driven for 60 s by each built-in
 //! script from a Bandai-Namco walk its training held out (`tests/fixtures/bandai2`). Each test
-//! asserts the steering issue's targets that the model meets; `docs/steering.md` gives every
-//! number, the missed ones too.
+//! asserts the steering issue's targets that the model meets; the README's steering table
+//! gives every number, the missed ones too.
 
 use std::path::PathBuf;
 
