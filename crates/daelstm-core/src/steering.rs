@@ -170,7 +170,7 @@ impl Steering {
         let heights: Vec<f64> = pose(skeleton, first).iter().map(|(p, _)| p.y).collect();
         let height = heights.iter().copied().fold(f64::NEG_INFINITY, f64::max)
             - heights.iter().copied().fold(f64::INFINITY, f64::min);
-        if !(height > 0.0) {
+        if height.is_nan() || height <= 0.0 {
             return Err(Error::invalid("steering", "the figure has no height"));
         }
         Ok(Steering {

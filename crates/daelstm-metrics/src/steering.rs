@@ -102,7 +102,7 @@ mod tests {
         };
         let commands: Vec<Command> = (0..n).map(|t| if t < 20 { ahead } else { left }).collect();
         let facing = (0..n)
-            .map(|t| (t.saturating_sub(20).min(5) as f64 / 5.0) * 90f64.to_radians())
+            .map(|t: usize| (t.saturating_sub(20).min(5) as f64 / 5.0) * 90f64.to_radians())
             .collect();
         let at = (0..n)
             .map(|t| DVec3::new(0.0, 0.0, t as f64 * 10.0))
