@@ -199,7 +199,6 @@ impl Steering {
         let mut out = Array2::zeros((n, width + CONTROL_WIDTH));
         out.slice_mut(ndarray::s![.., ..width]).assign(&frames);
         for t in 0..n {
-            // The first frame repeats the second one's step and turn.
             let (before, now) = match t {
                 0 if n > 1 => (0, 1),
                 0 => (0, 0),

@@ -151,7 +151,8 @@ impl RunState {
     /// keeps increasing in-range dimensions, and scales none of them by zero or a non-number.
     fn check(&self) -> std::result::Result<(), String> {
         let n = &self.normalizer;
-        let width = self.skeleton.num_channels() + self.root.extra_columns();
+        let controls = self.root.extra_columns();
+        let width = self.skeleton.num_channels() + controls;
         for (field, len) in [
             ("mean", n.mean.len()),
             ("std", n.std.len()),
@@ -160,7 +161,12 @@ impl RunState {
         ] {
             if len != width {
                 return Err(format!(
-                    "normalizer.{field}: {len} values for {width} columns of skeleton and controls"
+                    "normalizer.{field}: {len} values for a skeleton of {width} channels{}",
+                    if controls > 0 {
+                        " and its controls"
+                    } else {
+                        ""
+                    }
                 ));
             }
         }
