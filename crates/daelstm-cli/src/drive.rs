@@ -12,8 +12,9 @@ use daelstm_core::io::bvh::{load_bvh, save_bvh};
 use daelstm_core::predict::drive::{BUILT_IN, Script, drive};
 use daelstm_core::predict::predictor::Predictor;
 use daelstm_core::steering::Steering;
+use daelstm_metrics::locomotion::SPAN_S;
 use daelstm_metrics::plot::curves::{Chart, Series};
-use daelstm_metrics::steering::{Followed, followed, quantile};
+use daelstm_metrics::steering::{Followed, measure, quantile};
 use glam::DQuat;
 
 #[derive(Args)]
@@ -91,25 +92,24 @@ pub fn run(args: DriveArgs) -> Result<()> {
     let walked = drive(&mut predictor, &script, frames)?;
     let motion = Motion::new(take.skeleton.clone(), fps, walked.frames.clone())?;
 
-    let results = followed(&walked, fps, steering.units_per_metre);
-    print_followed(&results);
-    let floor = range.floor(&take.skeleton, seed.frames.view());
-    let spans = range.check_spans(&take.skeleton, motion.frames.view(), fps, 10.0, floor)?;
-    let whole = range.check(&take.skeleton, motion.frames.view(), fps, floor)?;
-    let own = range.check(
+    let clips = (take.frames.view(), seed.frames.view());
+    let m = measure(
+        &range,
         &take.skeleton,
-        take.frames.view(),
+        clips,
+        &walked,
         fps,
-        range.floor(&take.skeleton, take.frames.view()),
+        steering.units_per_metre,
     )?;
+    print_followed(&m.followed);
     println!(
-        "\n| 10 s span | energy | root speed (m/s) | plausible frames | upright |\n|---|---:|---:|---:|---|"
+        "\n| span | energy | root speed (m/s) | plausible frames | upright |\n|---|---:|---:|---:|---|"
     );
-    for (k, c) in spans.iter().enumerate() {
+    for (k, c) in m.spans.iter().enumerate() {
         println!(
             "| {}-{} s | {:.2} | {:.2} | {:.1}% | {} |",
-            k * 10,
-            (k + 1) * 10,
+            k as f64 * SPAN_S,
+            (k + 1) as f64 * SPAN_S,
             c.energy,
             c.root_speed_m_s,
             100.0 * c.plausible,
@@ -122,15 +122,15 @@ pub fn run(args: DriveArgs) -> Result<()> {
     };
     println!(
         "\nfoot skating: {} (the seed take's own: {}); largest tilt {:.0} degrees",
-        skating(&whole),
-        skating(&own),
-        whole.max_tilt_deg
+        skating(&m.whole),
+        skating(&m.take),
+        m.whole.max_tilt_deg
     );
-    if let Some((joint, share)) = &whole.worst_joint {
+    if let Some((joint, share)) = &m.whole.worst_joint {
         println!(
             "plausible frames: {:.1}%; the joint most often outside the training range: {joint}, \
              {:.1}% of frames",
-            100.0 * whole.plausible,
+            100.0 * m.whole.plausible,
             100.0 * share
         );
     }
@@ -144,12 +144,12 @@ pub fn run(args: DriveArgs) -> Result<()> {
         "seed": take_name,
         "script": args.script,
         "seconds": args.seconds,
-        "followed": results,
-        "energy_per_10_s": spans.iter().map(|c| c.energy).collect::<Vec<_>>(),
-        "plausible": whole.plausible,
-        "upright": whole.upright(),
-        "skating_cm_s": whole.skating_cm_s,
-        "seed_take_skating_cm_s": own.skating_cm_s,
+        "followed": m.followed,
+        "energy_per_10_s": m.spans.iter().map(|c| c.energy).collect::<Vec<_>>(),
+        "plausible": m.whole.plausible,
+        "upright": m.whole.upright(),
+        "skating_cm_s": m.whole.skating_cm_s,
+        "seed_take_skating_cm_s": m.take.skating_cm_s,
     });
     let measures = args.out.join("measures.json");
     daelstm_core::io::write_atomically(&measures, serde_json::to_string_pretty(&json)?.as_bytes())?;

@@ -295,7 +295,8 @@ pub enum RootMotion {
 }
 
 impl RootMotion {
-    /// The columns of `skeleton`'s frames this changes: x and z position channels.
+    /// The columns of `skeleton`'s frames this turns into steps from the previous frame: x and
+    /// z position channels.
     pub fn columns(self, skeleton: &Skeleton) -> Vec<usize> {
         let horizontal = |j: usize| {
             let [x, _, z] = skeleton.position_columns(j);
@@ -305,7 +306,8 @@ impl RootMotion {
             RootMotion::Absolute => Vec::new(),
             RootMotion::Velocity => horizontal(0).collect(),
             RootMotion::Steps => (0..skeleton.len()).flat_map(horizontal).collect(),
-            RootMotion::Facing(_) => horizontal(skeleton.body_root()).collect(),
+            // Steering::encode turns the body root's columns itself.
+            RootMotion::Facing(_) => Vec::new(),
         }
     }
 
@@ -371,16 +373,8 @@ impl RootTrack {
     }
 
     /// Moves the track's position in frame column `column` by `by` (a correction of the frame
-    /// last decoded, such as the foot plant's).
+    /// last decoded, such as the foot plant's; a steered track has no such column).
     pub fn shift(&mut self, column: usize, by: f64) {
-        if let Some(f) = &mut self.facing {
-            let [x, z] = f.columns();
-            let axis = [(x, glam::DVec3::X), (z, glam::DVec3::Z)];
-            if let Some((_, a)) = axis.iter().find(|(c, _)| *c == column) {
-                f.shift(*a * by);
-            }
-            return;
-        }
         if let Some(k) = self.columns.iter().position(|&c| c == column) {
             self.at[k] += by;
         }

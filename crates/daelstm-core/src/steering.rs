@@ -218,12 +218,9 @@ impl Steering {
                     speed: distance * self.fps / (end - t) as f64,
                 }
             } else if t > 0 {
-                let prev = out.row(t - 1);
-                let c = &prev.as_slice().expect("a fresh array is contiguous")[width..];
-                Control {
-                    heading: c[1].atan2(c[0]),
-                    speed: c[2],
-                }
+                let before = out.slice(ndarray::s![t - 1, width..]).to_owned();
+                out.slice_mut(ndarray::s![t, width..]).assign(&before);
+                continue;
             } else {
                 Control::default()
             };
@@ -268,31 +265,18 @@ impl FacingTrack {
         self.at
     }
 
-    /// The frame columns of the body root's x and z position.
-    pub fn columns(&self) -> [usize; 2] {
-        [self.root.x, self.root.z]
-    }
-
-    /// Moves the track by `by` in the room (a correction of the frame last decoded).
-    pub fn shift(&mut self, by: DVec3) {
-        self.at += DVec3::new(by.x, 0.0, by.z);
-    }
-
     /// Rewrites the predicted `frame` (the skeleton's channels first) as a recorded one, and
-    /// moves the track on to it. Returns the facing before the frame.
-    pub fn decode(&mut self, frame: &mut [f64]) -> f64 {
-        let before = self.facing;
-        let turn = DQuat::from_rotation_y(before);
-        let view = ArrayView1::from(&*frame);
-        let local = self.root.rotation(view);
+    /// moves the track on to it.
+    pub fn decode(&mut self, frame: &mut [f64]) {
+        let turn = DQuat::from_rotation_y(self.facing);
+        let local = self.root.rotation(ArrayView1::from(&*frame));
         let step = DVec3::new(frame[self.root.x], 0.0, frame[self.root.z]);
         self.at += turn * step;
-        let world = turn * local;
-        self.facing = before + yaw(local);
+        self.facing += yaw(local);
         frame[self.root.x] = self.at.x - self.root.origin.x;
         frame[self.root.z] = self.at.z - self.root.origin.z;
-        self.root.set_rotation(world, ArrayViewMut1::from(frame));
-        before
+        self.root
+            .set_rotation(turn * local, ArrayViewMut1::from(frame));
     }
 }
 

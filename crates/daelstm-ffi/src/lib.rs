@@ -158,6 +158,11 @@ fn predictor(handle: DaelstmPredictor) -> Result<Arc<Mutex<Predictor<'static>>>,
     with_table(|t| t.predictors.get(&handle).cloned()).ok_or_else(|| unknown("predictor", handle))
 }
 
+/// `p` locked; a lock poisoned by a caught panic is taken over, as [`table`] does.
+fn lock<'a>(p: &'a Mutex<Predictor<'static>>) -> MutexGuard<'a, Predictor<'static>> {
+    p.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn insert_predictor(p: Predictor<'static>, out: *mut DaelstmPredictor) {
     let handle = with_table(|t| {
         let handle = t.new_handle();
@@ -334,7 +339,7 @@ pub unsafe extern "C" fn daelstm_predictor_characters(
     guarded(|| {
         non_null(out, "out")?;
         let p = predictor(predictor_handle)?;
-        let n = p.lock().unwrap_or_else(|e| e.into_inner()).batch();
+        let n = lock(&p).batch();
         // SAFETY: checked non-null above.
         unsafe { *out = n };
         Ok(())
@@ -398,7 +403,7 @@ pub unsafe extern "C" fn daelstm_predictor_step(
 ) -> DaelstmStatus {
     guarded(|| {
         let p = predictor(predictor_handle)?;
-        let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+        let mut p = lock(&p);
         let (characters, joints) = (p.batch(), p.model().skeleton().len());
         let check = |given: *mut f32, len: usize, what: &str, each: usize| {
             if given.is_null() || len == characters * each {
@@ -450,7 +455,7 @@ pub unsafe extern "C" fn daelstm_predictor_frame(
     guarded(|| {
         non_null(frame, "frame")?;
         let p = predictor(predictor_handle)?;
-        let p = p.lock().unwrap_or_else(|e| e.into_inner());
+        let p = lock(&p);
         let (characters, channels) = (p.batch(), p.model().skeleton().num_channels());
         one_of(character, characters)?;
         if frame_len != channels {
@@ -477,7 +482,7 @@ pub extern "C" fn daelstm_predictor_steer(
 ) -> DaelstmStatus {
     guarded(|| {
         let p = predictor(predictor_handle)?;
-        let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+        let mut p = lock(&p);
         one_of(character, p.batch())?;
         if !(heading.is_finite() && speed.is_finite() && speed >= 0.0) {
             let why = format!("heading {heading} and speed {speed}: finite, the speed >= 0");
@@ -506,7 +511,7 @@ pub unsafe extern "C" fn daelstm_predictor_facing(
         non_null(facing, "facing")?;
         non_null(xz, "xz")?;
         let p = predictor(predictor_handle)?;
-        let p = p.lock().unwrap_or_else(|e| e.into_inner());
+        let p = lock(&p);
         one_of(character, p.batch())?;
         let Some((f, at)) = p.facing(character) else {
             let why = "this model was trained without controls".to_string();
@@ -538,7 +543,7 @@ pub unsafe extern "C" fn daelstm_predictor_translations(
     guarded(|| {
         non_null(translations, "translations")?;
         let p = predictor(predictor_handle)?;
-        let p = p.lock().unwrap_or_else(|e| e.into_inner());
+        let p = lock(&p);
         let (characters, joints) = (p.batch(), p.model().skeleton().len());
         one_of(character, characters)?;
         if translations_len != 3 * joints {

@@ -25,7 +25,7 @@ pub enum Relative {
 /// Which joints a position metric looks at and how their positions are made comparable.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Body {
-    /// The joint positions are measured from: see [`body_root`].
+    /// The joint positions are measured from: see [`Skeleton::body_root`].
     pub root: usize,
     /// How positions are made relative to the root: see [`Relative`].
     pub relative: Relative,
@@ -34,10 +34,10 @@ pub struct Body {
 }
 
 impl Body {
-    /// The defaults for `skeleton`: [`body_root`], [`Relative::RootPosition`], [`default_joints`].
+    /// The defaults for `skeleton`: [`Skeleton::body_root`], [`Relative::RootPosition`], [`default_joints`].
     pub fn new(skeleton: &Skeleton) -> Body {
         Body {
-            root: body_root(skeleton),
+            root: skeleton.body_root(),
             relative: Relative::RootPosition,
             joints: default_joints(skeleton),
         }
@@ -48,12 +48,6 @@ impl Body {
         self.relative = relative;
         self
     }
-}
-
-/// The body's root ([`Skeleton::body_root`]): measuring from a ground-level joint above the hips
-/// would count the travel.
-pub fn body_root(skeleton: &Skeleton) -> usize {
-    skeleton.body_root()
 }
 
 /// Names of the 22 Human3.6M joints that LTD / HRI (Mao et al.) average position errors over: all
@@ -86,7 +80,7 @@ pub const H36M_JOINTS: [&str; 22] = [
 
 /// The joints a position metric averages over by default. For the Human3.6M layout,
 /// [`H36M_JOINTS`], so that numbers can be set beside the literature's. Otherwise every joint below
-/// the [`body_root`] except those with a zero offset and no translation channels, which sit exactly
+/// the [`Skeleton::body_root`] except those with a zero offset and no translation channels, which sit exactly
 /// on their parent and would count it twice. The root itself is left out: relative to itself it
 /// never moves, so it would only dilute the mean; joints above it (a ground-level BVH root) are not
 /// part of the body.
@@ -101,7 +95,7 @@ pub fn default_joints(skeleton: &Skeleton) -> Vec<usize> {
             })
             .collect();
     }
-    let root = body_root(skeleton);
+    let root = skeleton.body_root();
     let joints = skeleton.joints();
     let mut below = vec![false; joints.len()];
     below[root] = true;
@@ -191,12 +185,12 @@ mod tests {
 
     #[test]
     fn body_root_skips_a_ground_joint_above_the_hips() {
-        assert_eq!(body_root(&Skeleton::h36m()), 0);
+        assert_eq!(Skeleton::h36m().body_root(), 0);
         let cmu = fixture("cmu/131_01.bvh");
-        assert_eq!(cmu.skeleton.joints()[body_root(&cmu.skeleton)].name, "Hips");
+        assert_eq!(cmu.skeleton.joints()[cmu.skeleton.body_root()].name, "Hips");
         let bandai = fixture("bandai/dataset-1_walk_normal_002.bvh");
         assert_eq!(
-            bandai.skeleton.joints()[body_root(&bandai.skeleton)].name,
+            bandai.skeleton.joints()[bandai.skeleton.body_root()].name,
             "Hips"
         );
         // No joint above the hips or on its parent is scored.

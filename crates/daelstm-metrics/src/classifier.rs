@@ -29,7 +29,7 @@ use daelstm_core::{Error, Result, Skeleton};
 use ndarray::{Array2, ArrayView2, s};
 use serde::{Deserialize, Serialize};
 
-use crate::body::{Relative, body_root, default_joints, relative_positions};
+use crate::body::{Relative, default_joints, relative_positions};
 
 /// The run-folder kind of a classifier.
 pub const KIND: &str = "classifier";
@@ -130,7 +130,7 @@ pub fn motion_features(
     frames: ArrayView2<f64>,
     fps: f64,
 ) -> Result<Array2<f64>> {
-    let root = body_root(skeleton);
+    let root = skeleton.body_root();
     let joints = default_joints(skeleton);
     let rel = relative_positions(skeleton, frames, root, Relative::RootFrame)?;
     let world: Vec<_> = frames

@@ -32,7 +32,7 @@ use daelstm_core::{Error, Result, Skeleton};
 use ndarray::{Array2, ArrayView2, s};
 use serde::Serialize;
 
-use crate::body::{Relative, body_root, check_pair, relative_positions};
+use crate::body::{Relative, check_pair, relative_positions};
 
 /// The paper's horizons, in seconds (Table 4).
 pub const PAPER_HORIZONS_S: [f64; 4] = [2.0, 4.0, 8.0, 12.0];
@@ -235,7 +235,7 @@ pub fn joint_states(
             format!("{name} has no joints or one outside the skeleton"),
         ));
     }
-    let p = relative_positions(skeleton, frames, body_root(skeleton), Relative::RootFrame)?;
+    let p = relative_positions(skeleton, frames, skeleton.body_root(), Relative::RootFrame)?;
     Ok(joints
         .groups
         .iter()

@@ -13,7 +13,7 @@ use glam::{DQuat, DVec3};
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
-use crate::body::{Body, body_root, relative_positions};
+use crate::body::{Body, relative_positions};
 use crate::energy::step_speeds;
 use crate::position::REFERENCE_HEIGHT_M;
 
@@ -118,7 +118,7 @@ impl MotionRange {
         for c in clips {
             check_frames("motion range", skeleton, *c)?;
         }
-        let root = body_root(skeleton);
+        let root = skeleton.body_root();
         let head = head_joint(skeleton, root);
         let rest_up = skeleton.rest_position(head) - skeleton.rest_position(root);
         if rest_up.length() == 0.0 {

@@ -2,7 +2,12 @@
 //! second after each command.
 
 use daelstm_core::predict::drive::Drive;
+use daelstm_core::{Result, Skeleton};
+use ndarray::ArrayView2;
 use serde::Serialize;
+
+use crate::locomotion::SPAN_S;
+use crate::plausibility::{Checks, MotionRange};
 
 /// When a command's result is read, in seconds after it starts.
 pub const AFTER_S: f64 = 1.0;
@@ -65,6 +70,40 @@ pub fn followed(drive: &Drive, fps: f64, units_per_metre: f64) -> Vec<Followed> 
             })
         })
         .collect()
+}
+
+/// A drive measured: how it followed its commands, and the long-term checks.
+#[derive(Clone, Debug)]
+pub struct Measured {
+    /// Each command's result a second later.
+    pub followed: Vec<Followed>,
+    /// The checks of each [`SPAN_S`] span.
+    pub spans: Vec<Checks>,
+    /// The checks of the whole drive.
+    pub whole: Checks,
+    /// The checks of the take the seed came from, on its own floor: its own foot skating.
+    pub take: Checks,
+}
+
+/// Measures `drive` of `skeleton` at `fps`, seeded from `seed` out of `take`, against the
+/// training motion's `range`.
+pub fn measure(
+    range: &MotionRange,
+    skeleton: &Skeleton,
+    (take, seed): (ArrayView2<f64>, ArrayView2<f64>),
+    drive: &Drive,
+    fps: f64,
+    units_per_metre: f64,
+) -> Result<Measured> {
+    // The drive walks on its seed's floor; the take on its own.
+    let floor = range.floor(skeleton, seed);
+    let frames = drive.frames.view();
+    Ok(Measured {
+        followed: followed(drive, fps, units_per_metre),
+        spans: range.check_spans(skeleton, frames, fps, SPAN_S, floor)?,
+        whole: range.check(skeleton, frames, fps, floor)?,
+        take: range.check(skeleton, take, fps, range.floor(skeleton, take))?,
+    })
 }
 
 /// The `q` quantile (0 to 1) of `values`, nearest rank; `None` when there are none.

@@ -7,11 +7,11 @@ use std::path::PathBuf;
 
 use daelstm_core::features::RootMotion;
 use daelstm_core::io::bvh::load_bvh;
-use daelstm_core::predict::drive::{Drive, Script, drive};
+use daelstm_core::predict::drive::{Script, drive};
 use daelstm_core::predict::predictor::{Model, Predictor};
 use daelstm_core::steering::Steering;
-use daelstm_metrics::plausibility::{Checks, MotionRange};
-use daelstm_metrics::steering::{Followed, followed, quantile};
+use daelstm_metrics::plausibility::MotionRange;
+use daelstm_metrics::steering::{Followed, Measured, measure, quantile};
 
 fn repo(path: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -19,16 +19,8 @@ fn repo(path: &str) -> PathBuf {
         .join(path)
 }
 
-/// What a drive of `script` for 60 s did: each command's result, the 10 s spans' checks, the
-/// whole drive's checks and the seed take's own.
-struct Driven {
-    followed: Vec<Followed>,
-    spans: Vec<Checks>,
-    whole: Checks,
-    take: Checks,
-}
-
-fn drive_for_a_minute(script: &str) -> Driven {
+/// The shipped steering model driven by `script` for 60 s from the held-out walk's last 50 frames.
+fn drive_for_a_minute(script: &str) -> Measured {
     let run = repo("models/bandai-steer-dae-lstm");
     let model = Model::load(&run).unwrap();
     let range: MotionRange =
@@ -45,34 +37,20 @@ fn drive_for_a_minute(script: &str) -> Driven {
     let mut predictor = Predictor::new(&model, seed).unwrap();
     let fps = model.fps();
     let script = Script::built_in(script, 60.0).unwrap();
-    let walked: Drive = drive(&mut predictor, &script, (60.0 * fps) as usize).unwrap();
-    let sk = &take.skeleton;
-    let floor = range.floor(sk, seed);
-    let frames = walked.frames.view();
-    Driven {
-        followed: followed(&walked, fps, units_per_metre),
-        spans: range.check_spans(sk, frames, fps, 10.0, floor).unwrap(),
-        whole: range.check(sk, frames, fps, floor).unwrap(),
-        take: range
-            .check(
-                sk,
-                take.frames.view(),
-                fps,
-                range.floor(sk, take.frames.view()),
-            )
-            .unwrap(),
-    }
+    let walked = drive(&mut predictor, &script, (60.0 * fps) as usize).unwrap();
+    let clips = (take.frames.view(), seed);
+    measure(&range, &take.skeleton, clips, &walked, fps, units_per_metre).unwrap()
 }
 
 /// Never frozen (energy at least half the training data's in every 10 s) and never lying down.
-fn keeps_walking(d: &Driven, script: &str) {
+fn keeps_walking(d: &Measured, script: &str) {
     for (k, c) in d.spans.iter().enumerate() {
         assert!(c.energy >= 0.5, "{script}, span {k}: energy {}", c.energy);
     }
     assert!(d.whole.upright(), "{script}: not upright");
 }
 
-fn headings(d: &Driven) -> (f64, f64) {
+fn headings(d: &Measured) -> (f64, f64) {
     let h: Vec<f64> = d.followed.iter().map(|f| f.heading_error_deg).collect();
     (quantile(&h, 0.5).unwrap(), quantile(&h, 0.9).unwrap())
 }

@@ -83,6 +83,7 @@ impl DaeLstm {
         let mut mask = vec![0.0f32; features];
         given.iter().for_each(|&k| mask[k] = 1.0);
         let mask = Tensor::<1>::from_floats(mask.as_slice(), &seen.device()).unsqueeze::<2>();
+        let predicted = mask.clone().neg().add_scalar(1.0);
         let mut frames = vec![seeded];
         for k in 0..fed_back {
             if !given.is_empty() {
@@ -90,7 +91,7 @@ impl DaeLstm {
                     .clone()
                     .slice(s![.., seed + k, ..])
                     .reshape([batch, features]);
-                pose = pose * (mask.clone().neg().add_scalar(1.0)) + data * mask.clone();
+                pose = pose * predicted.clone() + data * mask.clone();
             }
             let (next, next_state) = self.step(pose, Some(state));
             frames.push(next.clone().unsqueeze_dim(1));

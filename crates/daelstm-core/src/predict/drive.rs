@@ -134,7 +134,7 @@ pub struct Drive {
     pub commands: Vec<Command>,
 }
 
-/// Drives the first character of `predictor` by `script` for `frames` frames at `fps`.
+/// Drives the first character of `predictor` by `script` for `frames` frames, at its model's rate.
 pub fn drive(predictor: &mut Predictor, script: &Script, frames: usize) -> Result<Drive> {
     let fps = predictor.model().fps();
     let channels = predictor.model().skeleton().num_channels();

@@ -123,9 +123,6 @@ impl TrainData {
             (DatasetKind::Bvh, false) => RootMotion::Steps,
             _ => RootMotion::Absolute,
         };
-        for m in motions.iter().filter(|_| steer) {
-            Steering::new(&skeleton, rate, m.frames.view())?;
-        }
         let future = match root {
             RootMotion::Facing(s) => s.horizon,
             _ => 0,

@@ -13,7 +13,6 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{DrawResult, Sequence};
-use crate::body::body_root;
 use crate::dependency::MainJoints;
 
 /// The height the first sequence's first pose is scaled to, in display units: a body of about
@@ -117,7 +116,7 @@ pub struct Scene {
     pub parents: Vec<Option<usize>>,
     /// Each joint's side.
     pub sides: Vec<Side>,
-    /// The body root (see [`body_root`]): what a view follows.
+    /// The body root (see [`Skeleton::body_root`]): what a view follows.
     pub root: usize,
     /// The tracks, in the order given.
     pub tracks: Vec<Track>,
@@ -151,7 +150,7 @@ impl Scene {
                 return Err(Error::invalid(s.name, "has no frames to draw"));
             }
         }
-        let root = body_root(skeleton);
+        let root = skeleton.body_root();
         let raw: Vec<Array3<f64>> = sequences.iter().map(|s| positions(s.motion)).collect();
         let (up, sign) = up_axis(skeleton, &raw[0], root);
         // Right-handed relabelling with y up: (x, y, z) = (w[b], s w[up], s w[a]), where
