@@ -1743,3 +1743,45 @@ fn drive_steers_the_shipped_model_by_a_script() {
         assert!(stderr(&run).contains(&says), "{}", stderr(&run));
     }
 }
+
+/// `score --control` replays the held-out fixture by its own controls and writes the report;
+/// a model without controls, or data that is not BVH, is refused by name.
+#[test]
+fn score_control_replays_takes_by_their_own_controls() {
+    let tmp = scratch("score-control");
+    let steer = common::root().join("models/bandai-steer-dae-lstm");
+    let walker = common::root().join("models/cmu-walk-dae-lstm");
+    let takes = format!("bvh:{}", common::fixture("bandai2").display());
+    let json = tmp.join("replay.json");
+    let run = daelstm(&[
+        "score",
+        "--control",
+        "--data",
+        &takes,
+        "--model",
+        arg(&steer),
+        "--split",
+        "all",
+        "--json",
+        arg(&json),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let text = stdout(&run);
+    assert!(text.contains("1 of 1 takes replayed"), "{text}");
+    let heading = table_rows(&text, "| heading error");
+    assert!(heading[0][0] <= 10.0, "{text}");
+    let skating = table_rows(&text, "| foot skating");
+    assert!(skating[0][0] <= 2.0 * skating[0][1], "{text}");
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(report[0]["takes"].as_array().unwrap().len(), 1);
+
+    let cmu = format!("bvh:{}", common::fixture("cmu").display());
+    for (data, model, says) in [
+        (cmu.as_str(), &walker, "trained without controls"),
+        ("cmu:nowhere", &steer, "--control replays BVH takes"),
+    ] {
+        let run = daelstm(&["score", "--control", "--data", data, "--model", arg(model)]);
+        assert!(!run.status.success());
+        assert!(stderr(&run).contains(says), "{}", stderr(&run));
+    }
+}

@@ -15,6 +15,7 @@ use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::predict::SequenceModel;
+use daelstm_core::predict::drive::{BUILT_IN, Course, Script};
 use daelstm_core::predict::predictor::{Model, Predictor};
 use daelstm_core::train::checkpoint::RunState;
 
@@ -96,4 +97,30 @@ fn steps_allocate_nothing_once_primed() {
             );
         });
     }
+    // The shipped steering model, each character steered by a script before every step: the
+    // facing track and the foot plant in its facing allocate nothing either.
+    let steer = Model::load(common::root().join("models/bandai-steer-dae-lstm")).unwrap();
+    let take = load_bvh(common::fixture("bandai2/dataset-2_walk_normal_008.bvh")).unwrap();
+    let seeds = vec![take.frames.slice(ndarray::s![..50, ..]); 8];
+    pool.install(|| {
+        let mut predictor = Predictor::batched(&steer, &seeds).unwrap();
+        let scripts = (0..8)
+            .map(|i| Script::built_in(BUILT_IN[i % BUILT_IN.len()], 10.0).unwrap())
+            .collect();
+        let course = Course::new(&predictor, scripts).unwrap();
+        for t in 0..5 {
+            course.steer(&mut predictor, t as f64 / 30.0).unwrap();
+            predictor.advance();
+        }
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        for t in 5..105 {
+            course.steer(&mut predictor, t as f64 / 30.0).unwrap();
+            predictor.advance();
+        }
+        let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        assert_eq!(
+            allocations, 0,
+            "steered: {allocations} allocations in 100 steps"
+        );
+    });
 }

@@ -9,6 +9,7 @@ mod drive;
 mod export;
 mod predict;
 mod render;
+mod replay;
 mod score;
 mod train;
 

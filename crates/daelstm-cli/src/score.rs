@@ -87,6 +87,11 @@ pub struct ScoreArgs {
     /// 255 levels): scores what a lower precision costs.
     #[arg(long, default_value_t = Precision::F32)]
     precision: Precision,
+    /// Replays each held-out BVH take with a steerable model instead: seeded from the take's
+    /// start and steered by its own controls. Prints the heading and speed errors 1 s on, and
+    /// foot skating, energy and plausible frames beside the takes' own.
+    #[arg(long)]
+    control: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -476,6 +481,10 @@ fn file_set(
 
 pub fn run(args: ScoreArgs) -> Result<()> {
     let spec: DataSpec = args.data.parse()?;
+    if args.control {
+        let all = args.split == Split::All;
+        return crate::replay::run(&spec, &args.model, all, args.json.as_ref());
+    }
     let mut models = Vec::new();
     let mut infos = Vec::new();
     for path in &args.model {

@@ -1,60 +1,45 @@
-//! How a game engine drives a skeleton with a trained predictor: a fixed 60 Hz loop that advances
-//! the model whenever the game clock passes its next frame (25 fps for a Human3.6M model), blends
-//! the last two predicted poses for the frames in between, and prints what each frame cost.
+//! How a game engine drives characters with a trained predictor: a fixed 60 Hz loop that
+//! advances the model whenever the game clock passes its next frame (30 fps for the shipped
+//! steering model), blends the last two predicted poses for the frames in between, and prints
+//! what each frame cost.
 //!
 //! ```text
-//! cargo run --release -p daelstm-core --example game_loop -- runs/NAME [SEED.bvh] [SECONDS]
+//! cargo run --release -p daelstm-core --example game_loop -- [--model DIR] [--seed FILE]
+//!     [--seconds S] [--characters N]
 //! ```
 //!
-//! Without a run folder it builds an untrained DAE-LSTM of the `cpu` preset on the CMU walk that
-//! ships with daelstm: the motion is then meaningless, but the timing is real.
+//! The defaults are the shipped steering model and its held-out Bandai-Namco walk. A steerable
+//! model's characters follow the built-in scripts of `daelstm drive` in turn: character 0 walks
+//! straight, 1 in circles, 2 a zigzag, 3 a speed ramp, 4 stops and goes, 5 straight again. All
+//! of them advance in one batched step. A model without controls moves as it predicts itself.
 
 use std::time::{Duration, Instant};
 
-use burn::prelude::Device;
-use daelstm_core::features::{Normalizer, Scaling};
 use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::io::expmap_text::load_h36m;
-use daelstm_core::model::dae::DaeConfig;
-use daelstm_core::model::dae_lstm::DaeLstmConfig;
-use daelstm_core::model::lstm::Lstm3Config;
-use daelstm_core::predict::SequenceModel;
+use daelstm_core::predict::drive::{BUILT_IN, Course, Script};
 use daelstm_core::predict::predictor::{Model, Pose, Predictor};
-use daelstm_core::train::checkpoint::RunState;
-use daelstm_core::{Motion, Result};
+use daelstm_core::{Error, Result};
 use glam::{Quat, Vec3};
 
 const RENDER_HZ: f64 = 60.0;
-const WALK: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../tests/fixtures/cmu/131_01.bvh"
-);
+const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let (model, walk) = match args.first() {
-        Some(run) => (Model::load(run)?, None),
-        None => {
-            let walk = load_bvh(WALK)?;
-            (untrained(&walk), Some(walk))
-        }
-    };
-    let seconds: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5.0);
-    let seed = match (args.get(1), walk) {
-        (Some(path), _) if path.ends_with(".txt") => load_h36m(path)?,
-        (Some(path), _) => load_bvh(path)?,
-        (None, Some(walk)) => walk,
-        (None, None) => {
-            eprintln!("give a seed file (BVH or Human3.6M .txt) of the model's skeleton");
-            std::process::exit(2);
-        }
+    let args = Args::parse()?;
+    let model = Model::load(&args.model)?;
+    let seed = if args.seed.ends_with(".txt") {
+        load_h36m(&args.seed)?
+    } else {
+        load_bvh(&args.seed)?
     }
     .resample(model.fps())?;
     let n = seed.num_frames();
     let seed = seed.frames.slice(ndarray::s![n.saturating_sub(50).., ..]);
     let joints = model.skeleton().len();
+    let (seconds, characters) = (args.seconds, args.characters);
     println!(
-        "{} model at {} fps driving {joints} joints at {RENDER_HZ} Hz for {seconds} s",
+        "{} model at {} fps: {characters} characters of {joints} joints at {RENDER_HZ} Hz for {seconds} s",
         model.run().model,
         model.fps()
     );
@@ -63,36 +48,63 @@ fn main() -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
         .build()
         .expect("a thread pool");
-    pool.install(|| {
-        let mut predictor = Predictor::new(&model, seed).expect("the seed fits the model");
-        // Three poses, allocated once: the last two predicted and the one shown.
-        let mut previous = Character::new(joints);
-        let mut current = Character::new(joints);
-        let mut shown = Character::new(joints);
-        previous.set(predictor.step());
-        current.set(predictor.step());
-        let mut model_time = 1.0 / model.fps();
+    pool.install(|| -> Result<()> {
+        let mut predictor = Predictor::batched(&model, &vec![seed; characters])?;
+        let course = match predictor.facing(0) {
+            Some(_) => {
+                let scripts = (0..characters)
+                    .map(|i| Script::built_in(BUILT_IN[i % BUILT_IN.len()], seconds + 1.0))
+                    .collect::<Option<Vec<_>>>()
+                    .expect("built-in scripts");
+                Some(Course::new(&predictor, scripts)?)
+            }
+            None => None,
+        };
+        let mut model_time = 0.0;
+        // Steers every character to its script's command, advances them all in one batched
+        // step and copies the poses out.
+        let advance = |predictor: &mut Predictor, crowd: &mut [Character], time: &mut f64| {
+            if let Some(course) = &course {
+                course.steer(predictor, *time)?;
+            }
+            predictor.advance();
+            for (i, c) in crowd.iter_mut().enumerate() {
+                c.set(predictor.pose(i));
+            }
+            *time += 1.0 / model.fps();
+            Result::Ok(())
+        };
+        // Each character's last two predicted poses and the one shown, allocated once.
+        let mut previous = vec![Character::new(&model); characters];
+        let mut current = previous.clone();
+        let mut shown = previous.clone();
+        advance(&mut predictor, &mut previous, &mut model_time)?;
+        advance(&mut predictor, &mut current, &mut model_time)?;
         let mut costs = Vec::with_capacity((seconds * RENDER_HZ) as usize);
         let start = Instant::now();
         for frame in 0..(seconds * RENDER_HZ) as usize {
-            let game_time = frame as f64 / RENDER_HZ;
+            // The game clock runs one model frame behind the model, so there is always a pose
+            // on either side of the one shown.
+            let game_time = frame as f64 / RENDER_HZ + 1.0 / model.fps();
             let began = Instant::now();
-            // Catch the model up with the game clock, one model frame at a time.
             while model_time <= game_time {
                 std::mem::swap(&mut previous, &mut current);
-                current.set(predictor.step());
-                model_time += 1.0 / model.fps();
+                advance(&mut predictor, &mut current, &mut model_time)?;
             }
             let blend = (1.0 - (model_time - game_time) * model.fps()) as f32;
-            shown.blend(&previous, &current, blend.clamp(0.0, 1.0));
+            for ((shown, a), b) in shown.iter_mut().zip(&previous).zip(&current) {
+                shown.blend(a, b, blend.clamp(0.0, 1.0));
+            }
             let cost = began.elapsed();
             costs.push(cost);
             if frame % RENDER_HZ as usize == 0 {
+                let r = shown[0].root;
                 println!(
-                    "t = {game_time:4.1} s: root at ({:6.1}, {:6.1}, {:6.1}), frame cost {:6.0} us",
-                    shown.root.x,
-                    shown.root.y,
-                    shown.root.z,
+                    "t = {:4.1} s: character 0's hips at ({:6.1}, {:6.1}, {:6.1}), frame cost {:6.0} us",
+                    frame as f64 / RENDER_HZ,
+                    r.x,
+                    r.y,
+                    r.z,
                     cost.as_secs_f64() * 1e6
                 );
             }
@@ -112,28 +124,80 @@ fn main() -> Result<()> {
             at(0.99),
             at(1.0)
         );
-    });
-    Ok(())
+        Ok(())
+    })
 }
 
-/// What the renderer needs of a pose: each joint's local rotation and the root's position.
+/// The command line: flags with the shipped steering model as the default.
+struct Args {
+    model: String,
+    seed: String,
+    seconds: f64,
+    characters: usize,
+}
+
+impl Args {
+    fn parse() -> Result<Args> {
+        let mut args = Args {
+            model: format!("{ROOT}/models/bandai-steer-dae-lstm"),
+            seed: format!("{ROOT}/tests/fixtures/bandai2/dataset-2_walk_normal_008.bvh"),
+            seconds: 10.0,
+            characters: 1,
+        };
+        let mut it = std::env::args().skip(1);
+        while let Some(flag) = it.next() {
+            let value = it
+                .next()
+                .ok_or_else(|| Error::invalid(&flag, "needs a value"))?;
+            let number = |what: &str| {
+                value
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| *v > 0.0)
+                    .ok_or_else(|| {
+                        Error::invalid(&flag, format!("`{value}` is not a positive {what}"))
+                    })
+            };
+            match flag.as_str() {
+                "--model" => args.model = value.clone(),
+                "--seed" => args.seed = value.clone(),
+                "--seconds" => args.seconds = number("number of seconds")?,
+                "--characters" => args.characters = number("count")? as usize,
+                _ => {
+                    return Err(Error::invalid(
+                        &flag,
+                        "unknown: use --model, --seed, --seconds or --characters",
+                    ));
+                }
+            }
+        }
+        Ok(args)
+    }
+}
+
+/// What the renderer needs of a pose: each joint's local rotation and the body root's place.
+#[derive(Clone)]
 struct Character {
     rotations: Vec<Quat>,
     root: Vec3,
+    /// The joint that carries the body through the room (see `Skeleton::body_root`).
+    body: usize,
 }
 
 impl Character {
-    fn new(joints: usize) -> Self {
+    fn new(model: &Model) -> Self {
         Character {
-            rotations: vec![Quat::IDENTITY; joints],
+            rotations: vec![Quat::IDENTITY; model.skeleton().len()],
             root: Vec3::ZERO,
+            body: model.skeleton().body_root(),
         }
     }
 
-    /// Copies a predicted pose in (the predictor's own buffers change at its next step).
+    /// Copies a predicted pose in (the predictor's own buffers change at its next step). The
+    /// joints above the body root of a steerable model stay at the origin.
     fn set(&mut self, pose: Pose<'_>) {
         self.rotations.copy_from_slice(pose.rotations);
-        self.root = pose.root;
+        self.root = pose.translations[self.body];
     }
 
     /// The pose between `a` (`t` = 0) and `b` (1): rotations slerped, the root lerped.
@@ -148,24 +212,4 @@ impl Character {
         }
         self.root = a.root.lerp(b.root, t);
     }
-}
-
-/// A DAE-LSTM of the `cpu` preset with fresh weights, for the frames of `walk`.
-fn untrained(walk: &Motion) -> Model {
-    let normalizer = Normalizer::fit(Scaling::MinMax, &[walk.frames.view()]).expect("frames");
-    let dim = normalizer.feature_dim();
-    let config = DaeLstmConfig::new(
-        Lstm3Config::new(dim).with_hidden(512),
-        DaeConfig::new(dim).with_hidden(1024),
-    );
-    println!("no run folder given: an untrained cpu-preset DAE-LSTM on the CMU walk");
-    let run = RunState::in_code(
-        "dae-lstm",
-        serde_json::to_value(&config).expect("configs serialise"),
-        (*walk.skeleton).clone(),
-        walk.fps,
-        normalizer,
-        WALK,
-    );
-    Model::new(run, &SequenceModel::DaeLstm(config.init(&Device::flex())))
 }

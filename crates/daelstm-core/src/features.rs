@@ -372,12 +372,18 @@ impl RootTrack {
         self.facing.as_ref()
     }
 
-    /// Moves the track's position in frame column `column` by `by` (a correction of the frame
-    /// last decoded, such as the foot plant's; a steered track has no such column).
-    pub fn shift(&mut self, column: usize, by: f64) {
-        if let Some(k) = self.columns.iter().position(|&c| c == column) {
-            self.at[k] += by;
+    /// Takes `shift` back from the x and z `columns` of the frame last decoded (a correction
+    /// such as the foot plant's). Returns the shift in the step features the model predicted.
+    pub fn slide(&mut self, columns: [usize; 2], shift: [f64; 2]) -> [f64; 2] {
+        if let Some(f) = &mut self.facing {
+            return f.slide(shift);
         }
+        for (c, by) in columns.into_iter().zip(shift) {
+            if let Some(k) = self.columns.iter().position(|&k| k == c) {
+                self.at[k] -= by;
+            }
+        }
+        shift
     }
 
     /// Rewrites the predicted `frame` as a recorded one, and moves the track on to it.

@@ -241,7 +241,12 @@ impl Steering {
             }
             None => (0.0, DVec3::ZERO),
         };
-        FacingTrack { root, facing, at }
+        FacingTrack {
+            root,
+            facing,
+            stepped: facing,
+            at,
+        }
     }
 }
 
@@ -251,6 +256,8 @@ impl Steering {
 pub struct FacingTrack {
     root: Root,
     facing: f64,
+    /// The facing that the last step was taken in: the one before the frame last decoded.
+    stepped: f64,
     at: DVec3,
 }
 
@@ -265,6 +272,15 @@ impl FacingTrack {
         self.at
     }
 
+    /// Takes `shift` (x and z in the room, such as the foot plant's) back from the frame last
+    /// decoded. Returns the shift in that frame's step, as the model reads the step.
+    pub fn slide(&mut self, shift: [f64; 2]) -> [f64; 2] {
+        let room = DVec3::new(shift[0], 0.0, shift[1]);
+        self.at -= room;
+        let step = DQuat::from_rotation_y(-self.stepped) * room;
+        [step.x, step.z]
+    }
+
     /// Rewrites the predicted `frame` (the skeleton's channels first) as a recorded one, and
     /// moves the track on to it.
     pub fn decode(&mut self, frame: &mut [f64]) {
@@ -272,6 +288,7 @@ impl FacingTrack {
         let local = self.root.rotation(ArrayView1::from(&*frame));
         let step = DVec3::new(frame[self.root.x], 0.0, frame[self.root.z]);
         self.at += turn * step;
+        self.stepped = self.facing;
         self.facing += yaw(local);
         frame[self.root.x] = self.at.x - self.root.origin.x;
         frame[self.root.z] = self.at.z - self.root.origin.z;

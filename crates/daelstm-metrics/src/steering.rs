@@ -1,9 +1,12 @@
 //! How well a steered character follows its commands: the steering issue's measures, one
 //! second after each command.
 
-use daelstm_core::predict::drive::Drive;
+use daelstm_core::predict::drive::{Command, Drive, Script, drive};
+use daelstm_core::predict::predictor::{Model, Predictor};
+use daelstm_core::steering::{Steering, wrap};
 use daelstm_core::{Result, Skeleton};
-use ndarray::ArrayView2;
+use glam::DVec3;
+use ndarray::{ArrayView2, s};
 use serde::Serialize;
 
 use crate::locomotion::SPAN_S;
@@ -13,6 +16,8 @@ use crate::plausibility::{Checks, MotionRange};
 pub const AFTER_S: f64 = 1.0;
 /// Half the span the speed is averaged over around that time: about one step each side.
 pub const SPEED_SPAN_S: f64 = 0.5;
+/// Frames of a held-out take that seed its replay: Bandai-Namco's takes last 2 to 3 s.
+pub const REPLAY_SEED: usize = 20;
 
 /// One command, and what the character did a second later.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -60,7 +65,7 @@ pub fn followed(drive: &Drive, fps: f64, units_per_metre: f64) -> Vec<Followed> 
             }
             let metres = (drive.at[to] - drive.at[from]).length() / units_per_metre;
             let facing = drive.facing[read];
-            let error = daelstm_core::steering::wrap(facing - c.heading_deg.to_radians());
+            let error = wrap(facing - c.heading_deg.to_radians());
             Some(Followed {
                 at: c.at,
                 heading_deg: c.heading_deg,
@@ -106,6 +111,83 @@ pub fn measure(
     })
 }
 
+/// A held-out take replayed: the model seeded from the take's start and steered by the take's
+/// own controls, beside what the take itself did.
+#[derive(Clone, Debug, Serialize)]
+pub struct Replayed {
+    /// The facing's distance from the take's, [`AFTER_S`] after the seed, in degrees.
+    pub heading_error_deg: f64,
+    /// The mean speed over the floor then (over [`SPEED_SPAN_S`] each side), in m/s.
+    pub walked_speed: f64,
+    /// The take's own speed over the same frames, in m/s.
+    pub take_speed: f64,
+    /// The checks of the frames predicted.
+    pub predicted: Checks,
+    /// The checks of the take's own frames after the seed.
+    pub take: Checks,
+}
+
+/// Replays `take` (full frames of `predictor`'s model, at its rate): the first `seed` frames
+/// prime the predictor, which is then steered for the rest by the take's own controls, read
+/// [`Steering::horizon`] frames ahead as training reads them. `None` when the take is too short
+/// to read a result [`AFTER_S`] after its seed.
+pub fn replay(
+    model: &Model,
+    steering: &Steering,
+    range: &MotionRange,
+    take: ArrayView2<f64>,
+    seed: usize,
+) -> Result<Option<Replayed>> {
+    let (fps, skeleton) = (steering.fps, model.skeleton());
+    let n = take.nrows();
+    let (after, span) = (
+        (AFTER_S * fps).round() as usize,
+        (SPEED_SPAN_S * fps).round() as usize,
+    );
+    if seed == 0 || n < seed + after + span + 1 {
+        return Ok(None);
+    }
+    // The take's own facing and place after each frame, as a track that ends there reads them.
+    let (facing, at): (Vec<f64>, Vec<DVec3>) = (0..n)
+        .map(|t| {
+            let track = steering.track(skeleton, take.slice(s![..=t, ..]));
+            (track.facing(), track.position())
+        })
+        .unzip();
+    let start = facing[seed - 1];
+    let speed = |from: usize, to: usize| {
+        (at[to] - at[from]).length() / steering.units_per_metre * fps / (to - from) as f64
+    };
+    let commands = (seed..n)
+        .map(|t| {
+            let ahead = (t + steering.horizon).min(n - 1);
+            Command {
+                at: (t - seed) as f64 / fps,
+                heading_deg: wrap(facing[ahead] - start).to_degrees(),
+                speed: if ahead > t { speed(t, ahead) } else { 0.0 },
+            }
+        })
+        .collect();
+    let mut predictor = Predictor::new(model, take.slice(s![..seed, ..]))?;
+    let driven = drive(&mut predictor, &Script { commands }, n - seed)?;
+    // Frame `k` of the drive is frame `seed + k` of the take.
+    let k = after;
+    let walked = (driven.at[k + span] - driven.at[k - span]).length() / steering.units_per_metre
+        * fps
+        / (2 * span) as f64;
+    let truth = take.slice(s![seed.., ..]);
+    let floor = range.floor(skeleton, take.slice(s![..seed, ..]));
+    Ok(Some(Replayed {
+        heading_error_deg: wrap(driven.facing[k] - (facing[seed + k] - start))
+            .abs()
+            .to_degrees(),
+        walked_speed: walked,
+        take_speed: speed(seed + k - span, seed + k + span),
+        predicted: range.check(skeleton, driven.frames.view(), fps, floor)?,
+        take: range.check(skeleton, truth, fps, range.floor(skeleton, truth))?,
+    }))
+}
+
 /// The `q` quantile (0 to 1) of `values`, nearest rank; `None` when there are none.
 pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
     let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
@@ -120,8 +202,6 @@ pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use daelstm_core::predict::drive::Command;
-    use glam::DVec3;
 
     /// A character that walks 1 m/s ahead and turns to 90 degrees within half a second of the
     /// command at 2 s: read a second later, it has no heading error and walks 1 m/s.

@@ -134,36 +134,77 @@ pub struct Drive {
     pub commands: Vec<Command>,
 }
 
+/// Scripts for every character of a batched predictor, each read relative to where its
+/// character's seed ends facing: what a game loop steers a crowd with.
+#[derive(Clone, Debug)]
+pub struct Course {
+    scripts: Vec<Script>,
+    start: Vec<f64>,
+}
+
+impl Course {
+    /// One script per character of `predictor`, which must be steerable and not yet advanced.
+    pub fn new(predictor: &Predictor, scripts: Vec<Script>) -> Result<Course> {
+        if scripts.len() != predictor.batch() {
+            return Err(Error::invalid(
+                "course",
+                format!(
+                    "{} scripts for {} characters",
+                    scripts.len(),
+                    predictor.batch()
+                ),
+            ));
+        }
+        let start = (0..predictor.batch())
+            .map(|i| predictor.facing(i).map(|(f, _)| f))
+            .collect::<Option<Vec<f64>>>()
+            .ok_or_else(|| {
+                Error::invalid(
+                    "drive",
+                    "the model was trained without controls (train --control heading,speed)",
+                )
+            })?;
+        Ok(Course { scripts, start })
+    }
+
+    /// Asks every character for its command at `seconds` after the seed, turning it by what it
+    /// still lacks of the command's heading. Call it before each [`Predictor::advance`].
+    pub fn steer(&self, predictor: &mut Predictor, seconds: f64) -> Result<()> {
+        for (i, (script, start)) in self.scripts.iter().zip(&self.start).enumerate() {
+            let command = script.at(seconds);
+            let (now, _) = predictor.facing(i).expect("checked by Course::new");
+            let wanted = start + command.heading_deg.to_radians();
+            let control = Control {
+                heading: wrap(wanted - now),
+                speed: command.speed,
+            };
+            predictor.steer(i, control)?;
+        }
+        Ok(())
+    }
+
+    /// Where character `i` faces, in radians from its seed's last facing.
+    pub fn facing(&self, predictor: &Predictor, i: usize) -> f64 {
+        predictor.facing(i).expect("checked by Course::new").0 - self.start[i]
+    }
+}
+
 /// Drives the first character of `predictor` by `script` for `frames` frames, at its model's rate.
 pub fn drive(predictor: &mut Predictor, script: &Script, frames: usize) -> Result<Drive> {
     let fps = predictor.model().fps();
     let channels = predictor.model().skeleton().num_channels();
-    let Some((start, _)) = predictor.facing(0) else {
-        return Err(Error::invalid(
-            "drive",
-            "the model was trained without controls (train --control heading,speed)",
-        ));
-    };
+    let course = Course::new(predictor, vec![script.clone()])?;
     let mut out = Array2::zeros((frames, channels));
     let (mut facing, mut at, mut commands) = (Vec::new(), Vec::new(), Vec::new());
     for t in 0..frames {
-        let command = script.at(t as f64 / fps);
-        let (now, _) = predictor.facing(0).expect("checked above");
-        let wanted = start + command.heading_deg.to_radians();
-        predictor.steer(
-            0,
-            Control {
-                heading: wrap(wanted - now),
-                speed: command.speed,
-            },
-        )?;
+        let seconds = t as f64 / fps;
+        course.steer(predictor, seconds)?;
         let pose = predictor.step();
         out.row_mut(t)
             .assign(&ndarray::ArrayView1::from(pose.frame));
-        let (f, p) = predictor.facing(0).expect("checked above");
-        facing.push(f - start);
-        at.push(p);
-        commands.push(command);
+        facing.push(course.facing(predictor, 0));
+        at.push(predictor.facing(0).expect("checked by Course::new").1);
+        commands.push(script.at(seconds));
     }
     Ok(Drive {
         frames: out,

@@ -1353,6 +1353,26 @@ impl EngineState {
         self.batch
     }
 
+    /// Bytes of every buffer: the recurrent state and a step's scratch space.
+    pub fn bytes(&self) -> usize {
+        let floats: usize = (self.pre.iter().chain(&self.xh).chain(&self.cell))
+            .chain(&self.post)
+            .map(Vec::len)
+            .sum::<usize>()
+            + self.scratch.len()
+            + self.wide.len()
+            + self.h_new.len();
+        floats * size_of::<f32>()
+    }
+
+    /// Bytes of the recurrent state alone: each LSTM layer's hidden and cell state.
+    pub fn recurrent_bytes(&self) -> usize {
+        self.cell
+            .iter()
+            .map(|c| 2 * c.len() * size_of::<f32>())
+            .sum()
+    }
+
     /// Zeroes the recurrent state (and every buffer): the next step starts fresh sequences.
     pub fn reset(&mut self) {
         let buffers = self

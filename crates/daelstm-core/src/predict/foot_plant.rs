@@ -5,7 +5,8 @@
 //! floor, which a viewer notices at once. Engines take root motion from the feet for this reason;
 //! the predictor does the same before a pose is fed back, so the model walks on from the
 //! corrected root; it needs no retraining. It costs one forward-kinematics pass per step and
-//! sequence. Heights are along y, as in BVH files, the only data whose root travels by steps.
+//! sequence. Heights are along y, as in BVH files, the only data whose root travels by steps,
+//! plain or in a steered character's facing.
 
 use glam::{DQuat, DVec3};
 use ndarray::{ArrayView1, ArrayView2};
@@ -36,21 +37,33 @@ pub struct FootPlant {
 
 impl FootPlant {
     /// A foot plant for rollouts after `seed` (full frames), or `None` when the model's root does
-    /// not travel by steps, the skeleton has no feet, or nothing travels during the seed.
+    /// not travel by steps, the skeleton has no feet, or nothing travels during an unsteered seed.
     pub fn new(skeleton: &Skeleton, root: RootMotion, seed: ArrayView2<f64>) -> Option<Self> {
         let feet = skeleton.feet();
-        if root != RootMotion::Steps || seed.nrows() == 0 || feet.is_empty() {
+        if seed.nrows() == 0 || feet.is_empty() {
             return None;
         }
-        // The travelling joint: the first whose horizontal position moves during the seed.
-        let (traveller, columns) =
-            (0..skeleton.len()).find_map(|j| match skeleton.position_columns(j) {
-                [Some(x), _, Some(z)] => {
-                    let moves = |c: usize| seed.column(c).iter().any(|v| *v != seed[[0, c]]);
-                    (moves(x) || moves(z)).then_some((j, [x, z]))
+        let (traveller, columns) = match root {
+            // A steered character travels by its body root, the joints above held at zero.
+            RootMotion::Facing(_) => {
+                let body = skeleton.body_root();
+                match skeleton.position_columns(body) {
+                    [Some(x), _, Some(z)] => (body, [x, z]),
+                    _ => return None,
                 }
-                _ => None,
-            })?;
+            }
+            // Otherwise the first joint whose horizontal position moves during the seed.
+            RootMotion::Steps => {
+                (0..skeleton.len()).find_map(|j| match skeleton.position_columns(j) {
+                    [Some(x), _, Some(z)] => {
+                        let moves = |c: usize| seed.column(c).iter().any(|v| *v != seed[[0, c]]);
+                        (moves(x) || moves(z)).then_some((j, [x, z]))
+                    }
+                    _ => None,
+                })?
+            }
+            _ => return None,
+        };
         let (mut lowest, mut tall) = (Vec::new(), 0.0f64);
         for frame in seed.outer_iter() {
             let p = pose(skeleton, frame);
@@ -89,13 +102,17 @@ impl FootPlant {
         // The foot that stood keeps standing until it lifts. Then the lowest foot on the floor
         // that moves slower than the body takes over: a foot still landing moves faster.
         let on_floor = |f: usize| self.world[f].0.y < self.contact;
-        let kept = self.planted.map(|(f, _)| f).filter(|&f| on_floor(f));
+        let slower = |f: usize| step(&self.world, &self.before, f) < body;
+        let kept = self
+            .planted
+            .map(|(f, _)| f)
+            .filter(|&f| on_floor(f) && slower(f));
         let standing = kept
             .or_else(|| {
                 self.feet
                     .iter()
                     .copied()
-                    .filter(|&f| on_floor(f) && step(&self.world, &self.before, f) < body)
+                    .filter(|&f| on_floor(f) && slower(f))
                     .min_by(|&a, &b| self.world[a].0.y.total_cmp(&self.world[b].0.y))
             })
             .map(|f| (f, self.world[f].0));

@@ -225,6 +225,23 @@ impl<'m> Predictor<'m> {
         self.state.batch()
     }
 
+    /// Bytes this predictor holds for its whole batch: the engine's state and scratch space,
+    /// the poses, frames and joint transforms read out. Divide by [`Self::batch`] for one
+    /// character.
+    pub fn state_bytes(&self) -> usize {
+        self.state.bytes()
+            + (self.next.len() + self.fed.len()) * size_of::<f32>()
+            + self.frames.len() * size_of::<f64>()
+            + self.rotations.len() * size_of::<Quat>()
+            + (self.translations.len() + self.roots.len()) * size_of::<Vec3>()
+            + self.tracks.len() * size_of::<RootTrack>()
+    }
+
+    /// Bytes of the recurrent state alone, for the whole batch: what a character remembers.
+    pub fn recurrent_bytes(&self) -> usize {
+        self.state.recurrent_bytes()
+    }
+
     /// Advances every sequence by one frame; read the poses with [`Self::pose`]. The first call
     /// gives the frame right after the seed. Allocates nothing.
     pub fn advance(&mut self) {
@@ -250,8 +267,8 @@ impl<'m> Predictor<'m> {
             if let (Some(plant), Some(steps)) = (&mut self.plants[b], steps) {
                 // The corrected step is what the model sees next, as if it had predicted it.
                 let shift = plant.apply(&run.skeleton, frame);
-                for ((c, step), by) in plant.columns().into_iter().zip(steps).zip(shift) {
-                    self.tracks[b].shift(c, -by);
+                let by = self.tracks[b].slide(plant.columns(), shift);
+                for ((c, step), by) in plant.columns().into_iter().zip(steps).zip(by) {
                     run.normalizer.set_feature(c, step - by, next);
                 }
             }
