@@ -72,6 +72,16 @@ fn crowd(c: &mut Criterion) {
             })
         });
     }
+    // The model alone, without the predictor's work per character: what the step costs the
+    // engine's products.
+    let engine = model.engine();
+    let mut state = engine.state(200);
+    let input = vec![0.5; 200 * engine.features()];
+    let mut output = input.clone();
+    group.throughput(Throughput::Elements(200));
+    group.bench_function(BenchmarkId::new("engine step", 200), |b| {
+        b.iter(|| engine.step(&mut state, black_box(&input), &mut output))
+    });
     group
         .sample_size(10)
         .sampling_mode(SamplingMode::Flat)

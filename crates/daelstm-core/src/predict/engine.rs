@@ -32,10 +32,11 @@
 //!   intrinsics.) `DAELSTM_ENGINE_KERNEL=portable` forces it, for comparisons.
 //!
 //! From four sequences on (`PANEL_BATCH`), a step is bound by arithmetic rather than by streaming the
-//! weights, and on CPUs with AVX-512 every layer multiplies through `crate::panels` instead: the
-//! same matrices packed into column panels (once, with the first [`EngineState`] of such a batch;
-//! f32 values, the bf16 ones widened: a second copy of the weights), a register tile of 8
-//! sequences by 48 rows that does 24 multiply-adds per 11 loads where the row tile does 8 per 6.
+//! weights, and on CPUs with AVX-512, or AVX2 and FMA, every layer multiplies through
+//! `crate::panels` instead: the same matrices packed into column panels (once, with the first
+//! [`EngineState`] of such a batch; f32 values, the bf16 ones widened: a second copy of the
+//! weights), a register tile of 8 sequences by 48 rows (AVX-512) that does 24 multiply-adds per
+//! 11 loads where the row tile does 8 per 6, or of 6 sequences by 16 rows (AVX2), 12 per 8.
 //!
 //! **Precision** ([`Precision`], chosen with [`Engine::from_model_with`]): the weight matrices are
 //! stored as `f32` (the default), as bfloat16 (the upper 16 bits of the f32 rounded to nearest
@@ -1504,7 +1505,8 @@ mod tests {
             assert_eq!(engine.features(), FEATURES);
             // The CPU's best kernel and, where that is another, the portable one.
             for engine in &kernels(&engine) {
-                for batch in [1, 3, 9] {
+                // 40: a small crowd, many tile pairs per row block.
+                for batch in [1, 3, 9, 40] {
                     let time = 10;
                     let poses = Tensor::<3>::random(
                         [batch, time, FEATURES],

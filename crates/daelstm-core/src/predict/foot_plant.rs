@@ -102,17 +102,13 @@ impl FootPlant {
         // The foot that stood keeps standing until it lifts. Then the lowest foot on the floor
         // that moves slower than the body takes over: a foot still landing moves faster.
         let on_floor = |f: usize| self.world[f].0.y < self.contact;
-        let slower = |f: usize| step(&self.world, &self.before, f) < body;
-        let kept = self
-            .planted
-            .map(|(f, _)| f)
-            .filter(|&f| on_floor(f) && slower(f));
+        let kept = self.planted.map(|(f, _)| f).filter(|&f| on_floor(f));
         let standing = kept
             .or_else(|| {
                 self.feet
                     .iter()
                     .copied()
-                    .filter(|&f| on_floor(f) && slower(f))
+                    .filter(|&f| on_floor(f) && step(&self.world, &self.before, f) < body)
                     .min_by(|&a, &b| self.world[a].0.y.total_cmp(&self.world[b].0.y))
             })
             .map(|f| (f, self.world[f].0));
