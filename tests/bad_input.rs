@@ -556,7 +556,7 @@ fn bad_models_seeds_and_outputs_are_refused_by_name() {
     let out = file.join("x.txt");
     fails(
         &["data", "convert", seed, arg(&out)],
-        &[format!("{}:", out.display()), "Not a directory".into()],
+        &[format!("creating {}", file.display()), "File exists".into()],
         &[&out],
         &tmp,
     );

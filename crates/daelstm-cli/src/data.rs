@@ -7,10 +7,9 @@ use clap::{Subcommand, ValueEnum};
 use daelstm_core::convert::{RotationFormat, convert_rotations};
 use daelstm_core::dataset::{DataSpec, DatasetKind};
 use daelstm_core::features::{Normalizer, Scaling};
-use daelstm_core::io::bvh::{load_bvh, save_bvh};
-use daelstm_core::io::expmap_text::{
-    load_cmu_expmap, load_expmap_text, load_h36m, save_expmap_text,
-};
+use daelstm_core::io::bvh::load_bvh;
+use daelstm_core::io::expmap_text::load_expmap_text;
+use daelstm_core::io::{TextLayout, save};
 use daelstm_core::{Axis, Motion, RotationOrder};
 
 #[derive(Subcommand)]
@@ -67,20 +66,11 @@ pub fn run(cmd: DataCommand) -> Result<()> {
 
 /// Reads a motion file by its extension.
 pub fn load(path: &Path, format: TextFormat) -> Result<Motion> {
-    let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
-    Ok(match (ext.as_deref(), format) {
-        (Some("bvh"), _) => load_bvh(path)?,
-        (Some("txt"), TextFormat::H36m) => load_h36m(path)?,
-        (Some("txt"), TextFormat::Cmu) => load_cmu_expmap(path)?,
-        _ if path.is_dir() => bail!(
-            "{}: a folder: name its format, as in bvh:{0}, h36m:{0} or cmu:{0}",
-            path.display()
-        ),
-        _ => bail!(
-            "{}: unknown file type: expected .bvh or .txt",
-            path.display()
-        ),
-    })
+    let layout = match format {
+        TextFormat::H36m => TextLayout::H36m,
+        TextFormat::Cmu => TextLayout::Cmu,
+    };
+    Ok(daelstm_core::io::load(path, layout)?)
 }
 
 fn info(path: &str, format: TextFormat) -> Result<()> {
@@ -249,19 +239,7 @@ fn convert(
             "exp-map text holds no skeleton: read one written from a BVH file with --skeleton FILE.bvh"
         })?,
     };
-    let out_ext = output
-        .extension()
-        .map(|e| e.to_string_lossy().to_lowercase());
-    match out_ext.as_deref() {
-        Some("bvh") => {
-            let euler = convert_rotations(&m, RotationFormat::Euler(parse_order(order)?))?;
-            save_bvh(&euler, output)?;
-        }
-        Some("txt") => {
-            save_expmap_text(&convert_rotations(&m, RotationFormat::ExpMap)?, output)?;
-        }
-        _ => bail!("{}: write .bvh or .txt", output.display()),
-    }
+    save(&m, output, Some(parse_order(order)?))?;
     println!(
         "wrote {} ({} frames at {} fps)",
         output.display(),

@@ -1,20 +1,15 @@
 //! `daelstm predict`: roll a trained model out from a seed and write the predicted motion as BVH,
 //! exp-map text or CSV.
 
-use std::fmt::Write as _;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use daelstm_core::convert::{RotationFormat, convert_rotations};
+use daelstm_core::Motion;
 use daelstm_core::dataset::{DataSpec, DatasetKind, SEED_FRAMES};
-use daelstm_core::io::bvh::save_bvh;
-use daelstm_core::io::expmap_text::save_expmap_text;
-use daelstm_core::io::write_atomically;
+use daelstm_core::io::save;
 use daelstm_core::predict::predictor::{Model, Precision, Predictor};
-use daelstm_core::{Channel, Motion, RotationOrder, Skeleton};
 
 use crate::data::{TextFormat, load};
 
@@ -109,7 +104,7 @@ pub fn run(args: PredictArgs) -> Result<()> {
             predicted = seed.concat(&predicted)?;
         }
         let out = output_path(&args.out, path, models.len() > 1, None);
-        write_motion(&predicted, &out)?;
+        save(&predicted, &out, None)?;
         println!(
             "{} ({}): wrote {} ({} frames)",
             path.display(),
@@ -139,7 +134,7 @@ pub fn run(args: PredictArgs) -> Result<()> {
                 truth = seed.concat(&truth)?;
             }
             let out = output_path(&args.out, &args.model[0], false, Some("truth"));
-            write_motion(&truth, &out)?;
+            save(&truth, &out, None)?;
             println!(
                 "ground truth: wrote {} ({} frames)",
                 out.display(),
@@ -242,64 +237,4 @@ fn output_path(out: &Path, model: &Path, by_model: bool, tag: Option<&str>) -> P
         (false, None) => return out.to_path_buf(),
     };
     out.with_file_name(name)
-}
-
-/// Writes `motion` in the format `path`'s extension names.
-fn write_motion(motion: &Motion, path: &Path) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
-    match ext.as_deref() {
-        Some("bvh") => {
-            // BVH has Euler channels only: exp-map skeletons are re-expressed, BVH ones kept.
-            let has_expmap = motion
-                .skeleton
-                .joints()
-                .iter()
-                .any(|j| j.channels.iter().any(|c| matches!(c, Channel::ExpMap(_))));
-            if has_expmap {
-                let order = RotationOrder::ALL
-                    .into_iter()
-                    .find(|o| o.to_string() == "ZXY")
-                    .expect("ZXY is an order");
-                save_bvh(
-                    &convert_rotations(motion, RotationFormat::Euler(order))?,
-                    path,
-                )?;
-            } else {
-                save_bvh(motion, path)?;
-            }
-        }
-        Some("txt") => save_expmap_text(&convert_rotations(motion, RotationFormat::ExpMap)?, path)?,
-        Some("csv") => write_atomically(path, to_csv(motion).as_bytes())?,
-        _ => bail!("{}: write .bvh, .txt or .csv", path.display()),
-    }
-    Ok(())
-}
-
-/// One header row of `joint.channel` names, then one row per frame.
-fn to_csv(motion: &Motion) -> String {
-    let skeleton: &Arc<Skeleton> = &motion.skeleton;
-    let mut header = vec!["time".to_string()];
-    for joint in skeleton.joints() {
-        for c in &joint.channels {
-            let (axis, kind) = match c {
-                Channel::Position(a) => (a, "position"),
-                Channel::Rotation(a) => (a, "rotation"),
-                Channel::ExpMap(a) => (a, "expmap"),
-            };
-            header.push(format!("{}.{}{kind}", joint.name, axis.letter()));
-        }
-    }
-    let mut out = header.join(",");
-    out.push('\n');
-    for (t, frame) in motion.frames.outer_iter().enumerate() {
-        let _ = write!(out, "{:.6}", t as f64 / motion.fps);
-        for v in frame {
-            let _ = write!(out, ",{v:.6}");
-        }
-        out.push('\n');
-    }
-    out
 }

@@ -1,0 +1,513 @@
+//! A hand-written inference engine for rollouts. It holds the weights of a trained next-pose
+//! predictor as plain arrays (`f32`, bf16 or int8) and steps a whole batch of sequences one frame
+//! at a time, without burn and without allocating.
+//!
+//! burn's CPU backend allocates tensors on every step, and its skinny matrix-vector path runs on
+//! one thread (docs/architecture.md, the probe notes). A game engine wants a `step()` that
+//! allocates nothing. So this module copies the weights out once ([`Engine::from_model`]). An
+//! [`EngineState`], made for one batch size, keeps the recurrent state and every scratch buffer.
+//!
+//! The module's files, one job each:
+//! - `weights`: how a matrix is stored ([`Precision`]: f32, bf16 or int8).
+//! - `layers`: the dense and LSTM layers and their steps.
+//! - `kernel`: the choice of kernel, the portable tile and the loops around the tiles.
+//! - `x86`: the AVX2 + FMA tile and the AVX-512 int8 rows, in intrinsics.
+//! - this file: [`Engine`], [`EngineState`] and the copies between layers.
+//!
+//! **Layout.** It is chosen for one streaming pass over the weights per step.
+//! - **LSTM layer**: the input->4h and hidden->4h transforms are fused into one row-major matrix
+//!   `[4h, in + h]` and one bias (the two burn biases added). Rows are padded with zeros to a
+//!   multiple of 8. They are ordered unit by unit: the four gates of unit `j` are rows
+//!   `4j..4j + 4`, in burn's order (input, forget, output, cell). So a thread that owns a block of
+//!   units reads those rows once against the concatenated `[x; h]` of every sequence of the batch,
+//!   and updates its units' cells at once. The state keeps each layer's `[x; h]` and its cell,
+//!   `[h, batch]`. The input part of `[x; h]` is overwritten every step. The hidden part is the
+//!   layer's previous output.
+//! - **Dense layer** (ERD encoder and decoder, read-outs, D-AE): a row-major `[out, in]` matrix,
+//!   the transpose of burn's `[d_input, d_output]`. ReLU is fused where the model has one.
+//!
+//! **Threads.** Row blocks are spread over threads with rayon when a layer is large enough to pay
+//! for it. Each dot product is computed by one thread, in a fixed order. So results do not depend
+//! on the number of threads.
+//!
+//! **Kernels.** The kernel tile reads four weight rows against two sequences at a time, eight
+//! lanes wide, so each load feeds several multiply-adds. There are two compilations of it
+//! (`Kernel`):
+//! - **AVX2 + FMA**, chosen at run time on x86-64 CPUs that have them (no `target-cpu` flag
+//!   needed). It is written with `std::arch` intrinsics behind one `unsafe` call. The call's
+//!   safety is the feature detection.
+//! - **Portable** Rust for every other CPU. It keeps eight independent accumulators per dot
+//!   product, so that the compiler may vectorise without reordering a sum. Auto-vectorising that
+//!   code inside a `#[target_feature]` function gave 128-bit or scalar code depending on inlining.
+//!   Hence the intrinsics. `DAELSTM_ENGINE_KERNEL=portable` forces it, for comparisons.
+//!
+//! **Panels.** From four sequences on (`PANEL_BATCH`), a step is bound by arithmetic rather than
+//! by streaming the weights. There, on CPUs with AVX-512, or AVX2 and FMA, every layer multiplies
+//! through `crate::panels` instead. The panels are the same matrices packed into column panels,
+//! as f32 values (rounded weights widened back): a second copy of the weights. They are made once,
+//! with the first [`EngineState`] of such a batch. Their register tile is 8 sequences by 48 rows
+//! on AVX-512: 24 multiply-adds per 11 loads, where the row tile does 8 per 6. On AVX2 it is 6
+//! sequences by 16 rows: 12 per 8.
+//!
+//! **Precision** ([`Precision`], chosen with [`Engine::from_model_with`]). The weight matrices are
+//! stored in one of three ways:
+//! - `f32`, the default.
+//! - bfloat16: the upper 16 bits of the f32, rounded to nearest even. That keeps 8 significant
+//!   bits: a relative error of at most 2^-8 per weight.
+//! - int8, with one f32 scale per row. The error is at most half the row's largest weight / 127.
+//!
+//! Both kernels are generic over the stored element (`Weight`). They widen it to f32 as they load
+//! it and accumulate in f32. bf16 widens by a shift left by 16. int8 widens by sign extension and
+//! conversion, and the row's scale is applied to its dot product. Biases, state and activations
+//! stay f32. At batch 1 a step streams the weights once, so fewer bytes give more frames per
+//! second. The tests check that bf16 and int8 outputs stay close to f32's.
+//!
+//! Speeds, and how far each precision's outputs are from f32's, are measured in
+//! `docs/performance.md`.
+//!
+//! **Allocation.** [`Engine::step`] allocates nothing itself. Called from a thread of a rayon pool
+//! (e.g. inside `ThreadPool::install`), nothing under it allocates either (tested). That holds once
+//! each of the pool's threads has stolen work once: a thread's first steal allocates
+//! crossbeam-epoch's per-thread record, once per thread. Called from a thread outside every pool,
+//! while a layer is large enough to be split, rayon hands each layer to the global pool through its
+//! injector queue. That queue allocates a block every 63 hand-overs. Run the rollout loop inside a
+//! pool to avoid it.
+
+use burn::prelude::*;
+
+use std::sync::OnceLock;
+
+use super::SequenceModel;
+
+mod kernel;
+mod layers;
+#[cfg(test)]
+mod tests;
+mod weights;
+#[cfg(target_arch = "x86_64")]
+mod x86;
+
+pub use weights::Precision;
+
+use kernel::Kernel;
+use layers::{Dense, LstmLayer, packed};
+use weights::Weights;
+
+/// Lanes of the vector accumulators; rows are padded to a multiple of this.
+const LANES: usize = 8;
+
+/// Weight rows a kernel tile reads at once (the four gates of one LSTM unit).
+const TILE_ROWS: usize = 4;
+
+/// Batches from which layers multiply through [`Panels`](crate::panels::Panels) (bound by
+/// arithmetic, where the panel tile does 1.6 times the multiply-adds per load) rather than the row
+/// tile (bound by streaming the weights, as at batch 1).
+const PANEL_BATCH: usize = 4;
+
+/// `n` rounded up to a whole number of lanes.
+fn padded(n: usize) -> usize {
+    n.div_ceil(LANES) * LANES
+}
+
+/// A tensor's values, row-major in its logical shape.
+fn values<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
+    tensor
+        .into_data()
+        .try_into_vec::<f32>()
+        .expect("model weights are f32")
+}
+
+/// Copies `src` `[rows, batch]` into columns `offset..offset + rows` of `dst` `[batch, stride]`.
+fn scatter(src: &[f32], rows: usize, batch: usize, dst: &mut [f32], stride: usize, offset: usize) {
+    for (b, dst) in dst.chunks_exact_mut(stride).take(batch).enumerate() {
+        for (r, d) in dst[offset..offset + rows].iter_mut().enumerate() {
+            *d = src[r * batch + b];
+        }
+    }
+}
+
+/// Adds the first `rows` columns of `src` `[batch, stride]` to `dst` `[rows, batch]`: the
+/// transpose of [`scatter`], for the residual connections.
+fn add_rows(src: &[f32], rows: usize, stride: usize, dst: &mut [f32], batch: usize) {
+    for (b, src) in src.chunks_exact(stride).take(batch).enumerate() {
+        for (r, &x) in src[..rows].iter().enumerate() {
+            dst[r * batch + b] += x;
+        }
+    }
+}
+
+/// Copies `src` `[batch, width]` into columns `offset..offset + width` of `dst` `[batch, stride]`.
+fn copy_rows(src: &[f32], width: usize, dst: &mut [f32], stride: usize, offset: usize) {
+    for (s, d) in src.chunks_exact(width).zip(dst.chunks_exact_mut(stride)) {
+        d[offset..offset + width].copy_from_slice(s);
+    }
+}
+
+/// The weights of a trained next-pose predictor as plain f32 (or bf16) arrays laid out for
+/// stepping.
+///
+/// A model is dense layers before the recurrence (the ERD's encoder), the LSTM stack, and dense
+/// layers after it (the read-out; the ERD's decoder; the D-AE of a DAE-LSTM).
+#[derive(Clone, Debug)]
+pub struct Engine {
+    features: usize,
+    pre: Vec<Dense>,
+    lstm: Vec<LstmLayer>,
+    post: Vec<Dense>,
+    /// The `post` layer whose output is added to the input pose: the read-out of a residual
+    /// model (`Lstm3Config::residual`, `ErdConfig::residual`).
+    residual: Option<usize>,
+    /// The last layer's output is added to the input of this `post` layer: a residual D-AE's
+    /// correction of the prediction it filters (`DaeConfig::residual`).
+    filter_skip: Option<usize>,
+    kernel: Kernel,
+    precision: Precision,
+}
+
+impl Engine {
+    /// Copies the weights out of a burn model (any of the three variants of
+    /// [`SequenceModel`]: Lstm3, Erd, DaeLstm = Lstm3 followed by a Dae filter applied to each
+    /// prediction), as f32. Dropout layers are inactive at inference and have no counterpart here.
+    pub fn from_model(model: &SequenceModel) -> Engine {
+        Engine::from_model_with(model, Precision::F32)
+    }
+
+    /// [`Self::from_model`] with the weight matrices stored in `precision`.
+    pub fn from_model_with(model: &SequenceModel, precision: Precision) -> Engine {
+        let residual = match model {
+            SequenceModel::Lstm3(m) => m.residual().then_some(0),
+            SequenceModel::DaeLstm(m) => m.lstm.residual().then_some(0),
+            SequenceModel::Erd(m) => m.residual().then_some(m.decoder().len()),
+        };
+        // The D-AE's input is the read-out's output, `post[1]`.
+        let filter_skip = match model {
+            SequenceModel::DaeLstm(m) if m.dae.residual() => Some(1),
+            _ => None,
+        };
+        let (pre, lstm, post) = match model {
+            SequenceModel::Lstm3(m) => (
+                vec![],
+                m.layers(),
+                vec![Dense::from_linear(m.output(), false)],
+            ),
+            SequenceModel::Erd(m) => {
+                let [hidden, output] = m.encoder();
+                let pre = vec![
+                    Dense::from_linear(hidden, true),
+                    Dense::from_linear(output, false),
+                ];
+                let mut post: Vec<Dense> = m
+                    .decoder()
+                    .iter()
+                    .map(|l| Dense::from_linear(l, true))
+                    .collect();
+                post.push(Dense::from_linear(m.output(), false));
+                (pre, m.lstm(), post)
+            }
+            SequenceModel::DaeLstm(m) => {
+                let mut post = vec![Dense::from_linear(m.lstm.output(), false)];
+                post.extend(m.dae.hidden().iter().map(|l| Dense::from_linear(l, true)));
+                post.push(Dense::from_linear(m.dae.output(), false));
+                (vec![], m.lstm.layers(), post)
+            }
+        };
+        let lstm: Vec<LstmLayer> = lstm.iter().map(LstmLayer::from_lstm).collect();
+        assert!(!lstm.is_empty(), "a sequence model has LSTM layers");
+        let features = pre.first().map_or(lstm[0].inputs, |d| d.inputs);
+        // Each layer must read what the one below writes.
+        let mut width = features;
+        for d in &pre {
+            assert_eq!(d.inputs, width, "encoder widths");
+            width = d.outputs();
+        }
+        for l in &lstm {
+            assert_eq!(l.inputs, width, "LSTM input widths");
+            width = l.hidden;
+        }
+        for d in &post {
+            assert_eq!(d.inputs, width, "read-out widths");
+            width = d.outputs();
+        }
+        assert_eq!(
+            width, features,
+            "the model predicts a pose of its input's width"
+        );
+        Engine {
+            features,
+            pre,
+            lstm,
+            post,
+            residual,
+            filter_skip,
+            kernel: Kernel::detect(),
+            precision: Precision::F32,
+        }
+        .with_precision(precision)
+    }
+
+    /// The same engine with its weight matrices stored in `precision`. From f32 to bf16 each
+    /// weight is rounded to nearest even, to int8 each row is quantised (as
+    /// [`Self::from_model_with`] does); back to f32 the rounded weights are kept, widened.
+    pub fn with_precision(mut self, precision: Precision) -> Engine {
+        let dense = self
+            .pre
+            .iter_mut()
+            .chain(&mut self.post)
+            .map(|d| (&mut d.weights, d.stride));
+        for (weights, stride) in
+            dense.chain(self.lstm.iter_mut().map(|l| (&mut l.weights, l.stride)))
+        {
+            weights.convert(precision, stride);
+        }
+        for d in self.pre.iter_mut().chain(&mut self.post) {
+            d.panels = OnceLock::new();
+        }
+        for l in &mut self.lstm {
+            l.panels = OnceLock::new();
+        }
+        self.precision = precision;
+        self
+    }
+
+    /// The element type of the weight matrices.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// Features per pose (input and output width).
+    pub fn features(&self) -> usize {
+        self.features
+    }
+
+    /// Bytes of weights read per step (for bandwidth figures): every matrix, with its row
+    /// padding, in the engine's [`Precision`], and every bias (f32).
+    pub fn weight_bytes(&self) -> usize {
+        let layer = |weights: &Weights, bias: &[f32]| weights.bytes() + size_of_val(bias);
+        let dense = |d: &Dense| layer(&d.weights, &d.bias);
+        self.pre.iter().chain(&self.post).map(dense).sum::<usize>()
+            + self
+                .lstm
+                .iter()
+                .map(|l| layer(&l.weights, &l.bias))
+                .sum::<usize>()
+    }
+
+    /// Fresh zeroed recurrent state and scratch buffers for `batch` sequences.
+    pub fn state(&self, batch: usize) -> EngineState {
+        assert!(batch > 0, "a batch of at least one sequence");
+        let rows = self
+            .pre
+            .iter()
+            .chain(&self.post)
+            .map(Dense::outputs)
+            .chain(self.lstm.iter().map(|l| 4 * l.hidden))
+            .max()
+            .unwrap_or(0);
+        let hidden = self.lstm.iter().map(|l| l.hidden).max().unwrap_or(0);
+        if batch >= PANEL_BATCH && self.kernel != Kernel::Portable {
+            for d in self.pre.iter().chain(&self.post) {
+                d.panels
+                    .get_or_init(|| d.weights.panels(d.outputs(), d.stride));
+            }
+            for l in &self.lstm {
+                l.panels
+                    .get_or_init(|| l.weights.panels(4 * l.hidden, l.stride));
+            }
+        }
+        let panels = packed(&self.lstm[0].panels, self.kernel, batch).is_some();
+        EngineState {
+            batch,
+            pre: self
+                .pre
+                .iter()
+                .map(|d| vec![0.0; batch * d.stride])
+                .collect(),
+            xh: self
+                .lstm
+                .iter()
+                .map(|l| vec![0.0; batch * l.stride])
+                .collect(),
+            cell: self
+                .lstm
+                .iter()
+                .map(|l| vec![0.0; l.hidden * batch])
+                .collect(),
+            post: self
+                .post
+                .iter()
+                .map(|d| vec![0.0; batch * d.stride])
+                .collect(),
+            scratch: vec![0.0; rows * batch],
+            wide: if panels {
+                vec![0.0; rows * batch]
+            } else {
+                vec![]
+            },
+            h_new: vec![0.0; hidden * batch],
+        }
+    }
+
+    /// Advances every sequence of the batch by one frame: `input` is `[batch * features]`
+    /// (row-major, one pose per sequence), `output` receives the predicted next poses (filtered by
+    /// the D-AE for a DAE-LSTM). Allocates nothing (see the module docs for rayon's part).
+    pub fn step(&self, state: &mut EngineState, input: &[f32], output: &mut [f32]) {
+        let batch = state.batch;
+        assert_eq!(
+            output.len(),
+            batch * self.features,
+            "output is [batch * features]"
+        );
+        self.observe(state, input);
+        let EngineState {
+            post,
+            scratch,
+            wide,
+            ..
+        } = state;
+        let last = self.post.len() - 1;
+        for (k, dense) in self.post.iter().enumerate() {
+            dense.forward(self.kernel, &post[k], batch, scratch, wide);
+            let rows = dense.outputs();
+            if self.residual == Some(k) {
+                add_rows(input, rows, self.features, scratch, batch);
+            }
+            if k == last {
+                if let Some(i) = self.filter_skip {
+                    add_rows(&post[i], rows, self.post[i].stride, scratch, batch);
+                }
+                scatter(scratch, rows, batch, output, rows, 0);
+            } else {
+                scatter(
+                    scratch,
+                    rows,
+                    batch,
+                    &mut post[k + 1],
+                    self.post[k + 1].stride,
+                    0,
+                );
+            }
+        }
+    }
+
+    /// Advances every sequence by one frame like [`Self::step`], without computing the prediction
+    /// (no read-out, no D-AE): the cheap way to prime the state on seed frames whose predictions
+    /// are not needed. Allocates nothing.
+    pub fn observe(&self, state: &mut EngineState, input: &[f32]) {
+        let batch = state.batch;
+        assert_eq!(
+            input.len(),
+            batch * self.features,
+            "input is [batch * features]"
+        );
+        let EngineState {
+            pre,
+            xh,
+            cell,
+            post,
+            scratch,
+            wide,
+            h_new,
+            ..
+        } = state;
+        let kernel = self.kernel;
+        // The encoder (ERD), its last layer writing the first LSTM layer's input.
+        if self.pre.is_empty() {
+            copy_rows(input, self.features, &mut xh[0], self.lstm[0].stride, 0);
+        } else {
+            copy_rows(input, self.features, &mut pre[0], self.pre[0].stride, 0);
+            for (k, dense) in self.pre.iter().enumerate() {
+                dense.forward(kernel, &pre[k], batch, scratch, wide);
+                let rows = dense.outputs();
+                if k + 1 < self.pre.len() {
+                    scatter(
+                        scratch,
+                        rows,
+                        batch,
+                        &mut pre[k + 1],
+                        self.pre[k + 1].stride,
+                        0,
+                    );
+                } else {
+                    scatter(scratch, rows, batch, &mut xh[0], self.lstm[0].stride, 0);
+                }
+            }
+        }
+        // The stack: each layer's new hidden state is its own recurrent input next step and the
+        // next layer's input now (the read-out's for the top layer).
+        for (l, layer) in self.lstm.iter().enumerate() {
+            let (this, above) = xh.split_at_mut(l + 1);
+            let this = &mut this[l];
+            layer.step(kernel, this, batch, &mut cell[l], h_new, scratch);
+            let h = layer.hidden;
+            scatter(h_new, h, batch, this, layer.stride, layer.inputs);
+            match above.first_mut() {
+                Some(next) => scatter(h_new, h, batch, next, self.lstm[l + 1].stride, 0),
+                None => scatter(h_new, h, batch, &mut post[0], self.post[0].stride, 0),
+            }
+        }
+    }
+}
+
+/// Recurrent state (h, c per LSTM layer) plus preallocated scratch for one batch size.
+#[derive(Clone, Debug)]
+pub struct EngineState {
+    batch: usize,
+    /// Inputs of the encoder layers, `[batch, stride]` each.
+    pre: Vec<Vec<f32>>,
+    /// Per LSTM layer `[batch, stride]`: this step's input, then the layer's hidden state (its
+    /// output of the previous step), then zero padding.
+    xh: Vec<Vec<f32>>,
+    /// Per LSTM layer, the cell state `[hidden, batch]`.
+    cell: Vec<Vec<f32>>,
+    /// Inputs of the read-out layers, `[batch, stride]` each.
+    post: Vec<Vec<f32>>,
+    /// Layer outputs `[rows, batch]` before they are copied where they are read.
+    scratch: Vec<f32>,
+    /// Dense layers' panel products `[batch, rows]` (empty below [`PANEL_BATCH`]).
+    wide: Vec<f32>,
+    /// A new hidden state `[hidden, batch]`.
+    h_new: Vec<f32>,
+}
+
+impl EngineState {
+    /// Sequences in the batch.
+    pub fn batch(&self) -> usize {
+        self.batch
+    }
+
+    /// Bytes of every buffer: the recurrent state and a step's scratch space.
+    pub fn bytes(&self) -> usize {
+        let floats: usize = (self.pre.iter().chain(&self.xh).chain(&self.cell))
+            .chain(&self.post)
+            .map(Vec::len)
+            .sum::<usize>()
+            + self.scratch.len()
+            + self.wide.len()
+            + self.h_new.len();
+        floats * size_of::<f32>()
+    }
+
+    /// Bytes of the recurrent state alone: each LSTM layer's hidden and cell state.
+    pub fn recurrent_bytes(&self) -> usize {
+        self.cell
+            .iter()
+            .map(|c| 2 * c.len() * size_of::<f32>())
+            .sum()
+    }
+
+    /// Zeroes the recurrent state (and every buffer): the next step starts fresh sequences.
+    pub fn reset(&mut self) {
+        let buffers = self
+            .pre
+            .iter_mut()
+            .chain(&mut self.xh)
+            .chain(&mut self.cell)
+            .chain(&mut self.post);
+        for buffer in buffers {
+            buffer.fill(0.0);
+        }
+        self.scratch.fill(0.0);
+        self.wide.fill(0.0);
+        self.h_new.fill(0.0);
+    }
+}
