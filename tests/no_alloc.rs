@@ -17,7 +17,7 @@ use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::predict::SequenceModel;
 use daelstm_core::predict::drive::{BUILT_IN, Course, Script};
 use daelstm_core::predict::predictor::{Model, Predictor};
-use daelstm_core::train::checkpoint::RunState;
+use daelstm_core::run::{ModelKind, RunState};
 
 mod common;
 
@@ -55,7 +55,7 @@ fn steps_allocate_nothing_once_primed() {
         DaeConfig::new(dim).with_hidden(512),
     );
     let mut run = RunState::in_code(
-        "dae-lstm",
+        ModelKind::DaeLstm,
         serde_json::to_value(&config).unwrap(),
         (*walk.skeleton).clone(),
         walk.fps,

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use daelstm_core::train::checkpoint::RunDir;
+use daelstm_core::run::RunDir;
 
 fn daelstm() -> Command {
     Command::new(env!("CARGO_BIN_EXE_daelstm"))

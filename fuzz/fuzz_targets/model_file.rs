@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use daelstm_core::predict::predictor::{Model, Predictor};
-use daelstm_core::train::checkpoint::sha256_hex;
+use daelstm_core::run::sha256_hex;
 use libfuzzer_sys::fuzz_target;
 
 /// One folder per fuzzing process, in memory.

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use daelstm_core::dataset::DataSpec;
-use daelstm_core::train::checkpoint::RunState;
+use daelstm_core::run::RunState;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

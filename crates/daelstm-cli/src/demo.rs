@@ -14,7 +14,7 @@ use daelstm_core::Motion;
 use daelstm_core::io::bvh::{load_bvh, parse_bvh, save_bvh};
 use daelstm_core::predict::Trained;
 use daelstm_core::predict::predictor::{Model, Predictor};
-use daelstm_core::train::checkpoint::{RANGE_FILE, RunState};
+use daelstm_core::run::{ModelKind, RANGE_FILE, RunState};
 use daelstm_metrics::baseline::zero_velocity;
 use daelstm_metrics::energy::energy;
 use daelstm_metrics::locomotion::{self, Verdict};
@@ -39,7 +39,7 @@ const MODEL_RANGE: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/ran
 /// why each part is there).
 const RECIPE: &[&str] = &[
     "--model",
-    "dae-lstm",
+    ModelKind::DaeLstm.as_str(),
     "--fps",
     "30",
     "--hidden",

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use daelstm_core::train::checkpoint::RunDir;
+use daelstm_core::run::RunDir;
 
 #[derive(Args)]
 pub struct ExportArgs {

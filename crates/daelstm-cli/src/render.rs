@@ -11,7 +11,7 @@ use daelstm_core::dataset::DataSpec;
 use daelstm_core::dataset::numpy_random::RandomState;
 use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::joint_dropout::JointGroups;
-use daelstm_core::train::checkpoint::RunDir;
+use daelstm_core::run::{ModelKind, RunDir};
 use daelstm_core::train::data::TrainData;
 use daelstm_core::train::fit::{load_trained, tensor2};
 use daelstm_metrics::dependency::{MIN_FRAMES, MainJoints, dependency_f1};
@@ -310,7 +310,7 @@ fn dropout(args: &DropoutArgs) -> Result<()> {
         let state = dir
             .state()?
             .with_context(|| format!("{}: holds no run (no run.json)", run.display()))?;
-        if state.model != "dae" {
+        if state.model != ModelKind::Dae {
             bail!(
                 "{}: a `{}` run; Fig. 2 is of D-AE runs (train --model dae)",
                 run.display(),
@@ -327,7 +327,7 @@ fn dropout(args: &DropoutArgs) -> Result<()> {
         )?;
         let config: DaeConfig = serde_json::from_value(state.model_config.clone())
             .with_context(|| format!("{}: model_config", run.display()))?;
-        let dae = load_trained(&dir, "dae", &data, config.init(&device))?;
+        let dae = load_trained(&dir, ModelKind::Dae, &data, config.init(&device))?;
         let all = data.valid_poses();
         let dim = all.ncols();
         let step = all.nrows().div_ceil(args.poses).max(1);

@@ -14,7 +14,7 @@ use daelstm_core::dataset::{
 use daelstm_core::io::write_atomically;
 use daelstm_core::predict::predictor::{Model, Precision, Predictor};
 use daelstm_core::predict::{SequenceModel, Trained};
-use daelstm_core::train::checkpoint::RANGE_FILE;
+use daelstm_core::run::RANGE_FILE;
 use daelstm_core::train::data::bvh_validation;
 use daelstm_core::{Motion, Skeleton};
 use daelstm_metrics::baseline::zero_velocity;
@@ -507,7 +507,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             infos.push(ModelInfo {
                 name: name.clone(),
                 path: path.display().to_string(),
-                kind: run.model.clone(),
+                kind: run.model,
                 epochs: run.epoch,
                 data: run.data.clone(),
                 command: run.command.clone(),

@@ -12,7 +12,7 @@ use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::erd::{Erd, ErdConfig};
 use daelstm_core::model::lstm::{Lstm3, Lstm3Config};
-use daelstm_core::train::checkpoint::{RANGE_FILE, RunDir};
+use daelstm_core::run::{ModelKind, RANGE_FILE, RunDir};
 use daelstm_core::train::dae::train_dae;
 use daelstm_core::train::dae_lstm::{DaeLstmRecipe, train_dae_lstm};
 use daelstm_core::train::data::TrainData;
@@ -27,7 +27,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 pub struct TrainArgs {
     /// The model to train.
     #[arg(long, value_enum)]
-    model: ModelKind,
+    model: ModelArg,
     /// The data: `h36m:DIR`, `cmu:DIR` or `bvh:DIR`.
     #[arg(long)]
     data: String,
@@ -199,8 +199,10 @@ impl From<RelativeUnit> for daelstm_core::model::dae_lstm::RelativeUnit {
     }
 }
 
+/// `--model`: the library's [`ModelKind`] with the help `daelstm train --help` gives each (core
+/// does not depend on clap); the names are [`ModelKind`]'s.
 #[derive(Clone, Copy, ValueEnum)]
-enum ModelKind {
+enum ModelArg {
     /// The Dropout Autoencoder (section 3.1).
     Dae,
     /// Three stacked LSTM layers (section 3.2).
@@ -212,6 +214,18 @@ enum ModelKind {
     /// The action classifier that `daelstm score --metrics classifier` judges rollouts with
     /// (section 4.6); reports its accuracy on held-out clips.
     Classifier,
+}
+
+impl From<ModelArg> for ModelKind {
+    fn from(m: ModelArg) -> Self {
+        match m {
+            ModelArg::Dae => Self::Dae,
+            ModelArg::Lstm3lr => Self::Lstm3lr,
+            ModelArg::Erd => Self::Erd,
+            ModelArg::DaeLstm => Self::DaeLstm,
+            ModelArg::Classifier => Self::Classifier,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -248,7 +262,7 @@ impl Progress for Bars {
         }
     }
 
-    fn model(&mut self, kind: &str, params: usize) {
+    fn model(&mut self, kind: ModelKind, params: usize) {
         println!("model: {kind}, {params} parameters");
     }
 
@@ -309,9 +323,10 @@ fn check_windows(data: &TrainData, windows: &[usize]) -> Result<()> {
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
+    let kind = ModelKind::from(args.model);
     if args.residual
         && !matches!(
-            args.model,
+            kind,
             ModelKind::Lstm3lr | ModelKind::Erd | ModelKind::DaeLstm
         )
     {
@@ -323,7 +338,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         || args.finetune_speed != 0.0
         || args.finetune_relative != 0.0
         || args.finetune_relative_unit != RelativeUnit::Frame)
-        && !matches!(args.model, ModelKind::DaeLstm)
+        && !matches!(kind, ModelKind::DaeLstm)
     {
         bail!(
             "--fed-back, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative[-unit] apply to --model dae-lstm (its fine-tuning)"
@@ -376,7 +391,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     };
     if args.loss_in != LossIn::Features
         && !matches!(
-            args.model,
+            kind,
             ModelKind::Lstm3lr | ModelKind::Erd | ModelKind::DaeLstm
         )
     {
@@ -387,13 +402,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
         loss_in: args.loss_in.into(),
         ..t
     };
-    if args.joint_dropout.is_some() && !matches!(args.model, ModelKind::Dae | ModelKind::DaeLstm) {
+    if args.joint_dropout.is_some() && !matches!(kind, ModelKind::Dae | ModelKind::DaeLstm) {
         bail!("--joint-dropout applies to --model dae and dae-lstm");
     }
-    if args.dae_residual && !matches!(args.model, ModelKind::Dae | ModelKind::DaeLstm) {
+    if args.dae_residual && !matches!(kind, ModelKind::Dae | ModelKind::DaeLstm) {
         bail!("--dae-residual applies to --model dae and dae-lstm");
     }
-    let train = match args.model {
+    let train = match kind {
         ModelKind::Dae => curricula(apply(TrainConfig::dae_paper(), args.epochs)),
         ModelKind::Classifier => apply(classifier::recipe(), args.epochs),
         ModelKind::Lstm3lr | ModelKind::Erd => {
@@ -401,7 +416,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
         ModelKind::DaeLstm => apply(TrainConfig::sequence_paper(), args.epochs),
     };
-    let labelled = match args.model {
+    let labelled = match kind {
         ModelKind::Classifier => Some(LabelledData::load(&spec, args.fps)?),
         _ => None,
     };
@@ -418,7 +433,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     println!("data: {}", data.description);
     // Every window a stage cuts must fit a training and a validation clip. Checked before the
     // first stage, so that a D-AE stage does not finish before the LSTM's fails.
-    let windows = match args.model {
+    let windows = match kind {
         ModelKind::Dae | ModelKind::Classifier => Vec::new(),
         ModelKind::Lstm3lr | ModelKind::Erd => vec![train.window],
         ModelKind::DaeLstm => {
@@ -482,7 +497,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     };
     let rnn_hidden = args.hidden.unwrap_or(rnn_width);
     let bars = &mut Bars { bar: None };
-    match args.model {
+    match kind {
         ModelKind::Dae => {
             let hidden = args.hidden.unwrap_or(dae_width);
             let config = DaeConfig::new(features)
@@ -496,7 +511,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 .with_residual(args.residual.then_some(true));
             device.seed(train.seed as u64);
             let id = ModelId {
-                kind: "lstm3lr",
+                kind: ModelKind::Lstm3lr,
                 config: serde_json::to_value(&config)?,
             };
             let predict = |m: &Lstm3, x| m.forward(x, None).0;
@@ -557,7 +572,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 .with_residual(args.residual.then_some(true));
             device.seed(train.seed as u64);
             let id = ModelId {
-                kind: "erd",
+                kind: ModelKind::Erd,
                 config: serde_json::to_value(&config)?,
             };
             let predict = |m: &Erd, x| m.forward(x, None).0;
@@ -575,4 +590,19 @@ pub fn run(args: TrainArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every kind a run folder can hold is a `--model` value of the same name, and back.
+    #[test]
+    fn model_values_are_the_library_kinds() {
+        for kind in ModelKind::ALL {
+            let arg = ModelArg::from_str(kind.as_str(), false).expect("a --model value");
+            assert_eq!(ModelKind::from(arg), kind);
+        }
+        assert_eq!(ModelArg::value_variants().len(), ModelKind::ALL.len());
+    }
 }

@@ -19,6 +19,7 @@ pub mod motion;
 mod panels;
 pub mod predict;
 pub mod rotation;
+pub mod run;
 pub mod skeleton;
 pub mod steering;
 pub mod train;

@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use daelstm_core::run::ModelKind;
 use daelstm_core::{Error, Result};
 use serde::Serialize;
 
@@ -19,7 +20,7 @@ pub struct ModelInfo {
     /// Its run folder.
     pub path: String,
     /// `lstm3lr`, `erd`, `dae-lstm`.
-    pub kind: String,
+    pub kind: ModelKind,
     /// Epochs trained.
     pub epochs: usize,
     /// The data it was trained on, as named on its command line.
@@ -338,7 +339,7 @@ impl ScoreReport {
         for m in &self.models {
             let plural = if m.epochs == 1 { "" } else { "s" };
             // A DAE-LSTM run counts its fine-tuning; its parts' epochs are in their folders.
-            let stage = if m.kind == "dae-lstm" {
+            let stage = if m.kind == ModelKind::DaeLstm {
                 " of fine-tuning"
             } else {
                 ""

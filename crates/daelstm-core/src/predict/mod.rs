@@ -18,8 +18,7 @@ use crate::features::RootTrack;
 use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig};
 use crate::model::erd::{Erd, ErdConfig};
 use crate::model::lstm::{Lstm3, Lstm3Config, StackState};
-use crate::train::checkpoint::{RunDir, RunState, sha256_hex};
-use crate::train::fit::weights_from_bytes;
+use crate::run::{ModelKind, RunDir, RunState, sha256_hex, weights_from_bytes};
 
 /// A trained next-pose predictor.
 #[derive(Debug)]
@@ -98,23 +97,23 @@ impl Trained {
         }
         let device = device.clone();
         let config = |e: serde_json::Error| Error::invalid(context, format!("model_config: {e}"));
-        let model = match state.model.as_str() {
-            "lstm3lr" => {
+        let model = match state.model {
+            ModelKind::Lstm3lr => {
                 let c: Lstm3Config =
                     serde_json::from_value(state.model_config.clone()).map_err(config)?;
                 SequenceModel::Lstm3(weights_from_bytes(weights, context, c.init(&device))?)
             }
-            "erd" => {
+            ModelKind::Erd => {
                 let c: ErdConfig =
                     serde_json::from_value(state.model_config.clone()).map_err(config)?;
                 SequenceModel::Erd(weights_from_bytes(weights, context, c.init(&device))?)
             }
-            "dae-lstm" => {
+            ModelKind::DaeLstm => {
                 let c: DaeLstmConfig =
                     serde_json::from_value(state.model_config.clone()).map_err(config)?;
                 SequenceModel::DaeLstm(weights_from_bytes(weights, context, c.init(&device))?)
             }
-            other => {
+            other @ (ModelKind::Dae | ModelKind::Classifier) => {
                 return Err(Error::invalid(
                     context,
                     format!(

@@ -20,9 +20,9 @@ use super::{SequenceModel, Trained};
 use crate::error::{Error, Result};
 use crate::features::{RootMotion, RootTrack};
 use crate::fk::{local_rotation, local_translation};
+use crate::run::RunState;
 use crate::skeleton::Skeleton;
 use crate::steering::Control;
-use crate::train::checkpoint::RunState;
 
 /// A trained next-pose predictor, loaded once and shared by any number of [`Predictor`]s.
 pub struct Model {
@@ -371,6 +371,7 @@ mod tests {
     use crate::model::dae_lstm::DaeLstmConfig;
     use crate::model::lstm::Lstm3Config;
     use crate::model::lstm::tests::seeded;
+    use crate::run::ModelKind;
     use burn::prelude::Device;
 
     /// An untrained DAE-LSTM on the CMU walk that ships as a fixture: the frames it predicts are
@@ -396,7 +397,14 @@ mod tests {
         };
         let config = serde_json::to_value(&config).unwrap();
         let skeleton = (*walk.skeleton).clone();
-        let mut state = RunState::in_code("dae-lstm", config, skeleton, walk.fps, normalizer, path);
+        let mut state = RunState::in_code(
+            ModelKind::DaeLstm,
+            config,
+            skeleton,
+            walk.fps,
+            normalizer,
+            path,
+        );
         state.root = RootMotion::Velocity;
         let trained = Trained {
             state,

@@ -5,6 +5,7 @@ use crate::dataset::numpy_random::RandomState;
 use crate::error::Result;
 use crate::model::dae::{Dae, DaeConfig, corrupt};
 use crate::model::joint_dropout::JointGroups;
+use crate::run::ModelKind;
 use crate::train::fit::{ModelId, Settings, fit, tensor2};
 use crate::train::{Progress, TrainJob};
 
@@ -45,7 +46,7 @@ pub fn train_dae(job: &TrainJob, config: &DaeConfig, progress: &mut dyn Progress
     device.seed(train.seed as u64);
     let model = config.init(device);
     let id = ModelId {
-        kind: "dae",
+        kind: ModelKind::Dae,
         config: serde_json::to_value(config).expect("configs serialise"),
     };
     let batch_loss = |model: &Dae, rng: &mut RandomState, s: Settings| {

@@ -14,7 +14,7 @@ use crate::model::dae::DaeConfig;
 use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig, Objective};
 use crate::model::joint_dropout::JointGroups;
 use crate::model::lstm::Lstm3Config;
-use crate::train::checkpoint::RunDir;
+use crate::run::{ModelKind, RunDir};
 use crate::train::dae::train_dae;
 use crate::train::fit::{BatchStep, ModelId, Settings, load_trained, tensor2};
 use crate::train::sequence::{train_sequence, train_windows};
@@ -103,7 +103,7 @@ pub fn train_dae_lstm(
             let run = RunDir::new(path);
             let dae_config: DaeConfig = stage_config(&run)?;
             (
-                load_trained(&run, "dae", job.data, dae_config.init(device))?,
+                load_trained(&run, ModelKind::Dae, job.data, dae_config.init(device))?,
                 dae_config,
             )
         }
@@ -126,7 +126,7 @@ pub fn train_dae_lstm(
             let run = RunDir::new(path);
             let lstm_config: Lstm3Config = stage_config(&run)?;
             (
-                load_trained(&run, "lstm3lr", job.data, lstm_config.init(device))?,
+                load_trained(&run, ModelKind::Lstm3lr, job.data, lstm_config.init(device))?,
                 lstm_config,
             )
         }
@@ -140,7 +140,7 @@ pub fn train_dae_lstm(
             };
             device.seed(recipe.lstm.seed as u64);
             let id = ModelId {
-                kind: "lstm3lr",
+                kind: ModelKind::Lstm3lr,
                 config: serde_json::to_value(&config.lstm).expect("configs serialise"),
             };
             let lstm = train_sequence(
@@ -184,7 +184,7 @@ pub fn train_dae_lstm(
     // Validated as trained: with fed-back frames the validation loss includes rollout error.
     let predict = |m: &DaeLstm, x: Tensor<3>| m.forward_fed_back(x, fed_back, &given);
     let id = ModelId {
-        kind: "dae-lstm",
+        kind: ModelKind::DaeLstm,
         config: serde_json::to_value(&config).expect("configs serialise"),
     };
     progress.stage("3/3 fine-tuning end to end");

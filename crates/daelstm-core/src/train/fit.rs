@@ -8,13 +8,12 @@ use burn::module::{ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, GradientsParams, OptimizerRecord};
 use burn::prelude::*;
-use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, TensorData};
 
 use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
 use crate::model::LayerDropout;
-use crate::train::checkpoint::{FORMAT_VERSION, RunDir, RunState};
+use crate::run::{FORMAT_VERSION, ModelKind, RunDir, RunState, load_weights};
 use crate::train::data::TrainData;
 use crate::train::schedule::{Plateau, curriculum};
 use crate::train::{EpochSummary, Progress, TrainConfig, TrainJob};
@@ -63,9 +62,9 @@ impl From<(Tensor<1>, GradientsParams)> for BatchStep {
 }
 
 /// What a run folder records of the model it trains.
-pub struct ModelId<'a> {
-    /// `dae`, `lstm3lr`, `erd`, `dae-lstm`.
-    pub kind: &'a str,
+pub struct ModelId {
+    /// Which model.
+    pub kind: ModelKind,
     /// Its hyperparameters (its burn `Config` as JSON).
     pub config: serde_json::Value,
 }
@@ -94,7 +93,12 @@ fn same_centres(a: &[Option<f64>], b: &[Option<f64>]) -> bool {
 
 /// The weights of the last finished epoch of the `kind` run in `run`, loaded into `model` (built
 /// from the run's own `model_config`); refused unless it was trained on `data`'s layout.
-pub fn load_trained<M: Module>(run: &RunDir, kind: &str, data: &TrainData, model: M) -> Result<M> {
+pub fn load_trained<M: Module>(
+    run: &RunDir,
+    kind: ModelKind,
+    data: &TrainData,
+    model: M,
+) -> Result<M> {
     let state = run.state()?.ok_or_else(|| {
         Error::invalid(run.path.display().to_string(), "holds no run (no run.json)")
     })?;
@@ -114,43 +118,6 @@ pub fn load_trained<M: Module>(run: &RunDir, kind: &str, data: &TrainData, model
         ));
     }
     load_weights(run, &state, model)
-}
-
-/// The weights `run` saved after its last finished epoch (checksum verified), loaded into `model`.
-pub fn load_weights<M: Module>(run: &RunDir, state: &RunState, model: M) -> Result<M> {
-    let bytes = run.read(state, "model")?;
-    weights_from_bytes(
-        bytes,
-        &run.path.join("run.json").display().to_string(),
-        model,
-    )
-}
-
-/// Loads burnpack weights `bytes`, f32 or f16 ([`crate::train::checkpoint::RunDir::export`]),
-/// into `model`; `context` names their `run.json` in errors.
-pub fn weights_from_bytes<M: Module>(bytes: Vec<u8>, context: &str, model: M) -> Result<M> {
-    // A model's parameters are still lazy here: refuse a config that claims more of them than the
-    // file can hold, even at two bytes each, before anything of that size is allocated.
-    let params = model.num_params();
-    if params.saturating_mul(2) > bytes.len() {
-        return Err(Error::invalid(
-            context,
-            format!(
-                "model_config describes {params} parameters but the weights file holds {} bytes: \
-                 run.json does not belong to these weights",
-                bytes.len()
-            ),
-        ));
-    }
-    // Cast to the module's float type: f16 weights of an exported run load as f32, and a tensor
-    // stored as another type (an edited or foreign file) would otherwise make burn panic while
-    // loading it (found by fuzz/model_file).
-    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
-        .map_err(record_error("model weights"))?
-        .cast_to_module_dtype();
-    model
-        .try_load_record(record)
-        .map_err(record_error("model weights"))
 }
 
 /// Numbers the parameters 0, 1, 2, ... in module order. burn draws parameter ids at random and
@@ -280,7 +247,7 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
         }
         None => RunState {
             format_version: FORMAT_VERSION,
-            model: kind.into(),
+            model: kind,
             model_config,
             train: train.clone(),
             command: command.to_vec(),
@@ -377,7 +344,7 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
 /// of the config fields that differ.
 fn config_difference(
     saved: &RunState,
-    kind: &str,
+    kind: ModelKind,
     model_config: &serde_json::Value,
     train: &TrainConfig,
 ) -> String {
@@ -439,7 +406,7 @@ mod tests {
         let model = config.init(&device);
         let state = RunState {
             format_version: FORMAT_VERSION,
-            model: "dae".into(),
+            model: ModelKind::Dae,
             model_config: serde_json::to_value(&config).unwrap(),
             train: TrainConfig::dae_paper(),
             command: vec![],
@@ -458,13 +425,13 @@ mod tests {
         let run = RunDir::new(&dir);
         let weights = model.clone().into_record().into_bytes().unwrap();
         run.save(&state, &weights, &[]).unwrap();
-        let loaded = load_trained(&run, "dae", &data, config.init(&device)).unwrap();
+        let loaded = load_trained(&run, ModelKind::Dae, &data, config.init(&device)).unwrap();
         let x = Tensor::<2>::ones([3, dim], &device).mul_scalar(0.25);
         let (a, b) = (model.forward(x.clone()), loaded.forward(x));
         let diff: f32 = (a - b).abs().max().into_scalar();
         assert_eq!(diff, 0.0);
         // A run of another kind is refused by name.
-        let err = load_trained(&run, "lstm3lr", &data, config.init(&device)).unwrap_err();
+        let err = load_trained(&run, ModelKind::Lstm3lr, &data, config.init(&device)).unwrap_err();
         assert!(err.to_string().contains("not a trained `lstm3lr`"), "{err}");
         std::fs::remove_dir_all(dir).unwrap();
     }
@@ -506,7 +473,7 @@ mod tests {
             stop_after: None,
         };
         let id = ModelId {
-            kind: "dae",
+            kind: ModelKind::Dae,
             config: serde_json::to_value(&config).unwrap(),
         };
         let x = Tensor::<2>::ones([2, dim], &device).mul_scalar(0.5);

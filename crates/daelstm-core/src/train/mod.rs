@@ -1,6 +1,5 @@
-//! Training: configs, data, schedules, run folders, and the training loops.
+//! Training: configs, data, schedules and the training loops (run folders: [`crate::run`]).
 
-pub mod checkpoint;
 pub mod dae;
 pub mod dae_lstm;
 pub mod data;
@@ -167,7 +166,7 @@ impl TrainConfig {
 #[derive(Clone, Copy)]
 pub struct TrainJob<'a> {
     /// Where checkpoints go (and where an interrupted run is resumed from).
-    pub run: &'a checkpoint::RunDir,
+    pub run: &'a crate::run::RunDir,
     /// The data.
     pub data: &'a data::TrainData,
     /// The recipe.
@@ -212,7 +211,7 @@ pub trait Progress {
     /// The epoch finished.
     fn end_epoch(&mut self, summary: &EpochSummary);
     /// Training of a `kind` model with `params` parameters begins.
-    fn model(&mut self, kind: &str, params: usize) {
+    fn model(&mut self, kind: crate::run::ModelKind, params: usize) {
         let _ = (kind, params);
     }
     /// A reference validation loss to read the model's against (e.g. the zero-velocity predictor's).

@@ -142,7 +142,7 @@ impl Progress for Watch<'_> {
         self.last = Some(summary.valid_loss);
         self.inner.end_epoch(summary)
     }
-    fn model(&mut self, kind: &str, params: usize) {
+    fn model(&mut self, kind: crate::run::ModelKind, params: usize) {
         self.inner.model(kind, params)
     }
     fn reference(&mut self, what: &str, loss: f64) {

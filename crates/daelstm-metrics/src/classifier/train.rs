@@ -6,6 +6,7 @@ use burn::prelude::*;
 use burn::tensor::TensorData;
 use daelstm_core::dataset::numpy_random::RandomState;
 use daelstm_core::io::write_atomically;
+use daelstm_core::run::ModelKind;
 use daelstm_core::train::fit::{ModelId, fit};
 use daelstm_core::train::{Progress, TrainConfig, TrainJob};
 use daelstm_core::{Error, Result};
@@ -16,7 +17,7 @@ use super::infer::ActionClassifier;
 use super::model::{ClassifierConfig, ClassifierNet, tensor3};
 
 /// The run-folder kind of a classifier.
-pub const KIND: &str = "classifier";
+pub const KIND: ModelKind = ModelKind::Classifier;
 
 /// How a classifier is trained: Adam at 1e-3 on balanced batches of 32 windows, 100 batches an
 /// epoch for 30 epochs, dropout 0.3 before the read-out, halved with the rate on plateaus.

@@ -19,6 +19,8 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use burn::module::Module;
+use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, DType};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -29,6 +31,9 @@ use crate::io::write_atomically;
 use crate::skeleton::Skeleton;
 use crate::train::TrainConfig;
 use crate::train::schedule::Plateau;
+
+mod kind;
+pub use kind::ModelKind;
 
 /// Version of the run-folder layout; bumped when it changes incompatibly (3: weight checksums).
 pub const FORMAT_VERSION: u32 = 3;
@@ -43,8 +48,8 @@ pub const RANGE_FILE: &str = "range.json";
 pub struct RunState {
     /// [`FORMAT_VERSION`] of the writer.
     pub format_version: u32,
-    /// Which model: `dae`, `lstm3lr`, `erd`, `dae-lstm`.
-    pub model: String,
+    /// Which model (`dae`, `lstm3lr`, `erd`, `dae-lstm`, `classifier` in the file).
+    pub model: ModelKind,
     /// The model's hyperparameters (its burn `Config` as JSON).
     pub model_config: serde_json::Value,
     /// How it is trained.
@@ -79,11 +84,11 @@ pub struct RunState {
 }
 
 impl RunState {
-    /// The record of a model built in code rather than trained by [`super::fit::fit`] (e.g. to
-    /// drive a `Predictor` with fresh weights): `model` of `config` on frames of `skeleton` at
-    /// `fps`, described by `data`, zero epochs done.
+    /// The record of a model built in code rather than trained by [`crate::train::fit::fit`]
+    /// (e.g. to drive a `Predictor` with fresh weights): `model` of `config` on frames of
+    /// `skeleton` at `fps`, described by `data`, zero epochs done.
     pub fn in_code(
-        model: &str,
+        model: ModelKind,
         config: serde_json::Value,
         skeleton: Skeleton,
         fps: f64,
@@ -92,7 +97,7 @@ impl RunState {
     ) -> Self {
         RunState {
             format_version: FORMAT_VERSION,
-            model: model.into(),
+            model,
             model_config: config,
             train: TrainConfig::sequence_paper(),
             command: std::env::args().collect(),
@@ -373,8 +378,44 @@ impl RunDir {
     }
 }
 
+/// The weights `run` saved after its last finished epoch (checksum verified), loaded into `model`.
+pub fn load_weights<M: Module>(run: &RunDir, state: &RunState, model: M) -> Result<M> {
+    let bytes = run.read(state, "model")?;
+    weights_from_bytes(
+        bytes,
+        &run.path.join("run.json").display().to_string(),
+        model,
+    )
+}
+
+/// Loads burnpack weights `bytes`, f32 or f16 ([`RunDir::export`]), into `model`; `context` names
+/// their `run.json` in errors.
+pub fn weights_from_bytes<M: Module>(bytes: Vec<u8>, context: &str, model: M) -> Result<M> {
+    // A model's parameters are still lazy here: refuse a config that claims more of them than the
+    // file can hold, even at two bytes each, before anything of that size is allocated.
+    let params = model.num_params();
+    if params.saturating_mul(2) > bytes.len() {
+        return Err(Error::invalid(
+            context,
+            format!(
+                "model_config describes {params} parameters but the weights file holds {} bytes: \
+                 run.json does not belong to these weights",
+                bytes.len()
+            ),
+        ));
+    }
+    let bad_weights = |e: burn::store::RecordError| Error::invalid("model weights", e.to_string());
+    // Cast to the module's float type: f16 weights of an exported run load as f32, and a tensor
+    // stored as another type (an edited or foreign file) would otherwise make burn panic while
+    // loading it (found by fuzz/model_file).
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
+        .map_err(bad_weights)?
+        .cast_to_module_dtype();
+    model.try_load_record(record).map_err(bad_weights)
+}
+
 /// Burnpack weights with every f32 tensor stored as f16 (loading casts them back, see
-/// [`crate::train::fit::weights_from_bytes`]).
+/// [`weights_from_bytes`]).
 fn weights_to_f16(bytes: Vec<u8>) -> Result<Vec<u8>> {
     let bad = |e: burn_pack::Error| Error::invalid("model weights", e.to_string());
     let tensors = burn_pack::Reader::from_bytes(Bytes::from_bytes_vec(bytes))
