@@ -11,7 +11,8 @@
 //! The defaults are the shipped steering model and its held-out Bandai-Namco walk. A steerable
 //! model's characters follow the built-in scripts of `daelstm drive` in turn: character 0 walks
 //! straight, 1 in circles, 2 a zigzag, 3 a speed ramp, 4 stops and goes, 5 straight again. All
-//! of them advance in one batched step. A model without controls moves as it predicts itself.
+//! of them advance in batched steps. A 60 Hz game steps a 30 fps model's crowd in two halves,
+//! one each frame. A model without controls moves as it predicts itself.
 
 use std::time::{Duration, Instant};
 
@@ -49,37 +50,17 @@ fn main() -> Result<()> {
         .build()
         .expect("a thread pool");
     pool.install(|| -> Result<()> {
-        let mut predictor = Predictor::batched(&model, &vec![seed; characters])?;
-        let course = match predictor.facing(0) {
-            Some(_) => {
-                let scripts = (0..characters)
-                    .map(|i| Script::built_in(BUILT_IN[i % BUILT_IN.len()], seconds + 1.0))
-                    .collect::<Option<Vec<_>>>()
-                    .expect("built-in scripts");
-                Some(Course::new(&predictor, scripts)?)
-            }
-            None => None,
-        };
-        let mut model_time = 0.0;
-        // Steers every character to its script's command, advances them all in one batched
-        // step and copies the poses out.
-        let advance = |predictor: &mut Predictor, crowd: &mut [Character], time: &mut f64| {
-            if let Some(course) = &course {
-                course.steer(predictor, *time)?;
-            }
-            predictor.advance();
-            for (i, c) in crowd.iter_mut().enumerate() {
-                c.set(predictor.pose(i));
-            }
-            *time += 1.0 / model.fps();
-            Result::Ok(())
-        };
-        // Each character's last two predicted poses and the one shown, allocated once.
-        let mut previous = vec![Character::new(&model); characters];
-        let mut current = previous.clone();
-        let mut shown = previous.clone();
-        advance(&mut predictor, &mut previous, &mut model_time)?;
-        advance(&mut predictor, &mut current, &mut model_time)?;
+        // A 60 Hz game steps a 30 fps model's crowd in halves, one half each frame, so that
+        // every frame pays for half the crowd rather than every other frame for all of it.
+        let groups = ((RENDER_HZ / model.fps()).ceil() as usize).clamp(1, characters);
+        let mut crowd = (0..groups)
+            .map(|g| {
+                let members: Vec<usize> = (g..characters).step_by(groups).collect();
+                // Half a frame off the frame times, so no rounding puts two groups in one frame.
+                let offset = (g as f64 + 0.5) / RENDER_HZ;
+                Group::new(&model, seed, &members, seconds, offset)
+            })
+            .collect::<Result<Vec<_>>>()?;
         let mut costs = Vec::with_capacity((seconds * RENDER_HZ) as usize);
         let start = Instant::now();
         for frame in 0..(seconds * RENDER_HZ) as usize {
@@ -87,18 +68,13 @@ fn main() -> Result<()> {
             // on either side of the one shown.
             let game_time = frame as f64 / RENDER_HZ + 1.0 / model.fps();
             let began = Instant::now();
-            while model_time <= game_time {
-                std::mem::swap(&mut previous, &mut current);
-                advance(&mut predictor, &mut current, &mut model_time)?;
-            }
-            let blend = (1.0 - (model_time - game_time) * model.fps()) as f32;
-            for ((shown, a), b) in shown.iter_mut().zip(&previous).zip(&current) {
-                shown.blend(a, b, blend.clamp(0.0, 1.0));
+            for group in &mut crowd {
+                group.show(game_time, model.fps())?;
             }
             let cost = began.elapsed();
             costs.push(cost);
             if frame % RENDER_HZ as usize == 0 {
-                let r = shown[0].root;
+                let r = crowd[0].shown[0].root;
                 println!(
                     "t = {:4.1} s: character 0's hips at ({:6.1}, {:6.1}, {:6.1}), frame cost {:6.0} us",
                     frame as f64 / RENDER_HZ,
@@ -126,6 +102,85 @@ fn main() -> Result<()> {
         );
         Ok(())
     })
+}
+
+/// Characters that step together: one batched predictor, their scripts, and each one's last
+/// two predicted poses and the pose shown, allocated once.
+struct Group<'m> {
+    predictor: Predictor<'m>,
+    course: Option<Course>,
+    previous: Vec<Character>,
+    current: Vec<Character>,
+    shown: Vec<Character>,
+    /// When the group's next model frame is due, in game seconds.
+    model_time: f64,
+}
+
+impl<'m> Group<'m> {
+    /// The characters `members` of the crowd, seeded alike; a steerable model's character `i`
+    /// follows the `i`-th built-in script in turn. Its model frames fall `offset` seconds after
+    /// the first group's.
+    fn new(
+        model: &'m Model,
+        seed: ndarray::ArrayView2<'_, f64>,
+        members: &[usize],
+        seconds: f64,
+        offset: f64,
+    ) -> Result<Group<'m>> {
+        let predictor = Predictor::batched(model, &vec![seed; members.len()])?;
+        let course = match predictor.facing(0) {
+            Some(_) => {
+                let scripts = members
+                    .iter()
+                    .map(|i| Script::built_in(BUILT_IN[i % BUILT_IN.len()], seconds + 1.0))
+                    .collect::<Option<Vec<_>>>()
+                    .expect("built-in scripts");
+                Some(Course::new(&predictor, scripts)?)
+            }
+            None => None,
+        };
+        let poses = vec![Character::new(model); members.len()];
+        let mut group = Group {
+            predictor,
+            course,
+            previous: poses.clone(),
+            current: poses.clone(),
+            shown: poses,
+            model_time: offset,
+        };
+        let fps = model.fps();
+        group.advance(fps)?;
+        group.advance(fps)?;
+        Ok(group)
+    }
+
+    /// Steers every character to its script's command, advances them all in one batched step
+    /// and copies the poses out: the current ones become the previous ones.
+    fn advance(&mut self, fps: f64) -> Result<()> {
+        if let Some(course) = &self.course {
+            course.steer(&mut self.predictor, self.model_time)?;
+        }
+        self.predictor.advance();
+        std::mem::swap(&mut self.previous, &mut self.current);
+        for (i, c) in self.current.iter_mut().enumerate() {
+            c.set(self.predictor.pose(i));
+        }
+        self.model_time += 1.0 / fps;
+        Ok(())
+    }
+
+    /// Catches the group up with the game clock, a model frame at a time, and blends the two
+    /// poses either side of `game_time` into the ones shown.
+    fn show(&mut self, game_time: f64, fps: f64) -> Result<()> {
+        while self.model_time <= game_time {
+            self.advance(fps)?;
+        }
+        let blend = ((1.0 - (self.model_time - game_time) * fps) as f32).clamp(0.0, 1.0);
+        for ((shown, a), b) in self.shown.iter_mut().zip(&self.previous).zip(&self.current) {
+            shown.blend(a, b, blend);
+        }
+        Ok(())
+    }
 }
 
 /// The command line: flags with the shipped steering model as the default.
