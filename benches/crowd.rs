@@ -17,7 +17,7 @@ use criterion::{
     BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
 };
 use daelstm_core::io::bvh::load_bvh;
-use daelstm_core::predict::drive::{BUILT_IN, Course, Script};
+use daelstm_core::predict::drive::{Course, Script};
 use daelstm_core::predict::predictor::{Model, Predictor};
 use ndarray::{Array2, s};
 
@@ -30,7 +30,7 @@ const FRAMES: usize = 300;
 /// Character i follows the i-th built-in script, in turn.
 fn course(predictor: &Predictor) -> Course {
     let scripts = (0..predictor.batch())
-        .map(|i| Script::built_in(BUILT_IN[i % BUILT_IN.len()], 60.0).expect("built in"))
+        .map(|i| Script::in_turn(i, 60.0))
         .collect();
     Course::new(predictor, scripts).expect("a steerable model")
 }

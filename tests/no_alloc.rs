@@ -15,7 +15,7 @@ use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::predict::SequenceModel;
-use daelstm_core::predict::drive::{BUILT_IN, Course, Script};
+use daelstm_core::predict::drive::{Course, Script};
 use daelstm_core::predict::predictor::{Model, Predictor};
 use daelstm_core::run::{ModelKind, RunState};
 
@@ -104,9 +104,7 @@ fn steps_allocate_nothing_once_primed() {
     let seeds = vec![take.frames.slice(ndarray::s![..50, ..]); 8];
     pool.install(|| {
         let mut predictor = Predictor::batched(&steer, &seeds).unwrap();
-        let scripts = (0..8)
-            .map(|i| Script::built_in(BUILT_IN[i % BUILT_IN.len()], 10.0).unwrap())
-            .collect();
+        let scripts = (0..8).map(|i| Script::in_turn(i, 10.0)).collect();
         let course = Course::new(&predictor, scripts).unwrap();
         for t in 0..5 {
             course.steer(&mut predictor, t as f64 / 30.0).unwrap();

@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 
 use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::io::expmap_text::load_h36m;
-use daelstm_core::predict::drive::{BUILT_IN, Course, Script};
+use daelstm_core::predict::drive::{Course, Script};
 use daelstm_core::predict::predictor::{Model, Pose, Predictor};
 use daelstm_core::{Error, Result};
 use glam::{Quat, Vec3};
@@ -132,9 +132,8 @@ impl<'m> Group<'m> {
             Some(_) => {
                 let scripts = members
                     .iter()
-                    .map(|i| Script::built_in(BUILT_IN[i % BUILT_IN.len()], seconds + 1.0))
-                    .collect::<Option<Vec<_>>>()
-                    .expect("built-in scripts");
+                    .map(|&i| Script::in_turn(i, seconds + 1.0))
+                    .collect();
                 Some(Course::new(&predictor, scripts)?)
             }
             None => None,

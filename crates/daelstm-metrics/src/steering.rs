@@ -41,6 +41,11 @@ impl Followed {
     }
 }
 
+/// The mean speed over the floor from frame `from` to `to` (later) of a track `at`, in m/s.
+fn speed(at: &[DVec3], from: usize, to: usize, fps: f64, units_per_metre: f64) -> f64 {
+    (at[to] - at[from]).length() / units_per_metre * fps / (to - from) as f64
+}
+
 /// Every command of `drive` (at `fps`, `units_per_metre`) that has a second to show its result.
 pub fn followed(drive: &Drive, fps: f64, units_per_metre: f64) -> Vec<Followed> {
     let n = drive.at.len();
@@ -63,7 +68,6 @@ pub fn followed(drive: &Drive, fps: f64, units_per_metre: f64) -> Vec<Followed> 
             if to >= n || to <= from {
                 return None;
             }
-            let metres = (drive.at[to] - drive.at[from]).length() / units_per_metre;
             let facing = drive.facing[read];
             let error = wrap(facing - c.heading_deg.to_radians());
             Some(Followed {
@@ -71,7 +75,7 @@ pub fn followed(drive: &Drive, fps: f64, units_per_metre: f64) -> Vec<Followed> 
                 heading_deg: c.heading_deg,
                 speed: c.speed,
                 heading_error_deg: error.abs().to_degrees(),
-                walked_speed: metres * fps / (to - from) as f64,
+                walked_speed: speed(&drive.at, from, to, fps, units_per_metre),
             })
         })
         .collect()
@@ -155,16 +159,18 @@ pub fn replay(
         })
         .unzip();
     let start = facing[seed - 1];
-    let speed = |from: usize, to: usize| {
-        (at[to] - at[from]).length() / steering.units_per_metre * fps / (to - from) as f64
-    };
+    let upm = steering.units_per_metre;
     let commands = (seed..n)
         .map(|t| {
             let ahead = (t + steering.horizon).min(n - 1);
             Command {
                 at: (t - seed) as f64 / fps,
                 heading_deg: wrap(facing[ahead] - start).to_degrees(),
-                speed: if ahead > t { speed(t, ahead) } else { 0.0 },
+                speed: if ahead > t {
+                    speed(&at, t, ahead, fps, upm)
+                } else {
+                    0.0
+                },
             }
         })
         .collect();
@@ -172,17 +178,14 @@ pub fn replay(
     let driven = drive(&mut predictor, &Script { commands }, n - seed)?;
     // Frame `k` of the drive is frame `seed + k` of the take.
     let k = after;
-    let walked = (driven.at[k + span] - driven.at[k - span]).length() / steering.units_per_metre
-        * fps
-        / (2 * span) as f64;
     let truth = take.slice(s![seed.., ..]);
     let floor = range.floor(skeleton, take.slice(s![..seed, ..]));
     Ok(Some(Replayed {
         heading_error_deg: wrap(driven.facing[k] - (facing[seed + k] - start))
             .abs()
             .to_degrees(),
-        walked_speed: walked,
-        take_speed: speed(seed + k - span, seed + k + span),
+        walked_speed: speed(&driven.at, k - span, k + span, fps, upm),
+        take_speed: speed(&at, seed + k - span, seed + k + span, fps, upm),
         predicted: range.check(skeleton, driven.frames.view(), fps, floor)?,
         take: range.check(skeleton, truth, fps, range.floor(skeleton, truth))?,
     }))

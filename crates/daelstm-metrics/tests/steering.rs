@@ -10,7 +10,7 @@ use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::predict::drive::{Script, drive};
 use daelstm_core::predict::predictor::{Model, Predictor};
 use daelstm_core::steering::Steering;
-use daelstm_metrics::plausibility::MotionRange;
+use daelstm_metrics::plausibility::{Checks, MotionRange};
 use daelstm_metrics::steering::{Measured, REPLAY_SEED, measure, quantile, replay};
 
 fn repo(path: &str) -> PathBuf {
@@ -50,6 +50,15 @@ fn keeps_walking(d: &Measured, script: &str) {
     assert!(d.whole.upright(), "{script}: not upright");
 }
 
+/// Issue 28's skating target: the feet slide at most twice as fast as the take's own.
+fn skates_at_most_twice(ours: &Checks, take: &Checks) {
+    let (ours, own) = (ours.skating_cm_s.unwrap(), take.skating_cm_s.unwrap());
+    assert!(
+        ours <= 2.0 * own,
+        "skating {ours} cm/s against the take's {own}"
+    );
+}
+
 fn headings(d: &Measured) -> (f64, f64) {
     let h: Vec<f64> = d.followed.iter().map(|f| f.heading_error_deg).collect();
     (quantile(&h, 0.5).unwrap(), quantile(&h, 0.9).unwrap())
@@ -61,11 +70,7 @@ fn a_straight_walk_holds_its_heading_for_a_minute_without_skating() {
     keeps_walking(&d, "straight");
     let (median, _) = headings(&d);
     assert!(median <= 10.0, "heading error {median}");
-    let (ours, own) = (d.whole.skating_cm_s.unwrap(), d.take.skating_cm_s.unwrap());
-    assert!(
-        ours <= 2.0 * own,
-        "skating {ours} cm/s against the take's {own}"
-    );
+    skates_at_most_twice(&d.whole, &d.take);
 }
 
 #[test]
@@ -78,11 +83,7 @@ fn a_circle_follows_each_turn_within_the_targets() {
         median <= 10.0 && p90 <= 25.0,
         "heading error median {median}, p90 {p90}"
     );
-    let (ours, own) = (d.whole.skating_cm_s.unwrap(), d.take.skating_cm_s.unwrap());
-    assert!(
-        ours <= 2.0 * own,
-        "skating {ours} cm/s against the take's {own}"
-    );
+    skates_at_most_twice(&d.whole, &d.take);
 }
 
 #[test]
@@ -127,11 +128,7 @@ fn a_held_out_take_replayed_by_its_own_controls_goes_where_the_take_went() {
         r.walked_speed,
         r.take_speed
     );
-    let (ours, own) = (
-        r.predicted.skating_cm_s.unwrap(),
-        r.take.skating_cm_s.unwrap(),
-    );
-    assert!(ours <= 2.0 * own, "skating {ours} cm/s against {own}");
+    skates_at_most_twice(&r.predicted, &r.take);
     assert!(r.predicted.upright());
     // A take too short to read a second after its seed is left out, not an error.
     let short = take.frames.slice(ndarray::s![..REPLAY_SEED + 10, ..]);

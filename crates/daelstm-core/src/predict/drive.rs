@@ -61,6 +61,12 @@ impl Script {
         Some(Script { commands })
     }
 
+    /// The built-in scripts in turn: `straight` for character 0, `circle` for 1, and so on,
+    /// `straight` again for 5. What a crowd of examples and benchmarks walks.
+    pub fn in_turn(character: usize, seconds: f64) -> Script {
+        Script::built_in(BUILT_IN[character % BUILT_IN.len()], seconds).expect("a built-in name")
+    }
+
     /// Parses a script file: one command a line, `SECONDS HEADING_DEGREES SPEED_M_S`, in
     /// increasing time; `#` starts a comment. `path` names the file in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Script> {
