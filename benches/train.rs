@@ -91,11 +91,11 @@ fn lstm(c: &mut Criterion) {
             group.bench_with_input(BenchmarkId::new(name, hidden), &hidden, |b, _| {
                 bench_steps(b, model.clone(), |m| {
                     if name == "graph" {
-                        let loss = next_pose_loss(windows.clone(), None, |x| m.forward(x, None).0);
+                        let loss = next_pose_loss(windows.clone(), |x| m.forward(x, None).0);
                         let grads = GradientsParams::from_grads(loss.backward(), m);
                         (loss, grads)
                     } else {
-                        m.loss_and_grads(windows.clone(), 0.0, None)
+                        m.loss_and_grads(windows.clone(), 0.0)
                     }
                 })
             });
@@ -118,7 +118,7 @@ fn erd(c: &mut Criterion) {
                     let grads = GradientsParams::from_grads(loss.backward(), m);
                     (loss, grads)
                 } else {
-                    m.loss_and_grads(windows.clone(), 0.0, None)
+                    m.loss_and_grads(windows.clone(), 0.0)
                 }
             })
         });

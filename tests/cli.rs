@@ -741,24 +741,15 @@ fn sequence_models_train_on_real_windows() {
     };
     let tmp = scratch("sequence");
     let data = format!("bvh:{}", dir.display());
-    // The ERD's error in radians, the LSTM's in features (the default, not written).
-    for (model, loss_in) in [("lstm3lr", None), ("erd", Some("radians"))] {
+    for model in ["lstm3lr", "erd"] {
         let out = tmp.join(model);
         let options = "--epochs 3 --batches-per-epoch 15 --hidden 32 --window 30";
-        let options = match loss_in {
-            Some(l) => format!("{options} --loss-in {l}"),
-            None => options.to_string(),
-        };
-        let o = train(model, &data, &out, &options);
+        let o = train(model, &data, &out, options);
         assert!(o.status.success(), "{model}: {}", stderr(&o));
         assert!(
             stdout(&o).contains("validation loss of zero-velocity"),
             "{}",
             stdout(&o)
-        );
-        assert_eq!(
-            stdout(&o).contains("(--loss-in radians)"),
-            loss_in.is_some()
         );
         let log = std::fs::read_to_string(out.join("log.jsonl")).unwrap();
         let valid: Vec<f64> = log
@@ -775,10 +766,6 @@ fn sequence_models_train_on_real_windows() {
             serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
         assert_eq!(state["model"], model);
         assert_eq!(state["train"]["window"], 30);
-        assert_eq!(
-            state["train"].get("loss_in").and_then(|l| l.as_str()),
-            loss_in
-        );
         assert!(
             state["command"]
                 .as_array()
@@ -1215,13 +1202,6 @@ fn training_curricula_are_chosen_and_recorded() {
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("--joint-dropout applies to"),
-        "{}",
-        stderr(&o)
-    );
-    let o = train("dae", &data, &tmp.join("d"), "--loss-in radians");
-    assert_eq!(o.status.code(), Some(1));
-    assert!(
-        stderr(&o).contains("--loss-in applies to"),
         "{}",
         stderr(&o)
     );
@@ -1784,4 +1764,151 @@ fn score_control_replays_takes_by_their_own_controls() {
         assert!(!run.status.success());
         assert!(stderr(&run).contains(says), "{}", stderr(&run));
     }
+}
+
+/// `train --recipe FILE` trains exactly what the file's flags given by hand train, and the run
+/// records those flags, with the command line's own winning.
+#[test]
+fn a_recipe_file_trains_as_its_flags_do() {
+    let tmp = scratch("recipe");
+    let data = format!("bvh:{}", common::fixture("cmu").display());
+    let recipe = tmp.join("tiny.toml");
+    std::fs::write(
+        &recipe,
+        "# a tiny LSTM-3LR\nmodel = \"lstm3lr\"\nepochs = 5\nhidden = 16\nwindow = 20\n\
+         residual = true\nnoise = [0, 0.01]\n",
+    )
+    .unwrap();
+    let by_file = tmp.join("by-file");
+    let o = daelstm(&[
+        "train",
+        "--recipe",
+        arg(&recipe),
+        "--data",
+        &data,
+        "--out",
+        arg(&by_file),
+        "--epochs",
+        "2",
+        "--batches-per-epoch",
+        "3",
+        "--fps",
+        "30",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let by_hand = tmp.join("by-hand");
+    let o = train(
+        "lstm3lr",
+        &data,
+        &by_hand,
+        "--epochs 2 --hidden 16 --window 20 --residual --noise 0,0.01 --batches-per-epoch 3 --fps 30",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    for file in ["model-2.bpk", "optimizer-2.bpk"] {
+        let read = |dir: &Path| std::fs::read(dir.join(file)).unwrap();
+        assert!(read(&by_file) == read(&by_hand), "{file} differs");
+    }
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(by_file.join("run.json")).unwrap()).unwrap();
+    let command: Vec<&str> = state["command"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_str().unwrap())
+        .collect();
+    assert!(!command.contains(&"--recipe"), "{command:?}");
+    for flag in ["--model", "lstm3lr", "--residual", "--noise", "0,0.01"] {
+        assert!(command.contains(&flag), "{flag} in {command:?}");
+    }
+    assert_eq!(state["train"]["epochs"], 2);
+
+    let bad = tmp.join("bad.toml");
+    std::fs::write(&bad, "model = \"lstm3lr\"\nfedback = 50\n").unwrap();
+    let o = daelstm(&[
+        "train",
+        "--recipe",
+        arg(&bad),
+        "--data",
+        &data,
+        "--out",
+        "x",
+    ]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("bad.toml") && err.contains("`fedback`"),
+        "{err}"
+    );
+}
+
+/// `train --actions` keeps one action's clips, the run records it, and `score` scores each
+/// action with the run of its folder that learnt it.
+#[test]
+fn models_of_one_action_each_score_as_one_column() {
+    let Some(dir) = common::data("h3.6m/dataset") else {
+        return;
+    };
+    let tmp = scratch("actions");
+    let data = format!("h36m:{}", dir.display());
+    for action in ["walking", "eating"] {
+        let out = tmp.join("per-action").join(action);
+        let o = train(
+            "lstm3lr",
+            &data,
+            &out,
+            &format!("--actions {action} --epochs 1 --batches-per-epoch 2 --hidden 16 --residual"),
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(
+            stdout(&o).contains(&format!("H36m: {action})")),
+            "{}",
+            stdout(&o)
+        );
+        let state: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        assert_eq!(state["actions"], serde_json::json!([action]));
+    }
+    let walking = tmp.join("per-action/walking");
+    let eating = tmp.join("per-action/eating");
+    let o = daelstm(&[
+        "score",
+        "--data",
+        &data,
+        "--model",
+        arg(&walking),
+        "--model",
+        arg(&eating),
+        "--actions",
+        "walking,eating,smoking",
+        "--metrics",
+        "euler",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let column = format!(
+        "| lstm3lr, one per action ({}) |",
+        tmp.join("per-action").display()
+    );
+    let sections: Vec<&str> = text.split("### ").skip(1).collect();
+    assert_eq!(sections.len(), 3, "{text}");
+    for (section, scored) in sections.iter().zip([true, true, false]) {
+        assert_eq!(section.contains(&column), scored, "{section}");
+    }
+    // Two runs of one folder that learnt the same action cannot share its column.
+    let o = daelstm(&[
+        "score",
+        "--data",
+        &data,
+        "--model",
+        arg(&walking),
+        "--model",
+        arg(&walking),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("score them apart"), "{}", stderr(&o));
+    // BVH files name no action.
+    let fixture = format!("bvh:{}", common::fixture("cmu").display());
+    let o = train("lstm3lr", &fixture, &tmp.join("bvh"), "--actions walking");
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--actions"), "{}", stderr(&o));
 }

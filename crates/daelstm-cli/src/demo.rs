@@ -14,7 +14,7 @@ use daelstm_core::Motion;
 use daelstm_core::io::bvh::{load_bvh, parse_bvh, save_bvh};
 use daelstm_core::predict::Trained;
 use daelstm_core::predict::predictor::{Model, Predictor};
-use daelstm_core::run::{ModelKind, RANGE_FILE, RunState};
+use daelstm_core::run::{RANGE_FILE, RunState};
 use daelstm_metrics::baseline::zero_velocity;
 use daelstm_metrics::energy::energy;
 use daelstm_metrics::locomotion::{self, Verdict};
@@ -35,30 +35,8 @@ const MODEL_RUN: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/run.j
 const MODEL_WEIGHTS: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/model-8.bpk");
 const MODEL_RANGE: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/range.json");
 
-/// What `--train` passes to `daelstm train`, after `--data` and `--out` (models/README.md says
-/// why each part is there).
-const RECIPE: &[&str] = &[
-    "--model",
-    ModelKind::DaeLstm.as_str(),
-    "--fps",
-    "30",
-    "--hidden",
-    "256",
-    "--dae-hidden",
-    "256",
-    "--epochs",
-    "20",
-    "--batches-per-epoch",
-    "60",
-    "--finetune-epochs",
-    "8",
-    "--fed-back",
-    "50",
-    "--finetune-noise",
-    "0",
-    "--seed",
-    "1",
-];
+/// The recipe `--train` trains with, after `--data` and `--out`: the shipped model's.
+const RECIPE: &str = include_str!("../../../recipes/cmu-walk-dae-lstm.toml");
 
 /// Seed frames, as in the paper.
 const SEED_FRAMES: usize = 50;
@@ -86,8 +64,9 @@ pub struct DemoArgs {
     start: usize,
 }
 
-/// `daelstm train`'s arguments, parsed from the recipe.
+/// `daelstm train`'s arguments, parsed from the recipe; `--data` and `--out` override its own.
 #[derive(Parser)]
+#[command(args_override_self = true)]
 struct Train {
     #[command(flatten)]
     args: crate::train::TrainArgs,
@@ -110,15 +89,18 @@ pub fn run(args: DemoArgs) -> Result<()> {
             );
         }
         let run = args.out.join("model");
-        let mut argv = vec!["train".to_string(), "--data".into()];
-        argv.push(format!("bvh:{}", data.display()));
+        let mut argv = vec!["daelstm".to_string(), "train".into()];
+        argv.extend(crate::recipe::flags(
+            RECIPE,
+            "recipes/cmu-walk-dae-lstm.toml",
+        )?);
+        argv.extend(["--data".into(), format!("bvh:{}", data.display())]);
         argv.extend(["--out".to_string(), run.display().to_string()]);
-        argv.extend(RECIPE.iter().map(|s| s.to_string()));
         if run.join("run.json").exists() {
             argv.push("--resume".into());
         }
-        println!("training: daelstm {}", argv.join(" "));
-        crate::train::run(Train::try_parse_from(&argv)?.args)?;
+        println!("training: {}", argv.join(" "));
+        crate::train::run(Train::try_parse_from(&argv[1..])?.args, argv)?;
         load_run(&run)?
     } else if let Some(run) = &args.model {
         load_run(run)?

@@ -8,6 +8,7 @@ mod demo;
 mod drive;
 mod export;
 mod predict;
+mod recipe;
 mod render;
 mod replay;
 mod score;
@@ -30,6 +31,7 @@ enum Command {
     /// Score trained models and baselines on test windows of Human3.6M, CMU or a BVH folder.
     Score(score::ScoreArgs),
     /// Train a model into a run folder (resumes an interrupted run in the same folder).
+    #[command(args_override_self = true)]
     Train(Box<train::TrainArgs>),
     /// Predict the motion that follows a seed, with one or more trained models.
     Predict(predict::PredictArgs),
@@ -52,17 +54,14 @@ fn main() -> std::process::ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Data(cmd) => data::run(cmd),
-        Command::Score(args) => score::run(args),
-        Command::Demo(args) => demo::run(args),
-        Command::Drive(args) => drive::run(args),
-        Command::Export(args) => export::run(args),
-        Command::Train(args) => train::run(*args),
-        Command::Predict(args) => predict::run(args),
-        Command::Render(cmd) => render::run(cmd),
-    };
+    let result = recipe::expand(std::env::args_os().collect()).and_then(|argv| {
+        let cli = Cli::parse_from(&argv);
+        let argv = argv
+            .iter()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect();
+        dispatch(cli.command, argv)
+    });
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(err) => {
@@ -72,5 +71,19 @@ fn main() -> std::process::ExitCode {
             }
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// Runs `command`; `argv` is the command line with any recipe spelled out, as runs record it.
+fn dispatch(command: Command, argv: Vec<String>) -> anyhow::Result<()> {
+    match command {
+        Command::Data(cmd) => data::run(cmd),
+        Command::Score(args) => score::run(args),
+        Command::Demo(args) => demo::run(args),
+        Command::Drive(args) => drive::run(args),
+        Command::Export(args) => export::run(args),
+        Command::Train(args) => train::run(*args, argv),
+        Command::Predict(args) => predict::run(args),
+        Command::Render(cmd) => render::run(cmd),
     }
 }

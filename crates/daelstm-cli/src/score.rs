@@ -479,13 +479,24 @@ fn file_set(
     })
 }
 
+/// The column of a model that learnt only its own actions: named after its folder's parent,
+/// which holds the models of the other actions.
+fn per_action_name(name: &str, path: &std::path::Path) -> String {
+    let kind = name.split(" (").next().unwrap_or(name);
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    let folder = parent.map_or_else(|| ".".into(), |p| p.display().to_string());
+    format!("{kind}, one per action ({folder})")
+}
+
 pub fn run(args: ScoreArgs) -> Result<()> {
     let spec: DataSpec = args.data.parse()?;
     if args.control {
         let all = args.split == Split::All;
         return crate::replay::run(&spec, &args.model, all, args.json.as_ref());
     }
-    let mut models = Vec::new();
+    // Each column: one model, or the models of one folder that each learnt their own actions
+    // (`train --actions`), every action scored by its own.
+    let mut models: Vec<(String, Vec<Model>)> = Vec::new();
     let mut infos = Vec::new();
     for path in &args.model {
         let trained = Trained::load(path)?;
@@ -504,16 +515,38 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         for (name, model) in variants {
             let model = model.with_precision(args.precision);
             let run = model.run();
+            let actions = run.actions.clone();
+            let name = match actions.is_empty() {
+                true => name,
+                false => per_action_name(&name, path),
+            };
             infos.push(ModelInfo {
                 name: name.clone(),
                 path: path.display().to_string(),
                 kind: run.model,
                 epochs: run.epoch,
-                data: run.data.clone(),
+                data: match actions.as_slice() {
+                    [] => run.data.clone(),
+                    a => format!("{}, {} only", run.data, a.join(", ")),
+                },
                 command: run.command.clone(),
                 config: serde_json::json!({ "model": run.model_config, "train": run.train }),
             });
-            models.push((name, model));
+            match models.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, members)) => {
+                    let taken = |m: &Model| m.run().actions.iter().any(|a| actions.contains(a));
+                    if let Some(other) = members.iter().find(|m| taken(m)) {
+                        bail!(
+                            "{}: learnt {} as another run of its folder did ({}); score them apart",
+                            path.display(),
+                            actions.join(", "),
+                            other.run().actions.join(", ")
+                        );
+                    }
+                    members.push(model)
+                }
+                None => models.push((name, vec![model])),
+            }
         }
     }
     let metrics: Vec<Metric> = match (&args.metrics, args.long, spec.kind) {
@@ -546,7 +579,10 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         (None, false) => None,
     };
     let set = if spec.kind == DatasetKind::H36m {
-        for (name, m) in &models {
+        for (name, m) in models
+            .iter()
+            .flat_map(|(n, ms)| ms.iter().map(move |m| (n, m)))
+        {
             if !m.skeleton().same_layout(&Skeleton::h36m()) || m.fps() != 25.0 {
                 bail!(
                     "{name}: trained on {} at {} fps, not on Human3.6M at 25 fps",
@@ -559,7 +595,11 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         let long = (h > TARGET_FRAMES || long_metrics).then_some(h);
         h36m_set(&spec, &args, &metrics, long)?
     } else {
-        let first = models.first().map(|(_, m)| m);
+        if models.iter().any(|(_, ms)| ms.len() > 1) {
+            bail!("models of one action each are scored together on Human3.6M only");
+        }
+        let models: Vec<(&String, &Model)> = models.iter().map(|(n, ms)| (n, &ms[0])).collect();
+        let first = models.first().map(|(_, m)| *m);
         if let Some(first) = first {
             let fps = first.fps();
             if let Some((name, _)) = models.iter().find(|(_, m)| m.fps() != fps) {
@@ -640,7 +680,14 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                     })?,
                 );
             }
-            for (name, model) in &models {
+            for (name, members) in &models {
+                let actions = |m: &&Model| m.run().actions.clone();
+                let Some(model) = members
+                    .iter()
+                    .find(|m| actions(m).is_empty() || actions(m).contains(&g.label))
+                else {
+                    continue;
+                };
                 rows.push(ev.score(name, g, |seeds, n| {
                     Ok(Predictor::batched(model, seeds)?.rollout(n))
                 })?);

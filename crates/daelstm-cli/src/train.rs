@@ -23,166 +23,181 @@ use daelstm_metrics::classifier::{self, LabelledData};
 use daelstm_metrics::plausibility::MotionRange;
 use indicatif::{ProgressBar, ProgressStyle};
 
-#[derive(Args)]
+/// `daelstm train`'s flags. Each doc's first line is its `-h` line; the rest is for `--help`.
+#[derive(Args, Debug)]
 pub struct TrainArgs {
+    /// Take these flags from a recipe file; flags given here override it.
+    ///
+    /// A recipe is TOML: each key a flag without its dashes, e.g. `fed-back = 50` or
+    /// `residual = true`. `recipes/` holds the paper's and the project's own.
+    #[arg(long, value_name = "FILE")]
+    recipe: Option<PathBuf>,
     /// The model to train.
     #[arg(long, value_enum)]
     model: ModelArg,
     /// The data: `h36m:DIR`, `cmu:DIR` or `bvh:DIR`.
     #[arg(long)]
     data: String,
-    /// Model sizes: `paper` (D-AE 3 x 3000, LSTM 3 x 1000, ERD LSTM 2 x 1000) or `cpu` (D-AE 3 x 1024,
-    /// LSTM 3 x 512, ERD LSTM 2 x 512, for 2 cores).
+    /// Train on these actions only, comma-separated (e.g. `walking`).
+    ///
+    /// Human3.6M and CMU exp-map data name each clip's action. A model of one action keeps
+    /// that action alive over a long rollout; `score` scores it on its own actions only.
+    #[arg(long, value_delimiter = ',', action = clap::ArgAction::Set)]
+    actions: Vec<String>,
+    /// The run folder: weights, configs, log.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+    /// Continue the run already in --out.
+    ///
+    /// Without it, an existing run there is an error.
+    #[arg(long)]
+    resume: bool,
+    /// Stop after this many epochs; the same command later carries on.
+    #[arg(long, value_name = "EPOCHS")]
+    stop_after: Option<usize>,
+    /// Model sizes: `paper` or `cpu`.
+    ///
+    /// `paper`: D-AE 3 x 3000, LSTM 3 x 1000, ERD LSTM 2 x 1000. `cpu`: D-AE 3 x 1024,
+    /// LSTM 3 x 512, ERD LSTM 2 x 512, for 2 cores.
     #[arg(long, value_enum, default_value_t = Preset::Cpu)]
     preset: Preset,
-    /// The run folder (weights, configs, log); an existing run there is resumed.
-    #[arg(long)]
-    out: PathBuf,
-    /// Epochs (default: the paper's 20).
-    #[arg(long)]
-    epochs: Option<usize>,
-    /// A steerable model of BVH takes: it also reads the facing wanted in 0.5 s and the speed.
-    #[arg(long, value_name = "LAYOUT", value_parser = ["heading,speed"])]
+    /// Width of the hidden layers, over the preset.
+    ///
+    /// The D-AE's dense layers, the LSTM's and the ERD's recurrent ones.
+    #[arg(long, value_name = "WIDTH")]
+    hidden: Option<usize>,
+    /// DAE-LSTM: width of the D-AE's layers.
+    ///
+    /// The LSTM's is --hidden.
+    #[arg(long, value_name = "WIDTH")]
+    dae_hidden: Option<usize>,
+    /// A steerable model: it reads the facing wanted and the speed.
+    ///
+    /// The one layout is `heading,speed`, of BVH takes only. The facing is the one 0.5 s ahead, relative to the current one.
+    #[arg(long, value_name = "LAYOUT", value_parser = ["heading,speed"], hide_possible_values = true)]
     control: Option<String>,
-    /// Batches per epoch (default: one pass over the training frames).
-    #[arg(long)]
+    /// Epochs (default: the paper's 20).
+    #[arg(long, value_name = "N")]
+    epochs: Option<usize>,
+    /// Batches per epoch (default: one pass over the frames).
+    #[arg(long, value_name = "N")]
     batches_per_epoch: Option<usize>,
     /// Batch size.
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     batch_size: Option<usize>,
     /// Initial learning rate.
     #[arg(long)]
     lr: Option<f64>,
-    /// Epochs without a validation gain of --min-gain before the learning rate and layer
-    /// dropout are halved (the paper: 2), in every stage a model trains.
-    #[arg(long)]
+    /// Epochs without gain before the rate is halved (the paper: 2).
+    ///
+    /// The learning rate and the layer dropout halve after this many epochs without a
+    /// validation gain of --min-gain, in every stage a model trains.
+    #[arg(long, value_name = "EPOCHS")]
     patience: Option<usize>,
-    /// Relative validation gain an epoch needs to count as progress (the paper: 0.01).
-    #[arg(long)]
+    /// Relative validation gain an epoch needs (the paper: 0.01).
+    #[arg(long, value_name = "GAIN")]
     min_gain: Option<f64>,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 1)]
     seed: u32,
-    /// Resample the data to this frame rate (default: 25 fps for Human3.6M, the file's own else).
+    /// Resample the data to this frame rate.
+    ///
+    /// Default: 25 fps for Human3.6M, the file's own else.
     #[arg(long)]
     fps: Option<f64>,
-    /// Continue the run already in --out (without it, an existing run there is an error).
-    #[arg(long)]
-    resume: bool,
-    /// Stop after this many epochs; the same command later carries on from there.
-    #[arg(long)]
-    stop_after: Option<usize>,
-    /// Width of the hidden layers: D-AE dense, LSTM and ERD recurrent (overrides the preset).
-    #[arg(long)]
-    hidden: Option<usize>,
-    /// DAE-LSTM: width of the D-AE's layers (the LSTM's is --hidden).
-    #[arg(long)]
-    dae_hidden: Option<usize>,
-    /// D-AE / DAE-LSTM: the D-AE outputs a correction of its input pose instead of the whole
-    /// pose (not in the paper), and returns a clean pose nearly unchanged (docs/results.md).
-    #[arg(long)]
-    dae_residual: bool,
-    /// DAE-LSTM: epochs of end-to-end fine-tuning (the paper: about two).
-    #[arg(long, default_value_t = 2)]
-    finetune_epochs: usize,
-    /// DAE-LSTM: learning rate of the fine-tuning (the paper: 1e-4). A pre-trained LSTM whose
-    /// rate was halved far below that on plateaus is knocked off its minimum by the paper's.
-    #[arg(long)]
-    finetune_lr: Option<f64>,
-    /// DAE-LSTM: standard deviation of the input noise during fine-tuning (default: the last of
-    /// the LSTM's curriculum, 0.03). On rollouts (`--fed-back`) the model meets its own errors
-    /// and may need none; `0` for none.
-    #[arg(long)]
-    finetune_noise: Option<f64>,
-    /// DAE-LSTM: fine-tune on rollouts: the last FRAMES inputs of each window are the model's
-    /// own filtered predictions, as when it predicts (Martinez et al.'s sampling-based loss; not
-    /// in the paper). Validation then scores the same rollouts. On the CPU the backward pass
-    /// through the fed-back frames is hand-written like the rest: a step with 24 costs about
-    /// what one with 0 (the paper) does.
-    #[arg(long, value_name = "FRAMES", default_value_t = 0)]
-    fed_back: usize,
-    /// DAE-LSTM with `--fed-back`: add to eq. 2 WEIGHT times the squared difference between
-    /// each fed-back frame's step length (how far the pose moved from the frame before) and the
-    /// truth's. Eq. 2 alone pays a rollout to slow down where it is unsure of the direction,
-    /// which is how long predictions fade into a frozen pose; this charges the lost speed. Not
-    /// in the paper.
-    #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
-    finetune_speed: f64,
-    /// DAE-LSTM with `--fed-back`: weigh each predicted frame's squared error by zero-velocity's
-    /// at that frame (the last true pose held) to the power -EXPONENT. 0: every frame alike (eq.
-    /// 2, the paper), so that a rollout's first frames, whose squared errors are a tenth to a
-    /// fortieth of its last ones' (zero-velocity's at 80 ms against 1 s), get almost none of the
-    /// gradient; 1: every frame counts by its ratio to zero-velocity's, as Table 2 reads each
-    /// horizon. --finetune-relative-unit feature weighs each joint angle instead. Not in the paper.
-    #[arg(long, value_name = "EXPONENT", default_value_t = 0.0)]
-    finetune_relative: f64,
-    /// With --finetune-relative: what each weight covers. `frame`: one per frame, zero-velocity's
-    /// error pooled over the batch (the horizons weighed against each other). `feature`: one per
-    /// feature of each window's frame, so that a joint the actor holds still pays for drifting
-    /// as a moving one pays for missing its motion.
-    #[arg(long, value_enum, default_value_t = RelativeUnit::Frame)]
-    finetune_relative_unit: RelativeUnit,
-    /// LSTM-3LR / ERD / DAE-LSTM (both its LSTM's pre-training and its fine-tuning): what eq. 2's
-    /// squared error is measured in. `features`: the normalised features, each scaled into
-    /// [0, 1] (the paper), so that a joint spanning 6 radians pays 1/36 of what one spanning 1
-    /// radian pays for the same error. `radians`: each feature weighted by its scale, so that
-    /// every radian costs the same, as in the Euler-angle error of Table 2 (not in the paper).
-    #[arg(long, value_enum, default_value_t = LossIn::Features)]
-    loss_in: LossIn,
-    /// DAE-LSTM: take the D-AE from this finished `--model dae` run instead of pre-training one.
-    #[arg(long)]
-    from_dae: Option<PathBuf>,
-    /// DAE-LSTM: take the LSTM from this finished `--model lstm3lr` run.
-    #[arg(long)]
-    from_lstm: Option<PathBuf>,
-    /// LSTM-3LR / ERD / DAE-LSTM: predict each pose as a change of the one before (Martinez et al.'s
-    /// residual connection; not in the paper). The untrained model is then zero velocity, which
-    /// short trainings on a CPU would otherwise not reach.
+    /// Frames per training window.
+    ///
+    /// Every stage that cuts windows: LSTM-3LR, ERD, a DAE-LSTM's LSTM and its fine-tuning.
+    #[arg(long, value_name = "FRAMES")]
+    window: Option<usize>,
+    /// Noise curriculum: standard deviations, comma-separated.
+    ///
+    /// In equal shares of the epochs. The D-AE's (default 0.01,0.05,0.1; a DAE-LSTM's
+    /// pre-trained D-AE too), or an LSTM-3LR or ERD's input noise (default
+    /// 0,0.005,0.01,0.02,0.03). `0` for none. Fig. 2 compares D-AEs trained without noise,
+    /// with noise only, and with noise and joint dropout.
+    #[arg(long, value_name = "SIGMAS", value_delimiter = ',', action = clap::ArgAction::Set)]
+    noise: Option<Vec<f64>>,
+    /// D-AE joint-dropout curriculum: rates, comma-separated.
+    ///
+    /// Default: 0.01,0.02,0.04,0.08,0.1. `0` for none.
+    #[arg(long, value_name = "RATES", value_delimiter = ',', action = clap::ArgAction::Set)]
+    joint_dropout: Option<Vec<f64>>,
+    /// Initial dropout between layers (the paper: 0.5).
+    ///
+    /// Halved on plateaus.
+    #[arg(long, value_name = "RATE")]
+    layer_dropout: Option<f64>,
+    /// Predict each pose as a change of the one before.
+    ///
+    /// LSTM-3LR, ERD, DAE-LSTM: Martinez et al.'s residual connection, not in the paper. The
+    /// untrained model is then zero velocity, which short trainings on a CPU would not reach.
     #[arg(long)]
     residual: bool,
-    /// Frames per training window of every stage that cuts windows: LSTM-3LR, ERD, a DAE-LSTM's
-    /// LSTM and its fine-tuning.
+    /// D-AE: output a correction of the input pose.
+    ///
+    /// D-AE and DAE-LSTM, not in the paper. It returns a clean pose nearly unchanged
+    /// (docs/results.md).
     #[arg(long)]
-    window: Option<usize>,
-    /// Noise curriculum, comma-separated standard deviations in equal shares of the epochs: the
-    /// D-AE's (default 0.01,0.05,0.1; a DAE-LSTM's pre-trained D-AE too) or an LSTM-3LR / ERD's
-    /// input noise (default 0,0.005,0.01,0.02,0.03). `0` for none. Fig. 2 compares D-AEs trained
-    /// without noise, with noise only, and with noise and joint dropout.
-    #[arg(long, value_delimiter = ',')]
-    noise: Option<Vec<f64>>,
-    /// D-AE joint-dropout curriculum, comma-separated rates (default: 0.01,0.02,0.04,0.08,0.1;
-    /// `0` for none).
-    #[arg(long, value_delimiter = ',')]
-    joint_dropout: Option<Vec<f64>>,
-    /// Initial rate of the dropout between layers (the paper: 0.5), halved on plateaus.
-    #[arg(long)]
-    layer_dropout: Option<f64>,
-    /// Where to train: flex (CPU), or wgpu / cuda in a build with that cargo feature.
+    dae_residual: bool,
+    /// DAE-LSTM: take the D-AE from this finished `--model dae` run.
+    #[arg(long, value_name = "RUN")]
+    from_dae: Option<PathBuf>,
+    /// DAE-LSTM: take the LSTM from this finished `--model lstm3lr` run.
+    #[arg(long, value_name = "RUN")]
+    from_lstm: Option<PathBuf>,
+    /// DAE-LSTM: epochs of fine-tuning (the paper: about two).
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    finetune_epochs: usize,
+    /// DAE-LSTM: learning rate of the fine-tuning (the paper: 1e-4).
+    ///
+    /// A pre-trained LSTM whose rate was halved far below that on plateaus is knocked off its
+    /// minimum by the paper's.
+    #[arg(long, value_name = "LR")]
+    finetune_lr: Option<f64>,
+    /// DAE-LSTM: input noise of the fine-tuning (default 0.03).
+    ///
+    /// The standard deviation; the default is the last of the LSTM's curriculum. On rollouts
+    /// (`--fed-back`) the model meets its own errors and may need none: `0`.
+    #[arg(long, value_name = "SIGMA")]
+    finetune_noise: Option<f64>,
+    /// DAE-LSTM: fine-tune on rollouts of FRAMES own predictions.
+    ///
+    /// The last FRAMES inputs of each window are the model's own filtered predictions, as when
+    /// it predicts: Martinez et al.'s sampling-based loss, not in the paper. Validation then
+    /// scores the same rollouts.
+    #[arg(long, value_name = "FRAMES", default_value_t = 0)]
+    fed_back: usize,
+    /// DAE-LSTM on rollouts: weight of the speed term.
+    ///
+    /// Adds to eq. 2 WEIGHT times the squared difference between each fed-back frame's step
+    /// length and the truth's. Eq. 2 alone pays a rollout to slow down where it is unsure of
+    /// the direction; this charges the lost speed. Not in the paper.
+    #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
+    finetune_speed: f64,
+    /// DAE-LSTM on rollouts: weigh errors against zero-velocity's.
+    ///
+    /// Each predicted frame's squared error is weighed by zero-velocity's there, to the power
+    /// -EXPONENT. 0 weighs every frame alike (eq. 2, the paper); 1 counts every frame by its
+    /// ratio to zero-velocity's, as Table 2 reads each horizon. Not in the paper.
+    #[arg(long, value_name = "EXPONENT", default_value_t = 0.0)]
+    finetune_relative: f64,
+    /// What each weight of --finetune-relative covers: frame or feature.
+    ///
+    /// `frame`: one per frame, zero-velocity's error pooled over the batch. `feature`: one per
+    /// feature of each window's frame, so that a joint held still pays for drifting.
+    #[arg(long, value_name = "UNIT", value_enum, default_value_t = RelativeUnit::Frame, hide_possible_values = true)]
+    finetune_relative_unit: RelativeUnit,
+    /// Where to train: flex (CPU), or wgpu / cuda.
+    ///
+    /// wgpu and cuda need a build with that cargo feature.
     #[arg(long, default_value = "flex")]
     backend: Backend,
 }
 
-/// What eq. 2 measures (mirrors the library's [`daelstm_core::train::LossIn`]).
-#[derive(Clone, Copy, PartialEq, ValueEnum)]
-enum LossIn {
-    /// The normalised features (the paper).
-    Features,
-    /// Radians of every angle alike.
-    Radians,
-}
-
-impl From<LossIn> for daelstm_core::train::LossIn {
-    fn from(l: LossIn) -> Self {
-        match l {
-            LossIn::Features => Self::Features,
-            LossIn::Radians => Self::Radians,
-        }
-    }
-}
-
 /// What a weight of --finetune-relative covers (mirrors the library's
 /// [`daelstm_core::model::dae_lstm::RelativeUnit`]).
-#[derive(Clone, Copy, PartialEq, ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
 enum RelativeUnit {
     /// One per frame, over the batch.
     Frame,
@@ -201,7 +216,7 @@ impl From<RelativeUnit> for daelstm_core::model::dae_lstm::RelativeUnit {
 
 /// `--model`: the library's [`ModelKind`] with the help `daelstm train --help` gives each (core
 /// does not depend on clap); the names are [`ModelKind`]'s.
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, Debug, ValueEnum)]
 enum ModelArg {
     /// The Dropout Autoencoder (section 3.1).
     Dae,
@@ -228,7 +243,7 @@ impl From<ModelArg> for ModelKind {
     }
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, Debug, ValueEnum)]
 enum Preset {
     /// The paper's sizes.
     Paper,
@@ -322,7 +337,8 @@ fn check_windows(data: &TrainData, windows: &[usize]) -> Result<()> {
     Ok(())
 }
 
-pub fn run(args: TrainArgs) -> Result<()> {
+/// Trains as `args` say; `command` is the command line that runs record.
+pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
     let kind = ModelKind::from(args.model);
     if args.residual
         && !matches!(
@@ -366,7 +382,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if let Some(bad) = args.min_gain.filter(|g| !(0.0..1.0).contains(g)) {
         bail!("--min-gain: {bad} is not a relative gain (use 0 or more, below 1)");
     }
-    let spec: DataSpec = args.data.parse()?;
+    let mut spec: DataSpec = args.data.parse()?;
+    spec.actions = args.actions.clone();
     // Command-line overrides apply to every recipe a model uses.
     let apply = |mut t: TrainConfig, epochs: Option<usize>| {
         t.seed = args.seed;
@@ -389,19 +406,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
         t.dropout = args.joint_dropout.clone().unwrap_or(t.dropout);
         t
     };
-    if args.loss_in != LossIn::Features
-        && !matches!(
-            kind,
-            ModelKind::Lstm3lr | ModelKind::Erd | ModelKind::DaeLstm
-        )
-    {
-        bail!("--loss-in applies to --model lstm3lr, erd and dae-lstm");
+    if !args.actions.is_empty() && matches!(kind, ModelKind::Classifier) {
+        bail!("--actions: the classifier learns every action; it applies to the other models");
     }
-    // What a sequence model's eq. 2 measures.
-    let sequence = |t: TrainConfig| TrainConfig {
-        loss_in: args.loss_in.into(),
-        ..t
-    };
     if args.joint_dropout.is_some() && !matches!(kind, ModelKind::Dae | ModelKind::DaeLstm) {
         bail!("--joint-dropout applies to --model dae and dae-lstm");
     }
@@ -412,7 +419,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         ModelKind::Dae => curricula(apply(TrainConfig::dae_paper(), args.epochs)),
         ModelKind::Classifier => apply(classifier::recipe(), args.epochs),
         ModelKind::Lstm3lr | ModelKind::Erd => {
-            sequence(curricula(apply(TrainConfig::sequence_paper(), args.epochs)))
+            curricula(apply(TrainConfig::sequence_paper(), args.epochs))
         }
         ModelKind::DaeLstm => apply(TrainConfig::sequence_paper(), args.epochs),
     };
@@ -444,12 +451,6 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
     };
     check_windows(&data, &windows)?;
-    if args.loss_in == LossIn::Radians {
-        // Its losses, validation and zero-velocity's included, are then not comparable with a
-        // run in features.
-        println!("loss: eq. 2 with each feature weighted into radians (--loss-in radians)");
-    }
-    let command: Vec<String> = std::env::args().collect();
     let device = args.backend.device()?.autodiff();
     let run = RunDir::new(&args.out);
     let existing = ["", "pretrain-dae", "pretrain-lstm"]
@@ -521,7 +522,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             let paper_recipe = DaeLstmRecipe::paper();
             let recipe = DaeLstmRecipe {
                 dae: curricula(apply(paper_recipe.dae, args.epochs)),
-                lstm: sequence(apply(paper_recipe.lstm, args.epochs)),
+                lstm: apply(paper_recipe.lstm, args.epochs),
                 // Fine-tuning keeps no layer dropout and its own rate (the paper's unless --finetune-lr).
                 finetune: TrainConfig {
                     learning_rate: args
@@ -535,7 +536,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                     speed: args.finetune_speed,
                     relative: args.finetune_relative,
                     relative_unit: args.finetune_relative_unit.into(),
-                    ..sequence(apply(paper_recipe.finetune, Some(args.finetune_epochs)))
+                    ..apply(paper_recipe.finetune, Some(args.finetune_epochs))
                 },
                 from_dae: args.from_dae.clone(),
                 from_lstm: args.from_lstm.clone(),

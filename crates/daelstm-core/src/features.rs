@@ -222,38 +222,6 @@ impl Normalizer {
         }
     }
 
-    /// Per model feature, the factor that turns its error back into the data's angle: its scale
-    /// in radians for a rotation channel (an exp-map component, or a BVH Euler angle in
-    /// degrees), and the root-mean-square of those for a position channel, which has no angle.
-    /// Scaled so that their squares average 1, which keeps a loss near its unweighted size.
-    ///
-    /// Scaling every feature into `[0, 1]` gives each the same say in eq. 2, whatever its range:
-    /// a joint that spans 6 radians over the training data is charged 1/36 for the radian that
-    /// a joint spanning 1 radian is charged 1. The Euler-angle error of Table 2 charges both
-    /// alike, and weighing the loss by these makes it do so too (`--loss-in radians`).
-    pub fn radian_weights(&self, skeleton: &Skeleton) -> Vec<f32> {
-        let channels: Vec<crate::skeleton::Channel> = skeleton
-            .joints()
-            .iter()
-            .flat_map(|j| j.channels.iter().copied())
-            .collect();
-        let angle = |d: usize| {
-            let (_, scale) = self.scale(d);
-            match channels.get(d) {
-                Some(crate::skeleton::Channel::ExpMap(_)) => Some(scale),
-                Some(crate::skeleton::Channel::Rotation(_)) => Some(scale.to_radians()),
-                _ => None,
-            }
-        };
-        let angles: Vec<Option<f64>> = self.kept.iter().map(|&d| angle(d)).collect();
-        let known: Vec<f64> = angles.iter().flatten().copied().collect();
-        let rms = |w: &[f64]| (w.iter().map(|w| w * w).sum::<f64>() / w.len() as f64).sqrt();
-        let position = if known.is_empty() { 1.0 } else { rms(&known) };
-        let weights: Vec<f64> = angles.iter().map(|a| a.unwrap_or(position)).collect();
-        let norm = rms(&weights);
-        weights.iter().map(|w| (w / norm) as f32).collect()
-    }
-
     /// `denormalize(normalize(frames))`: what a model's view of the data looks like in full frames.
     pub fn round_trip(&self, frames: ArrayView2<f64>) -> Result<Array2<f64>> {
         self.denormalize(self.normalize(frames)?.view())
@@ -539,65 +507,5 @@ mod tests {
             "{err}"
         );
         assert!(Normalizer::fit(Scaling::MeanStd, &[]).is_err());
-    }
-
-    /// Weighted, a feature's error is its angle's error in radians, the same multiple for every
-    /// rotation channel whether exp-map (radians) or Euler (degrees) and whatever its range;
-    /// a position channel weighs the root-mean-square of those; the squares average 1.
-    #[test]
-    fn radian_weights_turn_feature_errors_into_radians() {
-        use crate::skeleton::{Axis, Channel, Joint};
-        let joint = |name: &str, parent, channels| Joint {
-            name: name.into(),
-            parent,
-            offset: glam::DVec3::ZERO,
-            channels,
-            end_site: None,
-        };
-        let axes = [Axis::X, Axis::Y, Axis::Z];
-        let skeleton = Skeleton::new(vec![
-            joint("root", None, axes.map(Channel::Position).to_vec()),
-            joint("expmap", Some(0), axes.map(Channel::ExpMap).to_vec()),
-            joint("euler", Some(1), axes.map(Channel::Rotation).to_vec()),
-        ])
-        .unwrap();
-        // Ranges: positions 10, 20 and 0 (dropped as constant), exp-map 0.5, 2 and 6 radians,
-        // Euler 30, 90 and 180 degrees.
-        let frames = array![
-            [0., 0., 5., 0.1, -1., 0., 10., 0., -90.],
-            [10., 20., 5., 0.6, 1., 6., 40., 90., 90.],
-            [3., 7., 5., 0.2, 0., 1., 20., 45., 0.],
-        ];
-        for scaling in [Scaling::MinMax, Scaling::MeanStd] {
-            let n = Normalizer::fit_angles(scaling, &[frames.view()], &skeleton.euler_columns())
-                .unwrap();
-            assert_eq!(n.kept, vec![0, 1, 3, 4, 5, 6, 7, 8]);
-            let w = n.radian_weights(&skeleton);
-            let mean_square = w.iter().map(|w| w * w).sum::<f32>() / w.len() as f32;
-            assert!((mean_square - 1.0).abs() < 1e-5, "{mean_square}");
-            // Two poses apart by a known angle on every rotation channel.
-            let (a, mut b) = (frames.row(2).to_owned(), frames.row(2).to_owned());
-            let turn = [0.0, 0.0, 0.0, 0.1, 0.3, -0.2, 5.0, -10.0, 20.0];
-            b += &ndarray::arr1(&turn);
-            let (fa, fb) = (
-                n.normalize(a.view().insert_axis(ndarray::Axis(0))).unwrap(),
-                n.normalize(b.view().insert_axis(ndarray::Axis(0))).unwrap(),
-            );
-            let radians = |d: usize| if d < 6 { turn[d] } else { turn[d].to_radians() };
-            let per_radian: Vec<f64> = (2..8)
-                .map(|k| w[k] as f64 * (fb[[0, k]] - fa[[0, k]]) as f64 / radians(n.kept[k]))
-                .collect();
-            for p in &per_radian {
-                assert!(
-                    (p - per_radian[0]).abs() < 1e-4 * per_radian[0],
-                    "{per_radian:?}"
-                );
-            }
-            let rms = (w[2..].iter().map(|w| w * w).sum::<f32>() / 6.0).sqrt();
-            assert!(
-                (w[0] - rms).abs() < 1e-6 && (w[1] - rms).abs() < 1e-6,
-                "{w:?}"
-            );
-        }
     }
 }

@@ -288,6 +288,8 @@ pub struct DataSpec {
     pub kind: DatasetKind,
     /// The folder.
     pub dir: PathBuf,
+    /// The actions to keep, by name (`walking`); empty for every clip.
+    pub actions: Vec<String>,
 }
 
 impl std::str::FromStr for DataSpec {
@@ -310,6 +312,7 @@ impl std::str::FromStr for DataSpec {
         Ok(DataSpec {
             kind,
             dir: PathBuf::from(dir),
+            actions: Vec::new(),
         })
     }
 }

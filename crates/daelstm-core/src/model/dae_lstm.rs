@@ -204,9 +204,6 @@ pub struct Objective {
     pub relative: f64,
     /// What each of those weights covers, and so what zero-velocity's error is pooled over.
     pub relative_unit: RelativeUnit,
-    /// Each feature's weight in both terms (`[features]`;
-    /// [`crate::features::Normalizer::radian_weights`]), or none: every feature alike (eq. 2).
-    pub weights: Option<Tensor<1>>,
     /// Features that the data gives on fed-back frames too: a steerable model's controls.
     pub given: Vec<usize>,
 }
@@ -241,18 +238,11 @@ impl Objective {
         target: Tensor<3>,
         seen: Tensor<3>,
     ) -> Tensor<1> {
-        let (predicted, target, seen) = match &self.weights {
-            Some(w) => {
-                let w = w.clone().unsqueeze::<3>();
-                (predicted * w.clone(), target * w.clone(), seen * w)
-            }
-            None => (predicted, target, seen),
-        };
         let [_, time, _] = predicted.dims();
         // The rollout's steps, from the last seeded prediction on.
         let from = time - (self.fed_back + 1).min(time);
         let eq2 = if self.relative == 0.0 {
-            squared_error(predicted.clone(), target.clone(), None)
+            squared_error(predicted.clone(), target.clone())
         } else {
             let units = self.unit_weights(&target, &seen, from);
             let squared = (predicted.clone() - target.clone()).powi_scalar(2);
@@ -353,7 +343,7 @@ mod tests {
         let head = |top: Tensor<3>| {
             let predicted = model.lstm.output().forward(top);
             let filtered = model.dae.forward(predicted.reshape([28, features]));
-            squared_error(filtered.reshape([4, 7, features]), target.clone(), None)
+            squared_error(filtered.reshape([4, 7, features]), target.clone())
                 + model.reconstruction_loss(clean.clone(), mask.clone())
         };
         let mut x = seen.clone();
@@ -396,7 +386,7 @@ mod tests {
     /// Through fed-back frames too: the hand-written rollout (every layer frame by frame, the
     /// read-out and the D-AE, with the gradient of each fed-back pose passed to the frame before)
     /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts, with
-    /// and without the speed term, feature weights, the frames' weights and features the data
+    /// and without the speed term, the frames' weights and features the data
     /// gives (a steerable model's controls).
     #[test]
     fn fed_back_gradients_equal_burns_autodiff_graph() {
@@ -405,19 +395,19 @@ mod tests {
         let (batch, time, features) = (3, 10, 6);
         use RelativeUnit::{Feature, Frame};
         let cases = [
-            (true, 4, 0.0, false, 0.0, Frame, vec![]),
-            (false, 6, 0.0, false, 0.0, Frame, vec![]),
-            (true, 1, 0.0, false, 0.0, Frame, vec![]),
-            (true, 5, 3.0, false, 0.0, Frame, vec![]),
-            (true, 4, 2.0, true, 0.0, Frame, vec![]),
-            (true, 4, 0.0, false, 1.0, Frame, vec![]),
-            (false, 3, 2.0, true, 0.5, Frame, vec![]),
-            (true, 4, 0.0, true, 1.0, Feature, vec![]),
-            (false, 5, 1.0, false, 0.5, Feature, vec![]),
-            (true, 4, 1.0, true, 0.0, Frame, vec![1, 5]),
-            (false, 5, 0.0, false, 0.5, Feature, vec![0]),
+            (true, 4, 0.0, 0.0, Frame, vec![]),
+            (false, 6, 0.0, 0.0, Frame, vec![]),
+            (true, 1, 0.0, 0.0, Frame, vec![]),
+            (true, 5, 3.0, 0.0, Frame, vec![]),
+            (true, 4, 2.0, 0.0, Frame, vec![]),
+            (true, 4, 0.0, 1.0, Frame, vec![]),
+            (false, 3, 2.0, 0.5, Frame, vec![]),
+            (true, 4, 0.0, 1.0, Feature, vec![]),
+            (false, 5, 1.0, 0.5, Feature, vec![]),
+            (true, 4, 1.0, 0.0, Frame, vec![1, 5]),
+            (false, 5, 0.0, 0.5, Feature, vec![0]),
         ];
-        for (residual, fed_back, speed, weighted, relative, relative_unit, given) in cases {
+        for (residual, fed_back, speed, relative, relative_unit, given) in cases {
             let config = DaeLstmConfig::new(
                 Lstm3Config::new(features)
                     .with_hidden(9)
@@ -440,12 +430,9 @@ mod tests {
                 Distribution::Bernoulli(0.8),
                 &device,
             );
-            let weights = weighted
-                .then(|| Tensor::<1>::random([features], Distribution::Uniform(0.2, 2.0), &device));
             let objective = Objective {
                 fed_back,
                 speed,
-                weights,
                 relative,
                 relative_unit,
                 given: given.clone(),
@@ -457,7 +444,7 @@ mod tests {
             let step = model.loss_and_grads(clean, objective, mask);
             let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
-                "residual {residual}, {fed_back} fed back, speed {speed}, weighted {weighted}, relative {relative} per {relative_unit:?}, given {given:?}: worst relative gradient difference {worst:e}"
+                "residual {residual}, {fed_back} fed back, speed {speed}, relative {relative} per {relative_unit:?}, given {given:?}: worst relative gradient difference {worst:e}"
             );
         }
     }
@@ -553,8 +540,7 @@ mod tests {
         };
         let loss = |predicted: Vec<f32>| -> f32 {
             let target = frames(truth.clone());
-            let eq2: f32 =
-                squared_error(frames(predicted.clone()), target.clone(), None).into_scalar();
+            let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
             let total: f32 = objective
                 .prediction_loss(frames(predicted), target.clone(), target)
                 .into_scalar();

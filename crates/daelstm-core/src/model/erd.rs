@@ -135,19 +135,17 @@ impl Erd {
     /// Equation 2 over sequences `[batch, time, features]`, starting from a zero state; see
     /// [`next_pose_loss`].
     pub fn loss(&self, poses: Tensor<3>) -> Tensor<1> {
-        next_pose_loss(poses, None, |seen| self.forward(seen, None).0)
+        next_pose_loss(poses, |seen| self.forward(seen, None).0)
     }
 
     /// One training batch: eq. 2 on `poses` (autodiff device) with Gaussian noise of standard
-    /// deviation `input_noise` on the inputs, features weighted by `weights` if given, and every
-    /// parameter's gradient. The encoder and decoder are burn's graph; the LSTM stack between
+    /// deviation `input_noise` on the inputs, and every parameter's gradient. The encoder and decoder are burn's graph; the LSTM stack between
     /// them back-propagates by hand ([`bptt::train_step_above`]). Equal (within rounding) to the
     /// noisy [`Self::loss`] and burn's `backward` on it.
     pub fn loss_and_grads(
         &self,
         poses: Tensor<3>,
         input_noise: f64,
-        weights: Option<&Tensor<1>>,
     ) -> (Tensor<1>, GradientsParams) {
         let (seen, target) = split_next_pose(poses);
         let seen = add_noise(seen, input_noise);
@@ -162,7 +160,7 @@ impl Erd {
             &self.lstm,
             super::active_rate(&self.dropout),
             embedded,
-            |top| squared_error(self.decode(top, seen), target, weights),
+            |top| squared_error(self.decode(top, seen), target),
         )
     }
 }
@@ -268,7 +266,7 @@ pub(crate) mod tests {
         let reference = model.loss(poses.clone());
         let reference_value: f32 = reference.clone().into_scalar();
         let reference = GradientsParams::from_grads(reference.backward(), &model);
-        let (loss, ours) = model.loss_and_grads(poses, 0.0, None);
+        let (loss, ours) = model.loss_and_grads(poses, 0.0);
         let value: f32 = loss.into_scalar();
         assert!(
             ((value - reference_value) / reference_value).abs() < 1e-5,

@@ -123,25 +123,23 @@ impl Lstm3 {
     /// Equation 2 over sequences `[batch, time, features]`, starting from a zero state; see
     /// [`next_pose_loss`].
     pub fn loss(&self, poses: Tensor<3>) -> Tensor<1> {
-        next_pose_loss(poses, None, |seen| self.forward(seen, None).0)
+        next_pose_loss(poses, |seen| self.forward(seen, None).0)
     }
 
     /// One training batch: eq. 2 on `poses` `[batch, time, features]` (on an autodiff device) with
-    /// Gaussian noise of standard deviation `input_noise` on the inputs, features weighted by
-    /// `weights` if given ([`next_pose_loss`]), and the gradient of every parameter, by the
-    /// hand-written back-propagation of [`bptt`]. Equal (within rounding) to the noisy
+    /// Gaussian noise of standard deviation `input_noise` on the inputs ([`next_pose_loss`]), and
+    /// the gradient of every parameter, by the hand-written back-propagation of [`bptt`]. Equal (within rounding) to the noisy
     /// [`Self::loss`] and burn's `backward` on it, several times faster on the CPU.
     pub fn loss_and_grads(
         &self,
         poses: Tensor<3>,
         input_noise: f64,
-        weights: Option<&Tensor<1>>,
     ) -> (Tensor<1>, GradientsParams) {
         let (seen, target) = split_next_pose(poses);
         let seen = add_noise(seen, input_noise);
         let fed = seen.clone();
         bptt::train_step(self, &self.layers, self.dropout_rate(), seen, |top| {
-            squared_error(self.read_out(top, fed), target, weights)
+            squared_error(self.read_out(top, fed), target)
         })
     }
 
@@ -168,20 +166,9 @@ pub(crate) fn add_noise(x: Tensor<3>, sigma: f64) -> Tensor<3> {
     }
 }
 
-/// Eq. 2's reduction: the squared error summed over features, averaged over batch and time;
-/// with `weights` (`[features]`), each feature's error multiplied by its weight first
-/// ([`crate::features::Normalizer::radian_weights`]).
-pub(crate) fn squared_error(
-    predicted: Tensor<3>,
-    target: Tensor<3>,
-    weights: Option<&Tensor<1>>,
-) -> Tensor<1> {
-    let error = predicted - target;
-    let error = match weights {
-        Some(w) => error * w.clone().unsqueeze::<3>(),
-        None => error,
-    };
-    error.powi_scalar(2).sum_dim(2).mean()
+/// Eq. 2's reduction: the squared error summed over features, averaged over batch and time.
+pub(crate) fn squared_error(predicted: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
+    (predicted - target).powi_scalar(2).sum_dim(2).mean()
 }
 
 /// Read access for the hand-written inference engine ([`crate::predict::engine`]).
@@ -244,16 +231,11 @@ pub fn forward_stack(
 
 /// Equation 2 for a next-pose predictor: `predict` sees frames `0..T-1` of `poses`
 /// `[batch, T, features]` and its output is compared with frames `1..T`. The squared Euclidean
-/// error (of features weighted by `weights`, if given) is summed over features and averaged over
-/// batch and time, so the value does not grow with the window length or batch size. Needs
-/// `T >= 2`.
-pub fn next_pose_loss(
-    poses: Tensor<3>,
-    weights: Option<&Tensor<1>>,
-    predict: impl FnOnce(Tensor<3>) -> Tensor<3>,
-) -> Tensor<1> {
+/// error is summed over features and averaged over batch and time, so the value does not grow
+/// with the window length or batch size. Needs `T >= 2`.
+pub fn next_pose_loss(poses: Tensor<3>, predict: impl FnOnce(Tensor<3>) -> Tensor<3>) -> Tensor<1> {
     let (seen, target) = split_next_pose(poses);
-    squared_error(predict(seen), target, weights)
+    squared_error(predict(seen), target)
 }
 
 /// Helpers shared by this module's tests and [`super::erd`]'s.
@@ -300,7 +282,7 @@ pub(crate) mod tests {
 
     /// Equation 2 for the zero-velocity predictor (frame `t + 1` = frame `t`).
     pub(crate) fn zero_velocity_loss(poses: Tensor<3>) -> f32 {
-        next_pose_loss(poses, None, |seen| seen).into_scalar()
+        next_pose_loss(poses, |seen| seen).into_scalar()
     }
 
     /// Checks a next-pose predictor with `layers` recurrent layers of `hidden` units on poses of
@@ -449,11 +431,10 @@ pub(crate) mod tests {
             let mut losses = vec![];
             for _ in 0..6 {
                 let (loss, grads) = if hand {
-                    model.loss_and_grads(data.clone(), 0.0, None)
+                    model.loss_and_grads(data.clone(), 0.0)
                 } else {
-                    let loss = next_pose_loss(data.clone(), None, |x| {
-                        model.forward(add_noise(x, 0.0), None).0
-                    });
+                    let loss =
+                        next_pose_loss(data.clone(), |x| model.forward(add_noise(x, 0.0), None).0);
                     let grads = GradientsParams::from_grads(loss.backward(), &model);
                     (loss, grads)
                 };

@@ -60,6 +60,9 @@ pub struct RunState {
     pub data: String,
     /// Description of the loaded data.
     pub data_description: String,
+    /// The only actions it was trained on (`train --actions`); empty for all.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub actions: Vec<String>,
     /// Skeleton of the training data.
     pub skeleton: Skeleton,
     /// Frame rate the model was trained at.
@@ -103,6 +106,7 @@ impl RunState {
             command: std::env::args().collect(),
             data: data.into(),
             data_description: "built in code".into(),
+            actions: Vec::new(),
             skeleton,
             fps,
             root: RootMotion::Absolute,

@@ -161,7 +161,6 @@ pub fn train_dae_lstm(
         train: &recipe.finetune,
         ..*job
     };
-    let weights = finetune.loss_weights(device);
     let given = job.data.control_features();
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
@@ -172,7 +171,6 @@ pub fn train_dae_lstm(
             speed: recipe.finetune.speed,
             relative: recipe.finetune.relative,
             relative_unit: recipe.finetune.relative_unit,
-            weights: weights.clone(),
             given: given.clone(),
         };
         if bptt::is_worthwhile(device) && model.hand_written_backward(time, fed_back) {

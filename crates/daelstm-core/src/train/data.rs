@@ -48,6 +48,8 @@ pub struct TrainData {
     pub valid: Vec<Array2<f32>>,
     /// What was used, for logs and checkpoints.
     pub description: String,
+    /// The only actions trained on ([`DataSpec::actions`]); empty for all.
+    pub actions: Vec<String>,
 }
 
 impl TrainData {
@@ -76,7 +78,30 @@ impl TrainData {
                 DatasetKind::CmuExpmap => c.subject == "train",
                 DatasetKind::Bvh => true,
             })
+            .filter(|c| spec.actions.is_empty() || spec.actions.contains(&c.action))
             .collect();
+        if !spec.actions.is_empty() {
+            if spec.kind == DatasetKind::Bvh {
+                return Err(Error::invalid(
+                    "--actions",
+                    "BVH files name no action: put each action's takes in a folder of its own",
+                ));
+            }
+            let known: Vec<&str> = index.clips.iter().map(|c| c.action.as_str()).collect();
+            if let Some(bad) = spec.actions.iter().find(|a| !known.contains(&a.as_str())) {
+                let mut names = known.clone();
+                names.sort();
+                names.dedup();
+                return Err(Error::invalid(
+                    "--actions",
+                    format!(
+                        "no `{bad}` clips in {}: the actions are {}",
+                        spec.dir.display(),
+                        names.join(", ")
+                    ),
+                ));
+            }
+        }
         let target_fps = match spec.kind {
             DatasetKind::H36m => Some(fps.unwrap_or(25.0)),
             _ => fps,
@@ -160,9 +185,13 @@ impl TrainData {
         };
         let (train, valid) = (features(&train_frames)?, features(&valid_frames)?);
         let description = format!(
-            "{} ({:?}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}",
+            "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}",
             spec.dir.display(),
             spec.kind,
+            match spec.actions.as_slice() {
+                [] => String::new(),
+                a => format!(": {}", a.join(", ")),
+            },
             train.len(),
             valid.len(),
             normalizer.feature_dim(),
@@ -189,6 +218,7 @@ impl TrainData {
             train,
             valid,
             description,
+            actions: spec.actions.clone(),
         })
     }
 

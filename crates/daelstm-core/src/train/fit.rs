@@ -253,6 +253,7 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
             command: command.to_vec(),
             data: data_spec.to_string(),
             data_description: data.description.clone(),
+            actions: data.actions.clone(),
             skeleton: (*data.skeleton).clone(),
             fps: data.fps,
             root: data.root,
@@ -396,6 +397,7 @@ mod tests {
             train: vec![],
             valid: vec![],
             description: "constructed".into(),
+            actions: Vec::new(),
             root: RootMotion::Absolute,
             normalizer: normalizer.clone(),
         };
@@ -412,6 +414,7 @@ mod tests {
             command: vec![],
             data: "constructed".into(),
             data_description: String::new(),
+            actions: Vec::new(),
             skeleton: Skeleton::h36m(),
             fps: 25.0,
             root: RootMotion::Absolute,
@@ -449,6 +452,7 @@ mod tests {
             train: vec![features.clone()],
             valid: vec![features],
             description: "constructed".into(),
+            actions: Vec::new(),
             root: RootMotion::Absolute,
             normalizer: normalizer.clone(),
         };

@@ -62,10 +62,6 @@ pub struct TrainConfig {
     /// weight per frame.
     #[serde(default, skip_serializing_if = "RelativeUnit::is_frame")]
     pub relative_unit: RelativeUnit,
-    /// LSTM-3LR / ERD / DAE-LSTM fine-tuning: what eq. 2's error is measured in. Runs saved
-    /// before it existed read as [`LossIn::Features`].
-    #[serde(default, skip_serializing_if = "LossIn::is_features")]
-    pub loss_in: LossIn,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -78,38 +74,6 @@ fn paper_min_gain() -> f64 {
 
 fn is_paper_min_gain(x: &f64) -> bool {
     *x == schedule::PAPER_MIN_GAIN
-}
-
-/// What a sequence model's squared error (eq. 2) is measured in.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum LossIn {
-    /// The normalised features, each scaled into `[0, 1]` (the paper).
-    #[default]
-    Features,
-    /// The angles themselves: each feature weighted by its scale in radians
-    /// ([`crate::features::Normalizer::radian_weights`]), as the Euler-angle error of Table 2
-    /// charges them. Not in the paper.
-    Radians,
-}
-
-impl LossIn {
-    fn is_features(&self) -> bool {
-        *self == LossIn::Features
-    }
-}
-
-impl TrainJob<'_> {
-    /// The feature weights of [`TrainConfig::loss_in`] on `device`; none for the features.
-    pub fn loss_weights(&self, device: &burn::prelude::Device) -> Option<burn::prelude::Tensor<1>> {
-        match self.train.loss_in {
-            LossIn::Features => None,
-            LossIn::Radians => {
-                let w = self.data.normalizer.radian_weights(&self.data.skeleton);
-                Some(burn::prelude::Tensor::from_floats(w.as_slice(), device))
-            }
-        }
-    }
 }
 
 impl TrainConfig {
@@ -132,7 +96,6 @@ impl TrainConfig {
             speed: 0.0,
             relative: 0.0,
             relative_unit: RelativeUnit::Frame,
-            loss_in: LossIn::Features,
         }
     }
 
@@ -157,7 +120,6 @@ impl TrainConfig {
             speed: 0.0,
             relative: 0.0,
             relative_unit: RelativeUnit::Frame,
-            loss_in: LossIn::Features,
         }
     }
 }

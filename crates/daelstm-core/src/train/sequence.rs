@@ -18,16 +18,11 @@ use crate::train::fit::{BatchStep, ModelId, Settings, fit};
 /// itself (the LSTM-3LR does, with [`bptt`], on the CPU); otherwise burn's autodiff graph of its
 /// forward pass is used.
 pub trait SequenceModel: Module + LayerDropout {
-    /// Eq. 2 on `clean` windows `[batch, time, features]` with input noise `noise` (features
-    /// weighted by `weights`, if given), and every parameter's gradient, when this model
-    /// back-propagates by hand on this device; `None` to use burn's graph.
-    fn loss_and_grads(
-        &self,
-        clean: Tensor<3>,
-        noise: f64,
-        weights: Option<&Tensor<1>>,
-    ) -> Option<(Tensor<1>, GradientsParams)> {
-        let _ = (clean, noise, weights);
+    /// Eq. 2 on `clean` windows `[batch, time, features]` with input noise `noise`, and every
+    /// parameter's gradient, when this model back-propagates by hand on this device; `None` to
+    /// use burn's graph.
+    fn loss_and_grads(&self, clean: Tensor<3>, noise: f64) -> Option<(Tensor<1>, GradientsParams)> {
+        let _ = (clean, noise);
         None
     }
 
@@ -44,10 +39,9 @@ macro_rules! back_propagated_by_hand {
                 &self,
                 clean: Tensor<3>,
                 noise: f64,
-                weights: Option<&Tensor<1>>,
             ) -> Option<(Tensor<1>, GradientsParams)> {
                 bptt::is_worthwhile(&clean.device())
-                    .then(|| <$model>::loss_and_grads(self, clean, noise, weights))
+                    .then(|| <$model>::loss_and_grads(self, clean, noise))
             }
 
             fn is_residual(&self) -> bool {
@@ -81,8 +75,7 @@ fn windows(
 }
 
 /// Trains (or resumes) a next-pose predictor; `predict` maps poses `[batch, time, features]` to
-/// the predicted next poses. Its loss is eq. 2 ([`crate::train::TrainConfig::loss_in`]) on
-/// inputs with the epoch's noise added.
+/// the predicted next poses. Its loss is eq. 2 on inputs with the epoch's noise added.
 pub fn train_sequence<M: SequenceModel>(
     job: &TrainJob,
     id: ModelId,
@@ -90,13 +83,11 @@ pub fn train_sequence<M: SequenceModel>(
     predict: impl Fn(&M, Tensor<3>) -> Tensor<3>,
     progress: &mut dyn Progress,
 ) -> Result<M> {
-    let weights = job.loss_weights(job.device);
-    let weights = weights.as_ref();
     let loss = |model: &M, clean: Tensor<3>, _: &mut RandomState, s: Settings| -> BatchStep {
-        if let Some(step) = model.loss_and_grads(clean.clone(), s.noise, weights) {
+        if let Some(step) = model.loss_and_grads(clean.clone(), s.noise) {
             return step.into();
         }
-        next_pose_loss(clean, weights, |x| predict(model, add_noise(x, s.noise))).into()
+        next_pose_loss(clean, |x| predict(model, add_noise(x, s.noise))).into()
     };
     let mut watch = Watch {
         inner: progress,
@@ -158,7 +149,7 @@ impl Progress for Watch<'_> {
 }
 
 /// Trains (or resumes) a model on random training windows with `loss`, validating eq. 2 of
-/// `predict` (in [`crate::train::TrainConfig::loss_in`]) on fixed validation windows.
+/// `predict` on fixed validation windows.
 pub fn train_windows<M: Module + LayerDropout, L: Into<BatchStep>>(
     job: &TrainJob,
     id: ModelId,
@@ -195,11 +186,9 @@ pub fn train_windows<M: Module + LayerDropout, L: Into<BatchStep>>(
     // Validation runs in inference mode on the training backend.
     let inference = device.clone().inner();
     let valid = (!valid_at.is_empty()).then(|| windows(&data.valid, &valid_at, len, &inference));
-    let weights = job.loss_weights(&inference);
     let valid_loss = |model: &M| -> f64 {
         valid.as_ref().map_or(f64::NAN, |v| {
-            next_pose_loss(v.clone(), weights.as_ref(), |x| predict(model, x)).into_scalar::<f32>()
-                as f64
+            next_pose_loss(v.clone(), |x| predict(model, x)).into_scalar::<f32>() as f64
         })
     };
     let batch_loss = |model: &M, rng: &mut RandomState, s: Settings| {
@@ -210,8 +199,7 @@ pub fn train_windows<M: Module + LayerDropout, L: Into<BatchStep>>(
     };
     if let Some(v) = &valid {
         // Repeating the last frame is the bar a next-pose predictor has to clear.
-        let zero_velocity =
-            next_pose_loss(v.clone(), weights.as_ref(), |x| x).into_scalar::<f32>() as f64;
+        let zero_velocity = next_pose_loss(v.clone(), |x| x).into_scalar::<f32>() as f64;
         progress.reference("zero-velocity (repeat the last frame)", zero_velocity);
     }
     fit(job, id, model, batches, batch_loss, valid_loss, progress)

@@ -286,6 +286,7 @@ impl LabelledData {
             train,
             valid,
             description: self.description.clone(),
+            actions: Vec::new(),
         })
     }
 }

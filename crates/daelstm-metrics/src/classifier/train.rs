@@ -40,7 +40,6 @@ pub fn recipe() -> TrainConfig {
         speed: 0.0,
         relative: 0.0,
         relative_unit: Default::default(),
-        loss_in: Default::default(),
     }
 }
 

@@ -82,7 +82,7 @@ fn graph_loss(
             x = x * m[l].clone().autodiff();
         }
     }
-    squared_error(model.output().forward(x), target, None)
+    squared_error(model.output().forward(x), target)
 }
 
 #[test]
@@ -104,7 +104,7 @@ fn gradients_equal_burns_autodiff_graph() {
         let reference = GradientsParams::from_grads(reference.backward(), &model);
         let tape = StackTape::forward(model.layers(), seen.inner(), masks.as_deref());
         let (loss, ours) = train_step_with(&model, model.layers(), tape, &device, |top| {
-            squared_error(model.output().forward(top), target, None)
+            squared_error(model.output().forward(top), target)
         });
         let value: f32 = loss.into_scalar();
         assert!(

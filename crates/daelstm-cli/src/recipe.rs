@@ -1,0 +1,212 @@
+//! Recipe files: a `daelstm train` command written down as TOML (`recipes/*.toml`).
+//!
+//! Each key is a `train` flag without its dashes, and each value is what the flag takes: a
+//! number, a string, `true` for a switch, a list for a comma-separated flag. `--recipe FILE`
+//! puts the file's flags first, so that every flag on the command line overrides it.
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::CommandFactory;
+
+/// Flags that name one run rather than a recipe: they stay on the command line.
+const NOT_IN_RECIPES: [&str; 4] = ["recipe", "out", "resume", "stop-after"];
+
+/// `text`'s flags, as `daelstm train` would read them; `name` names the file in errors.
+pub fn flags(text: &str, name: &str) -> Result<Vec<String>> {
+    let table: toml::Table = text
+        .parse()
+        .with_context(|| format!("{name}: not a recipe (TOML of `flag = value` lines)"))?;
+    let train = crate::Cli::command();
+    let train = train
+        .find_subcommand("train")
+        .expect("daelstm has a train command");
+    let mut argv = Vec::new();
+    for (key, value) in &table {
+        let known = train
+            .get_arguments()
+            .any(|a| a.get_long() == Some(key.as_str()));
+        if !known {
+            bail!("{name}: `{key}` is not a flag of daelstm train (see daelstm train --help)");
+        }
+        if NOT_IN_RECIPES.contains(&key.as_str()) {
+            bail!("{name}: `{key}` names one run: give --{key} on the command line");
+        }
+        let scalar = |v: &toml::Value| match v {
+            toml::Value::String(s) => Ok(s.clone()),
+            toml::Value::Integer(i) => Ok(i.to_string()),
+            toml::Value::Float(f) => Ok(f.to_string()),
+            other => bail!(
+                "{name}: `{key}` is {}, where a number or a string is wanted",
+                other.type_str()
+            ),
+        };
+        match value {
+            toml::Value::Boolean(true) => argv.push(format!("--{key}")),
+            toml::Value::Boolean(false) => {}
+            toml::Value::Array(items) => {
+                let items: Result<Vec<_>> = items.iter().map(scalar).collect();
+                argv.push(format!("--{key}"));
+                argv.push(items?.join(","));
+            }
+            v => {
+                argv.push(format!("--{key}"));
+                argv.push(scalar(v)?);
+            }
+        }
+    }
+    Ok(argv)
+}
+
+/// `argv` with a `train` command's `--recipe FILE` replaced by the file's flags, put right after
+/// `train` so that the command line's own flags win. Other commands pass through unchanged.
+pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
+    if argv.get(1).and_then(|a| a.to_str()) != Some("train") {
+        return Ok(argv);
+    }
+    let (head, rest) = argv.split_at(2);
+    let mut own = Vec::with_capacity(rest.len());
+    let mut recipes = Vec::new();
+    let mut args = rest.iter();
+    while let Some(arg) = args.next() {
+        let text = arg.to_string_lossy();
+        if text == "--recipe" {
+            match args.next() {
+                Some(file) => recipes.push(PathBuf::from(file)),
+                // Left for clap, which says what is missing.
+                None => own.push(arg.clone()),
+            }
+        } else if let Some(file) = text.strip_prefix("--recipe=") {
+            recipes.push(PathBuf::from(file));
+        } else {
+            own.push(arg.clone());
+        }
+    }
+    let mut out = head.to_vec();
+    for file in &recipes {
+        let text = std::fs::read_to_string(file)
+            .with_context(|| format!("--recipe: cannot read {}", file.display()))?;
+        out.extend(
+            flags(&text, &file.display().to_string())?
+                .into_iter()
+                .map(OsString::from),
+        );
+    }
+    out.extend(own);
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    /// `daelstm train`'s flags alone, parsed as `main` parses them.
+    #[derive(Parser)]
+    #[command(args_override_self = true)]
+    struct Train {
+        #[command(flatten)]
+        args: crate::train::TrainArgs,
+    }
+
+    fn root() -> PathBuf {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+    }
+
+    /// `argv` (after `train`) as the flags it sets, the run folder left out.
+    fn parsed(argv: &[String]) -> String {
+        let mut full = vec!["train".to_string()];
+        full.extend_from_slice(argv);
+        let mut args = Train::try_parse_from(&full)
+            .expect("train parses the flags")
+            .args;
+        args.out = PathBuf::new();
+        format!("{args:?}")
+    }
+
+    /// The recipe of each shipped model gives the flags its run.json recorded.
+    #[test]
+    fn shipped_recipes_are_the_commands_that_made_the_models() {
+        for (recipe, model) in [
+            ("cmu-walk-dae-lstm", "cmu-walk-dae-lstm"),
+            ("bandai-steer-dae-lstm", "bandai-steer-dae-lstm"),
+        ] {
+            let run: serde_json::Value = serde_json::from_slice(
+                &std::fs::read(root().join("models").join(model).join("run.json")).unwrap(),
+            )
+            .unwrap();
+            let command: Vec<String> = run["command"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .skip(2)
+                .map(|a| a.as_str().unwrap().to_string())
+                .collect();
+            let file = root().join("recipes").join(format!("{recipe}.toml"));
+            let mut from_recipe = flags(&std::fs::read_to_string(&file).unwrap(), recipe).unwrap();
+            from_recipe.extend(["--out".into(), "elsewhere".into()]);
+            assert_eq!(parsed(&from_recipe), parsed(&command), "{recipe}");
+        }
+    }
+
+    /// Every recipe in recipes/ names a model and parses as `daelstm train` flags.
+    #[test]
+    fn every_recipe_parses() {
+        let mut seen = 0;
+        for entry in std::fs::read_dir(root().join("recipes")).unwrap() {
+            let path = entry.unwrap().path();
+            let text = std::fs::read_to_string(&path).unwrap();
+            let mut argv = flags(&text, &path.display().to_string()).unwrap();
+            assert!(argv.contains(&"--model".to_string()), "{}", path.display());
+            argv.extend(["--out".into(), "x".into()]);
+            parsed(&argv);
+            seen += 1;
+        }
+        assert!(seen >= 5, "{seen} recipes");
+    }
+
+    /// Flags on the command line win over the recipe's, lists included.
+    #[test]
+    fn the_command_line_overrides_the_recipe() {
+        let dir = std::env::temp_dir().join(format!("daelstm-recipe-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("r.toml");
+        std::fs::write(
+            &file,
+            "model = \"dae\"\nepochs = 20\nnoise = [0.01, 0.02]\n",
+        )
+        .unwrap();
+        let argv = ["daelstm", "train", "--epochs", "3", "--recipe"]
+            .into_iter()
+            .map(OsString::from)
+            .chain([file.clone().into_os_string()])
+            .chain(["--noise", "0.5", "--data", "h36m:d", "--out", "o"].map(OsString::from))
+            .collect();
+        let expanded: Vec<String> = expand(argv)
+            .unwrap()
+            .into_iter()
+            .map(|a| a.into_string().unwrap())
+            .collect();
+        let text = parsed(&expanded[2..]);
+        assert!(text.contains("epochs: Some(3)"), "{text}");
+        assert!(text.contains("noise: Some([0.5])"), "{text}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A key that is no flag, a run's own flag and a wrong type are refused, naming file and key.
+    #[test]
+    fn bad_recipes_are_refused_with_the_file_and_key() {
+        for (text, wanted) in [
+            ("modle = \"dae\"", "`modle` is not a flag"),
+            ("out = \"runs/x\"", "`out` names one run"),
+            ("epochs = { a = 1 }", "`epochs` is table"),
+            ("epochs = ", "not a recipe"),
+        ] {
+            let err = flags(text, "recipes/bad.toml").unwrap_err();
+            let message = format!("{err:#}");
+            assert!(message.contains("recipes/bad.toml"), "{message}");
+            assert!(message.contains(wanted), "{message}");
+        }
+    }
+}
