@@ -30,7 +30,7 @@ enum Command {
     Data(data::DataCommand),
     /// Score trained models and baselines on test windows of Human3.6M, CMU or a BVH folder.
     Score(score::ScoreArgs),
-    /// Train a model into a run folder (resumes an interrupted run in the same folder).
+    /// Train a model into a run folder; `--resume` continues an interrupted run there.
     #[command(args_override_self = true)]
     Train(Box<train::TrainArgs>),
     /// Predict the motion that follows a seed, with one or more trained models.

@@ -42,6 +42,9 @@ pub struct PredictArgs {
     /// Put the seed in front of the prediction in the output, to watch the transition.
     #[arg(long)]
     include_seed: bool,
+    /// The action a model of `train --action-input` plays (default: a dataset window's own).
+    #[arg(long)]
+    action: Option<String>,
     /// Weights of the inference engine: `f32`, `bf16` (half the bytes read per frame, so faster
     /// where memory bandwidth bounds a step; each weight rounded to 8 significant bits) or `int8`
     /// (a quarter of the bytes; each weight row quantised to 255 levels).
@@ -97,7 +100,23 @@ pub fn run(args: PredictArgs) -> Result<()> {
     );
     let mut drawn = Vec::new();
     for (model, path) in models.iter().zip(&args.model) {
-        let mut predictor = Predictor::new(model, seed.frames.view())?;
+        let mut predictor = match model.run().action_input.as_slice() {
+            [] => Predictor::new(model, seed.frames.view())?,
+            classes => {
+                let action = args
+                    .action
+                    .clone()
+                    .or_else(|| window_action(&args.seed))
+                    .with_context(|| {
+                        format!(
+                            "{} reads the seed's action: give --action, one of {}",
+                            path.display(),
+                            classes.join(", ")
+                        )
+                    })?;
+                Predictor::acting(model, &[seed.frames.view()], &[&action])?
+            }
+        };
         let frames = predictor.rollout(args.frames).remove(0);
         let mut predicted = Motion::new(seed.skeleton.clone(), fps, frames)?;
         if args.include_seed {
@@ -154,6 +173,21 @@ pub fn run(args: PredictArgs) -> Result<()> {
 }
 
 /// The motion the seed comes from, at its file's rate, and the first frame a dataset window names.
+/// The action of a dataset window `FORMAT:DIR:S5/walking_1@1087`: `walking`.
+fn window_action(seed: &str) -> Option<String> {
+    if Path::new(seed).exists() {
+        return None;
+    }
+    let clip = seed
+        .rsplit(':')
+        .next()?
+        .rsplit('/')
+        .next()?
+        .split('@')
+        .next()?;
+    Some(clip.rsplit_once('_')?.0.to_string())
+}
+
 fn load_seed(seed: &str) -> Result<(Motion, Option<usize>)> {
     if Path::new(seed).exists() {
         Ok((load(Path::new(seed), TextFormat::H36m)?, None))

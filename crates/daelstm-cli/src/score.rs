@@ -689,7 +689,11 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                     continue;
                 };
                 rows.push(ev.score(name, g, |seeds, n| {
-                    Ok(Predictor::batched(model, seeds)?.rollout(n))
+                    let mut p = match model.run().action_input.is_empty() {
+                        true => Predictor::batched(model, seeds)?,
+                        false => Predictor::acting(model, seeds, &vec![&*g.label; seeds.len()])?,
+                    };
+                    Ok(p.rollout(n))
                 })?);
             }
             if ev.classifier.is_some() {

@@ -1,5 +1,5 @@
-//! `daelstm train`: train a model into a run folder, with a progress bar per epoch. Running the same
-//! command again on the same `--out` resumes after the last finished epoch.
+//! `daelstm train`: train a model into a run folder, with a progress bar per epoch. The same
+//! command with `--resume` on the same `--out` continues after the last finished epoch.
 
 use std::path::PathBuf;
 
@@ -44,6 +44,12 @@ pub struct TrainArgs {
     /// that action alive over a long rollout; `score` scores it on its own actions only.
     #[arg(long, value_delimiter = ',', action = clap::ArgAction::Set)]
     actions: Vec<String>,
+    /// Give the model each clip's action as a one-hot input.
+    ///
+    /// Human3.6M and CMU exp-map data, as in Martinez et al.'s multi-action models. Rollouts
+    /// then name their seed's action: `predict --action`, and `score` gives each window's.
+    #[arg(long)]
+    action_input: bool,
     /// The run folder: weights, configs, log.
     #[arg(long)]
     pub(crate) out: PathBuf,
@@ -384,6 +390,7 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
     }
     let mut spec: DataSpec = args.data.parse()?;
     spec.actions = args.actions.clone();
+    spec.action_input = args.action_input;
     // Command-line overrides apply to every recipe a model uses.
     let apply = |mut t: TrainConfig, epochs: Option<usize>| {
         t.seed = args.seed;
@@ -406,8 +413,11 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
         t.dropout = args.joint_dropout.clone().unwrap_or(t.dropout);
         t
     };
-    if !args.actions.is_empty() && matches!(kind, ModelKind::Classifier) {
-        bail!("--actions: the classifier learns every action; it applies to the other models");
+    if (!args.actions.is_empty() || args.action_input) && matches!(kind, ModelKind::Classifier) {
+        bail!(
+            "--actions and --action-input: the classifier learns every action; they apply to \
+             the other models"
+        );
     }
     if args.joint_dropout.is_some() && !matches!(kind, ModelKind::Dae | ModelKind::DaeLstm) {
         bail!("--joint-dropout applies to --model dae and dae-lstm");

@@ -6,6 +6,7 @@
 //! windows; [`fk`] turns poses into joint positions.
 #![warn(missing_docs)]
 
+pub mod action;
 mod activation;
 pub mod backend;
 pub mod convert;

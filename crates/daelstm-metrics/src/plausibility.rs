@@ -440,7 +440,7 @@ mod tests {
     const FPS: f64 = 120.0;
 
     /// CMU walk 35_33 at 120 fps and the bounds of its own frames: the cases below change it.
-    /// (Held-out takes against the bounds of other takes: `tests/cli.rs`, on the shared data.)
+    /// (Held-out takes against the bounds of other takes: `tests/cli/demo.rs`, on the shared data.)
     fn walks() -> (daelstm_core::Motion, MotionRange, Array2<f64>) {
         let test = fixture("cmu-walk/35_33.bvh");
         let range = MotionRange::fit(&test.skeleton, &[test.frames.view()], FPS).unwrap();

@@ -290,6 +290,8 @@ pub struct DataSpec {
     pub dir: PathBuf,
     /// The actions to keep, by name (`walking`); empty for every clip.
     pub actions: Vec<String>,
+    /// Whether each frame carries its clip's action as a one-hot ([`crate::action`]).
+    pub action_input: bool,
 }
 
 impl std::str::FromStr for DataSpec {
@@ -313,6 +315,7 @@ impl std::str::FromStr for DataSpec {
             kind,
             dir: PathBuf::from(dir),
             actions: Vec::new(),
+            action_input: false,
         })
     }
 }

@@ -128,6 +128,9 @@ pub struct Predictor<'m> {
     tracks: Vec<RootTrack>,
     /// Each sequence's foot plant, where its model's root travels by steps.
     plants: Vec<Option<FootPlant>>,
+    /// Each sequence's action input ([`crate::action`]): its features and their values, held
+    /// at the seed's at every step.
+    acting: Vec<Vec<(usize, f32)>>,
     rotations: Vec<Quat>,
     translations: Vec<Vec3>,
     roots: Vec<Vec3>,
@@ -142,11 +145,48 @@ impl<'m> Predictor<'m> {
 
     /// Primes `model` with several seeds of the same length, advanced together.
     pub fn batched(model: &'m Model, seeds: &[ArrayView2<f64>]) -> Result<Self> {
-        Self::prime(Held::Borrowed(model), seeds)
+        Self::prime(Held::Borrowed(model), seeds, None)
     }
 
-    fn prime(held: Held<'m>, seeds: &[ArrayView2<f64>]) -> Result<Self> {
+    /// Primes a model that reads its seed's action (`train --action-input`): `seeds` as in
+    /// [`Self::batched`], each playing the action of the same place in `actions`.
+    pub fn acting(model: &'m Model, seeds: &[ArrayView2<f64>], actions: &[&str]) -> Result<Self> {
+        Self::prime(Held::Borrowed(model), seeds, Some(actions))
+    }
+
+    fn prime(held: Held<'m>, seeds: &[ArrayView2<f64>], actions: Option<&[&str]>) -> Result<Self> {
         let model = &*held;
+        let classes = &model.run.action_input;
+        let one_hots: Vec<Vec<f64>> = match actions {
+            None if !classes.is_empty() => {
+                return Err(Error::invalid(
+                    "seed",
+                    "this model reads the seed's action (train --action-input): name it \
+                     (Predictor::acting, predict --action)",
+                ));
+            }
+            None => vec![Vec::new(); seeds.len()],
+            Some(_) if classes.is_empty() => {
+                return Err(Error::invalid(
+                    "action",
+                    "this model was trained without --action-input: it reads no action",
+                ));
+            }
+            Some(a) if a.len() != seeds.len() => {
+                return Err(Error::invalid(
+                    "action",
+                    format!(
+                        "{} actions for {} seeds: give one each",
+                        a.len(),
+                        seeds.len()
+                    ),
+                ));
+            }
+            Some(a) => a
+                .iter()
+                .map(|a| crate::action::one_hot(classes, a))
+                .collect::<Result<_>>()?,
+        };
         let normalizer = &model.run.normalizer;
         let (dim, frame_dim) = (normalizer.feature_dim(), normalizer.frame_dim());
         let batch = seeds.len();
@@ -160,8 +200,24 @@ impl<'m> Predictor<'m> {
         let (root, skeleton) = (model.run.root, &model.run.skeleton);
         let features = seeds
             .iter()
-            .map(|s| normalizer.normalize(root.encode(skeleton, *s).view()))
+            .zip(&one_hots)
+            .map(|(s, one_hot)| {
+                let encoded = root.encode(skeleton, *s);
+                normalizer.normalize(crate::action::append(encoded.view(), one_hot).view())
+            })
             .collect::<Result<Vec<_>>>()?;
+        // The action's features, at the values the seed gives them.
+        let first_action = skeleton.num_channels() + root.extra_columns();
+        let acting = features
+            .iter()
+            .map(|f| {
+                let last = f.row(f.nrows() - 1);
+                (0..dim)
+                    .filter(|&k| !classes.is_empty() && normalizer.kept[k] >= first_action)
+                    .map(|k| (k, last[k]))
+                    .collect()
+            })
+            .collect();
         let tracks = seeds
             .iter()
             .map(|s| RootTrack::after(root, skeleton, *s))
@@ -194,6 +250,7 @@ impl<'m> Predictor<'m> {
             frames: vec![0.0; batch * frame_dim],
             tracks,
             plants,
+            acting,
             rotations: vec![Quat::IDENTITY; batch * joints],
             translations: vec![Vec3::ZERO; batch * joints],
             roots: vec![Vec3::ZERO; batch],
@@ -204,7 +261,7 @@ impl<'m> Predictor<'m> {
     /// [`Self::batched`] on a model it shares rather than borrows, so that the predictor can be
     /// kept anywhere: in an engine's handle table, another thread, a struct of its own.
     pub fn shared(model: Arc<Model>, seeds: &[ArrayView2<f64>]) -> Result<Predictor<'static>> {
-        Predictor::prime(Held::Shared(model), seeds)
+        Predictor::prime(Held::Shared(model), seeds, None)
     }
 
     /// The model this predictor steps.
@@ -259,6 +316,9 @@ impl<'m> Predictor<'m> {
         for b in 0..self.batch() {
             let frame = &mut self.frames[b * frame_dim..(b + 1) * frame_dim];
             let next = &mut self.next[b * dim..(b + 1) * dim];
+            for &(k, v) in &self.acting[b] {
+                next[k] = v;
+            }
             run.normalizer.denormalize_into(next, frame);
             let steps = self.plants[b]
                 .as_ref()

@@ -63,6 +63,10 @@ pub struct RunState {
     /// The only actions it was trained on (`train --actions`); empty for all.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub actions: Vec<String>,
+    /// The actions whose one-hot the model reads beside each frame (`train --action-input`,
+    /// [`crate::action`]); empty for a model without.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub action_input: Vec<String>,
     /// Skeleton of the training data.
     pub skeleton: Skeleton,
     /// Frame rate the model was trained at.
@@ -107,6 +111,7 @@ impl RunState {
             data: data.into(),
             data_description: "built in code".into(),
             actions: Vec::new(),
+            action_input: Vec::new(),
             skeleton,
             fps,
             root: RootMotion::Absolute,
@@ -160,7 +165,7 @@ impl RunState {
     /// keeps increasing in-range dimensions, and scales none of them by zero or a non-number.
     fn check(&self) -> std::result::Result<(), String> {
         let n = &self.normalizer;
-        let controls = self.root.extra_columns();
+        let controls = self.root.extra_columns() + self.action_input.len();
         let width = self.skeleton.num_channels() + controls;
         for (field, len) in [
             ("mean", n.mean.len()),
@@ -172,7 +177,7 @@ impl RunState {
                 return Err(format!(
                     "normalizer.{field}: {len} values for a skeleton of {width} channels{}",
                     if controls > 0 {
-                        " and its controls"
+                        " and its controls or action input"
                     } else {
                         ""
                     }

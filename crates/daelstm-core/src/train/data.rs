@@ -6,7 +6,7 @@ use std::sync::Arc;
 use ndarray::{Array2, s};
 
 use crate::dataset::numpy_random::RandomState;
-use crate::dataset::{DataSpec, DatasetKind, H36M_TRAIN_SUBJECTS};
+use crate::dataset::{DataSpec, DatasetKind, H36M_ACTIONS, H36M_TRAIN_SUBJECTS};
 use crate::error::{Error, Result};
 use crate::features::{Normalizer, RootMotion, RootTrack, Scaling};
 use crate::skeleton::Skeleton;
@@ -50,6 +50,9 @@ pub struct TrainData {
     pub description: String,
     /// The only actions trained on ([`DataSpec::actions`]); empty for all.
     pub actions: Vec<String>,
+    /// The actions whose one-hot each frame carries ([`DataSpec::action_input`]), in column
+    /// order; empty for none.
+    pub action_input: Vec<String>,
 }
 
 impl TrainData {
@@ -132,7 +135,31 @@ impl TrainData {
                     .unwrap_or_else(|| format!("{} fps against {rate}", m.fps));
                 format!("{}: {why}", c.path.display())
             });
-        motions.retain(fits);
+        let kept: Vec<bool> = motions.iter().map(fits).collect();
+        let mut flags = kept.iter();
+        motions.retain(|_| *flags.next().expect("a flag per motion"));
+        let clip_actions: Vec<&str> = clips
+            .iter()
+            .zip(&kept)
+            .filter(|(_, k)| **k)
+            .map(|(c, _)| c.action.as_str())
+            .collect();
+        let action_input: Vec<String> = match (spec.action_input, spec.kind) {
+            (false, _) => Vec::new(),
+            (true, DatasetKind::Bvh) => {
+                return Err(Error::invalid(
+                    "--action-input",
+                    "BVH files name no action: it needs Human3.6M or CMU exp-map data",
+                ));
+            }
+            (true, DatasetKind::H36m) => H36M_ACTIONS.map(String::from).to_vec(),
+            (true, DatasetKind::CmuExpmap) => {
+                let mut names: Vec<String> = index.clips.iter().map(|c| c.action.clone()).collect();
+                names.sort();
+                names.dedup();
+                names
+            }
+        };
 
         let root = match (spec.kind, steer) {
             (DatasetKind::Bvh, true) => {
@@ -173,7 +200,19 @@ impl TrainData {
                     (t, v)
                 }
             }
-            _ => motions.iter().map(|m| split_tail(&m.frames)).unzip(),
+            _ => {
+                let mut split = Vec::with_capacity(motions.len());
+                for (m, action) in motions.iter().zip(&clip_actions) {
+                    split.push(match action_input.is_empty() {
+                        true => split_tail(&m.frames),
+                        false => {
+                            let one_hot = crate::action::one_hot(&action_input, action)?;
+                            split_tail(&crate::action::append(m.frames.view(), &one_hot))
+                        }
+                    });
+                }
+                split.into_iter().unzip()
+            }
         };
         let views: Vec<_> = train_frames.iter().map(|f| f.view()).collect();
         let normalizer = Normalizer::fit_angles(scaling, &views, &skeleton.euler_columns())?;
@@ -196,9 +235,10 @@ impl TrainData {
             valid.len(),
             normalizer.feature_dim(),
             normalizer.frame_dim(),
-            match root {
-                RootMotion::Steps => ", horizontal positions as steps",
-                RootMotion::Facing(_) => ", the root in its facing, with controls",
+            match (root, action_input.is_empty()) {
+                (RootMotion::Steps, _) => ", horizontal positions as steps",
+                (RootMotion::Facing(_), _) => ", the root in its facing, with controls",
+                (_, false) => ", the action's one-hot beside each frame",
                 _ => "",
             },
             match (skipped, first_skipped) {
@@ -219,6 +259,7 @@ impl TrainData {
             valid,
             description,
             actions: spec.actions.clone(),
+            action_input,
         })
     }
 

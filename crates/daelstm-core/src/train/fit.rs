@@ -254,6 +254,7 @@ pub fn fit<M: Module + LayerDropout, L: Into<BatchStep>>(
             data: data_spec.to_string(),
             data_description: data.description.clone(),
             actions: data.actions.clone(),
+            action_input: data.action_input.clone(),
             skeleton: (*data.skeleton).clone(),
             fps: data.fps,
             root: data.root,
@@ -398,6 +399,7 @@ mod tests {
             valid: vec![],
             description: "constructed".into(),
             actions: Vec::new(),
+            action_input: Vec::new(),
             root: RootMotion::Absolute,
             normalizer: normalizer.clone(),
         };
@@ -415,6 +417,7 @@ mod tests {
             data: "constructed".into(),
             data_description: String::new(),
             actions: Vec::new(),
+            action_input: Vec::new(),
             skeleton: Skeleton::h36m(),
             fps: 25.0,
             root: RootMotion::Absolute,
@@ -453,6 +456,7 @@ mod tests {
             valid: vec![features],
             description: "constructed".into(),
             actions: Vec::new(),
+            action_input: Vec::new(),
             root: RootMotion::Absolute,
             normalizer: normalizer.clone(),
         };

@@ -287,6 +287,7 @@ impl LabelledData {
             valid,
             description: self.description.clone(),
             actions: Vec::new(),
+            action_input: Vec::new(),
         })
     }
 }
