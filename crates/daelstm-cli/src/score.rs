@@ -681,11 +681,11 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                 );
             }
             for (name, members) in &models {
-                let actions = |m: &&Model| m.run().actions.clone();
-                let Some(model) = members
-                    .iter()
-                    .find(|m| actions(m).is_empty() || actions(m).contains(&g.label))
-                else {
+                let learnt = |m: &&Model| {
+                    let a = &m.run().actions;
+                    a.is_empty() || a.contains(&g.label)
+                };
+                let Some(model) = members.iter().find(learnt) else {
                     continue;
                 };
                 rows.push(ev.score(name, g, |seeds, n| {
