@@ -557,7 +557,13 @@ fn models_of_one_action_each_score_as_one_column() {
     for (section, scored) in sections.iter().zip([true, true, false]) {
         assert_eq!(section.contains(&column), scored, "{section}");
     }
-    // Two runs of one folder that learnt the same action cannot share its column.
+    // A run that learnt an action its folder's column already has is a column of its own.
+    let again = tmp.join("per-action/walking-again");
+    std::fs::create_dir_all(&again).unwrap();
+    for entry in std::fs::read_dir(&walking).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), again.join(entry.file_name())).unwrap();
+    }
     let o = daelstm(&[
         "score",
         "--data",
@@ -565,10 +571,21 @@ fn models_of_one_action_each_score_as_one_column() {
         "--model",
         arg(&walking),
         "--model",
-        arg(&walking),
+        arg(&eating),
+        "--model",
+        arg(&again),
+        "--actions",
+        "walking",
+        "--metrics",
+        "euler",
     ]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("score them apart"), "{}", stderr(&o));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains(&column), "{text}");
+    assert!(
+        text.contains(&format!("| lstm3lr ({}) |", again.display())),
+        "{text}"
+    );
     // BVH files name no action.
     let fixture = format!("bvh:{}", common::fixture("cmu").display());
     let o = train("lstm3lr", &fixture, &tmp.join("bvh"), "--actions walking");

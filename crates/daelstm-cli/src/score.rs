@@ -479,13 +479,48 @@ fn file_set(
     })
 }
 
-/// The column of a model that learnt only its own actions: named after its folder's parent,
-/// which holds the models of the other actions.
-fn per_action_name(name: &str, path: &std::path::Path) -> String {
-    let kind = name.split(" (").next().unwrap_or(name);
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
-    let folder = parent.map_or_else(|| ".".into(), |p| p.display().to_string());
-    format!("{kind}, one per action ({folder})")
+/// The columns of the table: one per model, except that runs of one folder that each learnt
+/// their own actions (`train --actions`, no action twice) share one, named after the folder.
+/// Also each model's column name, in order.
+fn columns(
+    loaded: Vec<(String, &std::path::Path, Model)>,
+) -> (Vec<(String, Vec<Model>)>, Vec<String>) {
+    let mut columns: Vec<(String, Vec<Model>)> = Vec::new();
+    let mut at = Vec::with_capacity(loaded.len());
+    let mut own = Vec::with_capacity(loaded.len());
+    for (name, path, model) in loaded {
+        let actions = model.run().actions.clone();
+        let shared = (!actions.is_empty()).then(|| {
+            let kind = name.split(" (").next().unwrap_or(&name);
+            let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+            let folder = parent.map_or_else(|| ".".into(), |p| p.display().to_string());
+            format!("{kind}, one per action ({folder})")
+        });
+        let disjoint = |m: &Model| !m.run().actions.iter().any(|a| actions.contains(a));
+        let column = shared.as_ref().and_then(|g| {
+            columns
+                .iter()
+                .position(|(n, ms)| n == g && ms.iter().all(disjoint))
+        });
+        match column {
+            Some(i) => columns[i].1.push(model),
+            None => columns.push((shared.unwrap_or_else(|| name.clone()), vec![model])),
+        }
+        at.push(column.unwrap_or(columns.len() - 1));
+        own.push(name);
+    }
+    // A folder's column of one run is that run's own.
+    for (i, (name, members)) in columns.iter_mut().enumerate() {
+        if members.len() == 1 {
+            let k = at
+                .iter()
+                .position(|&c| c == i)
+                .expect("each column has a run");
+            *name = own[k].clone();
+        }
+    }
+    let names = at.iter().map(|&c| columns[c].0.clone()).collect();
+    (columns, names)
 }
 
 pub fn run(args: ScoreArgs) -> Result<()> {
@@ -496,7 +531,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
     }
     // Each column: one model, or the models of one folder that each learnt their own actions
     // (`train --actions`), every action scored by its own.
-    let mut models: Vec<(String, Vec<Model>)> = Vec::new();
+    let mut loaded = Vec::new();
     let mut infos = Vec::new();
     for path in &args.model {
         let trained = Trained::load(path)?;
@@ -515,39 +550,24 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         for (name, model) in variants {
             let model = model.with_precision(args.precision);
             let run = model.run();
-            let actions = run.actions.clone();
-            let name = match actions.is_empty() {
-                true => name,
-                false => per_action_name(&name, path),
-            };
             infos.push(ModelInfo {
                 name: name.clone(),
                 path: path.display().to_string(),
                 kind: run.model,
                 epochs: run.epoch,
-                data: match actions.as_slice() {
+                data: match run.actions.as_slice() {
                     [] => run.data.clone(),
                     a => format!("{}, {} only", run.data, a.join(", ")),
                 },
                 command: run.command.clone(),
                 config: serde_json::json!({ "model": run.model_config, "train": run.train }),
             });
-            match models.iter_mut().find(|(n, _)| *n == name) {
-                Some((_, members)) => {
-                    let taken = |m: &Model| m.run().actions.iter().any(|a| actions.contains(a));
-                    if let Some(other) = members.iter().find(|m| taken(m)) {
-                        bail!(
-                            "{}: learnt {} as another run of its folder did ({}); score them apart",
-                            path.display(),
-                            actions.join(", "),
-                            other.run().actions.join(", ")
-                        );
-                    }
-                    members.push(model)
-                }
-                None => models.push((name, vec![model])),
-            }
+            loaded.push((name, path.as_path(), model));
         }
+    }
+    let (models, names) = columns(loaded);
+    for (info, name) in infos.iter_mut().zip(names) {
+        info.name = name;
     }
     let metrics: Vec<Metric> = match (&args.metrics, args.long, spec.kind) {
         (_, true, _) => LONG_METRICS.to_vec(),

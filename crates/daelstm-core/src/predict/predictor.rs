@@ -292,6 +292,11 @@ impl<'m> Predictor<'m> {
             + self.rotations.len() * size_of::<Quat>()
             + (self.translations.len() + self.roots.len()) * size_of::<Vec3>()
             + self.tracks.len() * size_of::<RootTrack>()
+            + self
+                .acting
+                .iter()
+                .map(|a| a.len() * size_of::<(usize, f32)>())
+                .sum::<usize>()
     }
 
     /// Bytes of the recurrent state alone, for the whole batch: what a character remembers.
