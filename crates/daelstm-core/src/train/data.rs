@@ -63,6 +63,8 @@ impl TrainData {
     /// a single file validates on its last tenth. With `steer` (BVH only), a steerable model's
     /// data: the root in its facing, a control per frame, and each clip's last
     /// [`Steering::horizon`] frames left out, for they have no future to read a control from.
+    /// [`DataSpec::actions`] keeps those actions' clips; [`DataSpec::action_input`] appends each
+    /// clip's action as a one-hot after the channels ([`crate::action`]).
     pub fn load(
         spec: &DataSpec,
         fps: Option<f64>,
@@ -263,8 +265,8 @@ impl TrainData {
         })
     }
 
-    /// The model features of a steerable model's controls (none for other models): what a
-    /// rollout reads from the data or the engine rather than from its own prediction.
+    /// The model features of a steerable model's controls and of an action input (none for
+    /// other models): what a rollout reads from the data or the engine, not its own prediction.
     pub fn control_features(&self) -> Vec<usize> {
         let channels = self.skeleton.num_channels();
         (0..self.normalizer.feature_dim())
