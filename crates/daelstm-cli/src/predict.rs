@@ -79,7 +79,8 @@ pub fn run(args: PredictArgs) -> Result<()> {
             args.model[0].display()
         );
     }
-    let (raw, window_start) = load_seed(&args.seed)?;
+    let (raw, window) = load_seed(&args.seed)?;
+    let window_start = window.as_ref().map(|(start, _)| *start);
     for (model, path) in models.iter().zip(&args.model) {
         if let Some(difference) = model.skeleton().layout_difference(&raw.skeleton) {
             bail!(
@@ -106,7 +107,7 @@ pub fn run(args: PredictArgs) -> Result<()> {
                 let action = args
                     .action
                     .clone()
-                    .or_else(|| window_action(&args.seed))
+                    .or_else(|| window.as_ref().map(|(_, action)| action.clone()))
                     .with_context(|| {
                         format!(
                             "{} reads the seed's action: give --action, one of {}",
@@ -172,28 +173,13 @@ pub fn run(args: PredictArgs) -> Result<()> {
     Ok(())
 }
 
-/// The motion the seed comes from, at its file's rate, and the first frame a dataset window names.
-/// The action of a dataset window `FORMAT:DIR:S5/walking_1@1087`: `walking`.
-fn window_action(seed: &str) -> Option<String> {
-    if Path::new(seed).exists() {
-        return None;
-    }
-    let clip = seed
-        .rsplit(':')
-        .next()?
-        .rsplit('/')
-        .next()?
-        .split('@')
-        .next()?;
-    Some(clip.rsplit_once('_')?.0.to_string())
-}
-
-fn load_seed(seed: &str) -> Result<(Motion, Option<usize>)> {
+/// The seed's motion at its file's rate, and a dataset window's first frame and action.
+fn load_seed(seed: &str) -> Result<(Motion, Option<(usize, String)>)> {
     if Path::new(seed).exists() {
         Ok((load(Path::new(seed), TextFormat::H36m)?, None))
     } else {
-        let (clip, start) = dataset_window(seed)?;
-        Ok((clip, Some(start)))
+        let (clip, start, action) = dataset_window(seed)?;
+        Ok((clip, Some((start, action))))
     }
 }
 
@@ -229,8 +215,8 @@ fn seed_frames(
     Ok(start..start + args.seed_frames)
 }
 
-/// `h36m:DIR:S5/walking_1@1087`: the clip at its file's rate, and the seed's first frame.
-fn dataset_window(seed: &str) -> Result<(Motion, usize)> {
+/// `h36m:DIR:S5/walking_1@1087`: the clip at its file's rate, the seed's first frame, its action.
+fn dataset_window(seed: &str) -> Result<(Motion, usize, String)> {
     let usage = || {
         format!(
             "--seed {seed}: not a file, nor a window like h36m:DIR:S5/walking_1@1087 \
@@ -249,7 +235,7 @@ fn dataset_window(seed: &str) -> Result<(Motion, usize)> {
     let sub: u32 = sub.parse().ok().with_context(usage)?;
     let index = spec.index()?;
     let clip = index.clip(subject, action, sub)?;
-    Ok((index.load(clip)?, start))
+    Ok((index.load(clip)?, start, action.to_string()))
 }
 
 /// `out` itself, or with the run folder's name (several models) or a tag before its extension.

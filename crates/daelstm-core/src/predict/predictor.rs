@@ -203,7 +203,12 @@ impl<'m> Predictor<'m> {
             .zip(&one_hots)
             .map(|(s, one_hot)| {
                 let encoded = root.encode(skeleton, *s);
-                normalizer.normalize(crate::action::append(encoded.view(), one_hot).view())
+                match one_hot.is_empty() {
+                    true => normalizer.normalize(encoded.view()),
+                    false => {
+                        normalizer.normalize(crate::action::append(encoded.view(), one_hot).view())
+                    }
+                }
             })
             .collect::<Result<Vec<_>>>()?;
         // The action's features, at the values the seed gives them.
