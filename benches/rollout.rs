@@ -23,7 +23,7 @@ use criterion::{
 use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::{DaeLstm, DaeLstmConfig};
 use daelstm_core::model::lstm::Lstm3Config;
-use daelstm_core::predict::SequenceModel;
+use daelstm_core::model::next_pose::NextPose;
 use daelstm_core::predict::engine::{Engine, EngineState, Precision};
 
 /// Pose features (Human3.6M's kept dimensions).
@@ -92,13 +92,10 @@ fn burn_rollout(model: &DaeLstm, seed: &Tensor<3>) -> Vec<f32> {
 fn rollout(c: &mut Criterion) {
     let device = Device::flex();
     for (name, lstm, dae) in PRESETS {
-        let model = SequenceModel::DaeLstm(model(lstm, dae, &device));
+        let model = model(lstm, dae, &device);
         let engine = Engine::from_model(&model);
         let rounded =
             [Precision::Bf16, Precision::Int8].map(|p| Engine::from_model_with(&model, p));
-        let SequenceModel::DaeLstm(model) = model else {
-            unreachable!()
-        };
         let mut group = c.benchmark_group(format!("rollout {name} (LSTM 3x{lstm}, D-AE 3x{dae})"));
         // An iteration is a whole rollout, up to ~20 s for burn at the paper's sizes: criterion's
         // least, ten flat samples of one rollout each after a one-rollout warm-up.
@@ -155,7 +152,7 @@ fn step_latency(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(3));
     for (name, lstm, dae) in PRESETS {
-        let model = SequenceModel::DaeLstm(model(lstm, dae, &device));
+        let model = model(lstm, dae, &device);
         for precision in [Precision::F32, Precision::Bf16, Precision::Int8] {
             let engine = Engine::from_model_with(&model, precision);
             let id = match precision {

@@ -32,10 +32,12 @@ use criterion::{
     criterion_main,
 };
 use daelstm_core::model::LayerDropout;
+use daelstm_core::model::bptt::next_pose_step;
 use daelstm_core::model::dae::{DaeConfig, corrupt};
 use daelstm_core::model::dae_lstm::{DaeLstmConfig, Objective};
 use daelstm_core::model::erd::ErdConfig;
-use daelstm_core::model::lstm::{Lstm3Config, next_pose_loss};
+use daelstm_core::model::lstm::Lstm3Config;
+use daelstm_core::model::next_pose::{NextPose, next_pose_loss};
 
 const FEATURES: usize = 54;
 const BATCH: usize = 16;
@@ -95,7 +97,7 @@ fn lstm(c: &mut Criterion) {
                         let grads = GradientsParams::from_grads(loss.backward(), m);
                         (loss, grads)
                     } else {
-                        m.loss_and_grads(windows.clone(), 0.0)
+                        next_pose_step(m, windows.clone(), 0.0)
                     }
                 })
             });
@@ -114,11 +116,11 @@ fn erd(c: &mut Criterion) {
         group.bench_with_input(BenchmarkId::new(name, "cpu"), &name, |b, _| {
             bench_steps(b, model.clone(), |m| {
                 if name == "graph" {
-                    let loss = m.loss(windows.clone());
+                    let loss = m.next_pose_loss(windows.clone());
                     let grads = GradientsParams::from_grads(loss.backward(), m);
                     (loss, grads)
                 } else {
-                    m.loss_and_grads(windows.clone(), 0.0)
+                    next_pose_step(m, windows.clone(), 0.0)
                 }
             })
         });

@@ -14,7 +14,6 @@ use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::lstm::Lstm3Config;
-use daelstm_core::predict::SequenceModel;
 use daelstm_core::predict::drive::{Course, Script};
 use daelstm_core::predict::predictor::{Model, Predictor};
 use daelstm_core::run::{ModelKind, RunState};
@@ -63,7 +62,7 @@ fn steps_allocate_nothing_once_primed() {
         "tests/fixtures/cmu/131_01.bvh",
     );
     run.root = RootMotion::Steps;
-    let model = Model::new(run, &SequenceModel::DaeLstm(config.init(&Device::flex())));
+    let model = Model::new(run, &config.init(&Device::flex()));
     let seed = walk.frames.slice(ndarray::s![0..50, ..]);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use daelstm_core::io::bvh::load_bvh;
-use daelstm_core::predict::Trained;
+use daelstm_core::predict::predictor::{Model, Predictor};
 use ndarray::s;
 
 use crate::common::{self, arg, daelstm, scratch, stderr, stdout};
@@ -55,16 +55,22 @@ fn sequence_models_train_on_real_windows() {
 
         // Rolling out is feeding each prediction back: the (k+1)-th predicted frame is what the
         // model predicts next after the seed plus the first k predicted frames.
-        let trained = Trained::load(&out).unwrap();
+        let loaded = Model::load(&out).unwrap();
+        let rollout = |seed: ndarray::ArrayView2<f64>, frames| {
+            Predictor::new(&loaded, seed)
+                .unwrap()
+                .rollout(frames)
+                .remove(0)
+        };
         let clip = load_bvh(dir.join("dataset-1_walk_normal_002.bvh")).unwrap();
         let seed = clip.frames.slice(s![..20, ..]);
-        let rolled = trained.rollout(seed, 6).unwrap();
+        let rolled = rollout(seed, 6);
         assert_eq!(rolled.dim(), (6, clip.frames.ncols()));
         for k in 0..5 {
             let longer =
                 ndarray::concatenate(ndarray::Axis(0), &[seed, rolled.slice(s![..k + 1, ..])])
                     .unwrap();
-            let next = trained.rollout(longer.view(), 1).unwrap();
+            let next = rollout(longer.view(), 1);
             let worst = (&next.row(0) - &rolled.row(k + 1))
                 .iter()
                 .fold(0.0f64, |a, d| a.max(d.abs()));

@@ -541,10 +541,9 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         )];
         if let (true, SequenceModel::DaeLstm(m)) = (args.without_filter, &trained.model) {
             // Table 1: the same LSTM, its predictions fed back without the D-AE.
-            let lstm = SequenceModel::Lstm3(m.lstm.clone());
             variants.push((
                 format!("dae-lstm without filter ({})", path.display()),
-                Model::new(trained.state.clone(), &lstm),
+                Model::new(trained.state.clone(), &m.lstm),
             ));
         }
         for (name, model) in variants {

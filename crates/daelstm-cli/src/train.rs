@@ -10,8 +10,8 @@ use daelstm_core::dataset::DataSpec;
 use daelstm_core::features::Scaling;
 use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::DaeLstmConfig;
-use daelstm_core::model::erd::{Erd, ErdConfig};
-use daelstm_core::model::lstm::{Lstm3, Lstm3Config};
+use daelstm_core::model::erd::ErdConfig;
+use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::run::{ModelKind, RANGE_FILE, RunDir};
 use daelstm_core::train::dae::train_dae;
 use daelstm_core::train::dae_lstm::{DaeLstmRecipe, train_dae_lstm};
@@ -525,8 +525,7 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
                 kind: ModelKind::Lstm3lr,
                 config: serde_json::to_value(&config)?,
             };
-            let predict = |m: &Lstm3, x| m.forward(x, None).0;
-            train_sequence(&job, id, config.init(&device), predict, bars)?;
+            train_sequence(&job, id, config.init(&device), bars)?;
         }
         ModelKind::DaeLstm => {
             let paper_recipe = DaeLstmRecipe::paper();
@@ -586,8 +585,7 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
                 kind: ModelKind::Erd,
                 config: serde_json::to_value(&config)?,
             };
-            let predict = |m: &Erd, x| m.forward(x, None).0;
-            train_sequence(&job, id, config.init(&device), predict, bars)?;
+            train_sequence(&job, id, config.init(&device), bars)?;
         }
     }
     if let Some(range) = range {

@@ -2,14 +2,14 @@
 //! filters it. During training both see the same windows; at rollout time the filtered pose is
 //! what gets fed back, which is what keeps long predictions on the manifold of real poses.
 
+use burn::nn::Dropout;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 
 use crate::model::dae::{Dae, DaeConfig, corrupt};
-use crate::model::lstm::{
-    Lstm3, Lstm3Config, Lstm3State, add_noise, split_next_pose, squared_error,
-};
-use crate::model::{LayerDropout, bptt};
+use crate::model::lstm::{Lstm3, Lstm3Config};
+use crate::model::next_pose::{Layers, NextPose, add_noise, split_next_pose, squared_error};
+use crate::model::{LayerDropout, active_rate, bptt};
 
 /// Hyperparameters of the joined model: those of its two parts.
 #[derive(Config, Debug)]
@@ -43,27 +43,40 @@ impl LayerDropout for DaeLstm {
     }
 }
 
+/// The LSTM-3LR's forward pass with every prediction filtered.
+impl NextPose for DaeLstm {
+    fn encode(&self, poses: Tensor<3>) -> Tensor<3> {
+        self.lstm.encode(poses)
+    }
+
+    fn decode(&self, top: Tensor<3>, poses: Tensor<3>) -> Tensor<3> {
+        let predicted = self.lstm.decode(top, poses);
+        let [batch, time, features] = predicted.dims();
+        let flat = predicted.reshape([batch * time, features]);
+        self.dae.forward(flat).reshape([batch, time, features])
+    }
+
+    fn layers(&self) -> Layers<'_> {
+        let mut layers = self.lstm.layers();
+        // The D-AE reads the read-out's output.
+        let filter_input = layers.decoder.len();
+        layers
+            .decoder
+            .extend(self.dae.hidden().iter().map(|l| (l, true)));
+        layers.decoder.push((self.dae.output(), false));
+        layers.filter_skip = self.dae.residual().then_some(filter_input);
+        layers
+    }
+
+    fn stack_dropout(&self) -> &Dropout {
+        self.lstm.stack_dropout()
+    }
+}
+
 impl DaeLstm {
     /// Joins pre-trained parts.
     pub fn new(lstm: Lstm3, dae: Dae) -> Self {
         DaeLstm { lstm, dae }
-    }
-
-    /// Filtered next-pose predictions for poses `[batch, time, features]`.
-    pub fn forward(&self, poses: Tensor<3>, state: Option<Lstm3State>) -> (Tensor<3>, Lstm3State) {
-        let (predicted, state) = self.lstm.forward(poses, state);
-        let [batch, time, features] = predicted.dims();
-        let flat = predicted.reshape([batch * time, features]);
-        (
-            self.dae.forward(flat).reshape([batch, time, features]),
-            state,
-        )
-    }
-
-    /// One filtered step `[batch, features]`.
-    pub fn step(&self, pose: Tensor<2>, state: Option<Lstm3State>) -> (Tensor<2>, Lstm3State) {
-        let (predicted, state) = self.lstm.step(pose, state);
-        (self.dae.forward(predicted), state)
     }
 
     /// Filtered next-pose predictions for `seen` `[batch, time, features]` as a rollout makes
@@ -127,7 +140,7 @@ impl DaeLstm {
     /// are left.
     pub fn hand_written_backward(&self, time: usize, fed_back: usize) -> bool {
         fed_back == 0
-            || (self.lstm.dropout_rate() == 0.0
+            || (active_rate(self.lstm.stack_dropout()) == 0.0
                 && self.dae.dropout_rate() == 0.0
                 && time >= fed_back + 3)
     }
@@ -146,7 +159,8 @@ impl DaeLstm {
         let fed_back = objective.fed_back;
         let (clean_seen, target) = split_next_pose(clean.clone());
         let seen = add_noise(clean_seen.clone(), objective.input_noise);
-        let layers = self.lstm.layers();
+        let lstm = self.lstm.layers();
+        let layers = lstm.stack;
         let filter = |predicted: Tensor<3>| {
             let [batch, time, features] = predicted.dims();
             let flat = predicted.reshape([batch * time, features]);
@@ -165,18 +179,24 @@ impl DaeLstm {
                 given: &objective.given,
             };
             return bptt::train_step_fed_back(self, &parts, seen, fed_back, |top, rolled| {
-                let seeded = filter(self.lstm.read_out(top, fed));
+                let seeded = filter(self.lstm.decode(top, fed));
                 let predicted = Tensor::cat(vec![seeded, rolled], 1);
                 objective.prediction_loss(predicted, target, clean_seen)
                     + self.reconstruction_loss(clean, mask)
             });
         }
         let fed = seen.clone();
-        bptt::train_step(self, layers, self.lstm.dropout_rate(), seen, |top| {
-            let filtered = filter(self.lstm.read_out(top, fed));
-            objective.prediction_loss(filtered, target, clean_seen)
-                + self.reconstruction_loss(clean, mask)
-        })
+        bptt::train_step(
+            self,
+            layers,
+            active_rate(self.lstm.stack_dropout()),
+            seen,
+            |top| {
+                let filtered = filter(self.lstm.decode(top, fed));
+                objective.prediction_loss(filtered, target, clean_seen)
+                    + self.reconstruction_loss(clean, mask)
+            },
+        )
     }
 }
 
@@ -347,14 +367,14 @@ mod tests {
                 + model.reconstruction_loss(clean.clone(), mask.clone())
         };
         let mut x = seen.clone();
-        for (layer, m) in model.lstm.layers().iter().zip(&masks) {
+        for (layer, m) in model.lstm.layers().stack.iter().zip(&masks) {
             x = layer.forward(x, None).0 * m.clone().autodiff();
         }
         let reference = head(x);
         let reference_value: f32 = reference.clone().into_scalar();
         let reference = GradientsParams::from_grads(reference.backward(), &model);
-        let tape = StackTape::forward(model.lstm.layers(), seen.inner(), Some(&masks));
-        let (loss, ours) = train_step_with(&model, model.lstm.layers(), tape, &device, head);
+        let tape = StackTape::forward(model.lstm.layers().stack, seen.inner(), Some(&masks));
+        let (loss, ours) = train_step_with(&model, model.lstm.layers().stack, tape, &device, head);
         let worst = assert_same_step(&model, (loss, ours), reference_value, &reference);
         eprintln!("DAE-LSTM fine-tuning: worst relative gradient difference {worst:e}");
     }
@@ -376,7 +396,7 @@ mod tests {
         extra.extend(model.dae.hidden().iter().map(|l| ("D-AE hidden", l)));
         extra.push(("D-AE output", model.dae.output()));
         assert_same_gradients(
-            &linears(model.lstm.layers(), &extra),
+            &linears(model.lstm.layers().stack, &extra),
             &ours,
             reference,
             1e-4,
@@ -454,7 +474,7 @@ mod tests {
     /// for the features given (here feature 2, as a steerable model's control).
     #[test]
     fn fed_back_predictions_are_the_engines_rollout() {
-        use crate::predict::{SequenceModel, engine::Engine};
+        use crate::predict::engine::Engine;
         let device = Device::flex();
         let _rng = seeded(&device, 5);
         let config = DaeLstmConfig::new(
@@ -470,7 +490,7 @@ mod tests {
             .try_into_vec()
             .unwrap();
         let seen: Vec<f32> = seen.into_data().try_into_vec().unwrap();
-        let engine = Engine::from_model(&SequenceModel::DaeLstm(model));
+        let engine = Engine::from_model(&model);
         let mut state = engine.state(batch);
         let (mut input, mut output) = (vec![0.0; batch * features], vec![0.0; batch * features]);
         for t in 0..time {

@@ -4,15 +4,11 @@
 //! ReLU, linear output). Unlike the LSTM-3LR it lets the recurrent layers work on a learnt pose
 //! embedding instead of the raw features.
 //!
-//! The recurrence, its state and the loss are those of [`super::lstm`].
+//! Its forward pass, step and loss are those of every [`NextPose`] predictor.
 
-use super::lstm::{
-    StackState, add_noise, forward_stack, next_pose_loss, split_next_pose, squared_error,
-    stacked_lstm,
-};
-use super::{LayerDropout, bptt, dropout};
+use super::next_pose::{Layers, NextPose, read_out_layer, stacked_lstm};
+use super::{LayerDropout, dropout};
 use burn::nn::{Dropout, Linear, LinearConfig, Lstm};
-use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
@@ -59,15 +55,12 @@ impl ErdConfig {
             encoder_output: LinearConfig::new(self.encoder, self.encoder).init(device),
             lstm: stacked_lstm(self.encoder, self.lstm_hidden, self.lstm_layers, device),
             decoder,
-            output: super::lstm::read_out_layer(width, self.features, residual, device),
+            output: read_out_layer(width, self.features, residual, device),
             dropout: dropout(0.0),
             residual,
         }
     }
 }
-
-/// The ERD's recurrent state: that of its LSTM layers.
-pub type ErdState = StackState;
 
 /// The ERD: encoder, stacked LSTM, decoder.
 #[derive(Module, Debug)]
@@ -93,20 +86,14 @@ impl LayerDropout for Erd {
     }
 }
 
-impl Erd {
-    /// Runs poses `[batch, time, features]` through the network, starting from `state` (zeros if
-    /// `None`). Output `[batch, time, features]`: the prediction at `t` is for frame `t + 1`. Also
-    /// returns the state after the last frame.
-    pub fn forward(&self, poses: Tensor<3>, state: Option<ErdState>) -> (Tensor<3>, ErdState) {
+impl NextPose for Erd {
+    fn encode(&self, poses: Tensor<3>) -> Tensor<3> {
         let embedded = self
             .encoder_output
-            .forward(relu(self.encoder_hidden.forward(poses.clone())));
-        let embedded = self.dropout.forward(embedded);
-        let (hidden, state) = forward_stack(&self.lstm, &self.dropout, embedded, state);
-        (self.decode(hidden, poses), state)
+            .forward(relu(self.encoder_hidden.forward(poses)));
+        self.dropout.forward(embedded)
     }
 
-    /// The predicted next poses from the top LSTM layer's hidden states and the poses fed in.
     fn decode(&self, top: Tensor<3>, poses: Tensor<3>) -> Tensor<3> {
         let decoded = self
             .decoder
@@ -120,81 +107,32 @@ impl Erd {
         }
     }
 
-    /// Whether the model predicts changes of the input pose ([`ErdConfig::residual`]).
-    pub fn residual(&self) -> bool {
-        self.residual
+    fn layers(&self) -> Layers<'_> {
+        let mut decoder: Vec<(&Linear, bool)> = self.decoder.iter().map(|l| (l, true)).collect();
+        decoder.push((&self.output, false));
+        Layers {
+            encoder: vec![(&self.encoder_hidden, true), (&self.encoder_output, false)],
+            stack: &self.lstm,
+            adds_pose: self.residual.then_some(decoder.len() - 1),
+            decoder,
+            filter_skip: None,
+        }
     }
 
-    /// One frame `[batch, features]`: predicts the next one and returns the updated state. A
-    /// sequence fed frame by frame gives the same predictions as one [`Self::forward`] over it.
-    pub fn step(&self, pose: Tensor<2>, state: Option<ErdState>) -> (Tensor<2>, ErdState) {
-        let (next, state) = self.forward(pose.unsqueeze_dim(1), state);
-        (next.squeeze_dim(1), state)
-    }
-
-    /// Equation 2 over sequences `[batch, time, features]`, starting from a zero state; see
-    /// [`next_pose_loss`].
-    pub fn loss(&self, poses: Tensor<3>) -> Tensor<1> {
-        next_pose_loss(poses, |seen| self.forward(seen, None).0)
-    }
-
-    /// One training batch: eq. 2 on `poses` (autodiff device) with Gaussian noise of standard
-    /// deviation `input_noise` on the inputs, and every parameter's gradient. The encoder and decoder are burn's graph; the LSTM stack between
-    /// them back-propagates by hand ([`bptt::train_step_above`]). Equal (within rounding) to the
-    /// noisy [`Self::loss`] and burn's `backward` on it.
-    pub fn loss_and_grads(
-        &self,
-        poses: Tensor<3>,
-        input_noise: f64,
-    ) -> (Tensor<1>, GradientsParams) {
-        let (seen, target) = split_next_pose(poses);
-        let seen = add_noise(seen, input_noise);
-        let embedded = self
-            .encoder_output
-            .forward(relu(self.encoder_hidden.forward(seen.clone())));
-        let embedded = self.dropout.forward(embedded);
-        let below = [&self.encoder_hidden, &self.encoder_output];
-        bptt::train_step_above(
-            self,
-            &below,
-            &self.lstm,
-            super::active_rate(&self.dropout),
-            embedded,
-            |top| squared_error(self.decode(top, seen), target),
-        )
-    }
-}
-
-/// Read access for the hand-written inference engine ([`crate::predict::engine`]).
-impl Erd {
-    /// The encoder: its ReLU layer, then its linear output layer.
-    pub(crate) fn encoder(&self) -> [&Linear; 2] {
-        [&self.encoder_hidden, &self.encoder_output]
-    }
-
-    /// The stacked LSTM layers, bottom first.
-    pub(crate) fn lstm(&self) -> &[Lstm] {
-        &self.lstm
-    }
-
-    /// The decoder's ReLU layers, in order.
-    pub(crate) fn decoder(&self) -> &[Linear] {
-        &self.decoder
-    }
-
-    /// The linear map to the next pose.
-    pub(crate) fn output(&self) -> &Linear {
-        &self.output
+    fn stack_dropout(&self) -> &Dropout {
+        &self.dropout
     }
 }
 
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::model::bptt;
     use crate::model::lstm::tests::seeded;
     use crate::model::lstm::tests::{
         check_shapes, max_abs_diff, sinusoids, step_through, train, zero_velocity_loss,
     };
+    use burn::optim::GradientsParams;
     use burn::tensor::Distribution;
 
     fn small_config(residual: bool) -> ErdConfig {
@@ -230,7 +168,7 @@ pub(crate) mod tests {
             32,
             |x| model.forward(x, None),
             |x, st| model.step(x, Some(st)),
-            |x| model.loss(x),
+            |x| model.next_pose_loss(x),
         );
     }
 
@@ -263,10 +201,10 @@ pub(crate) mod tests {
         // stack's own masks are tested in `bptt`).
         model.set_layer_dropout(0.0);
         let poses = Tensor::<3>::random([3, 11, 6], Distribution::Uniform(-1.5, 1.5), &device);
-        let reference = model.loss(poses.clone());
+        let reference = model.next_pose_loss(poses.clone());
         let reference_value: f32 = reference.clone().into_scalar();
         let reference = GradientsParams::from_grads(reference.backward(), &model);
-        let (loss, ours) = model.loss_and_grads(poses, 0.0);
+        let (loss, ours) = bptt::next_pose_step(&model, poses, 0.0);
         let value: f32 = loss.into_scalar();
         assert!(
             ((value - reference_value) / reference_value).abs() < 1e-5,
@@ -292,7 +230,7 @@ pub(crate) mod tests {
         let loss = |residual| -> f32 {
             small_config(residual)
                 .init(&device)
-                .loss(data.clone())
+                .next_pose_loss(data.clone())
                 .into_scalar()
         };
         let (plain, residual) = (loss(false), loss(true));
@@ -323,7 +261,7 @@ pub(crate) mod tests {
         let model = small(&device);
         let data = sinusoids(8, 30, 6, &device);
         let zero_velocity = zero_velocity_loss(data.clone());
-        let (_, initial, last) = train(model, |m, x| m.loss(x), data, 300, 1e-2);
+        let (_, initial, last) = train(model, |m, x| m.next_pose_loss(x), data, 300, 1e-2);
         eprintln!(
             "ERD loss: initial {initial:.4}, after training {last:.5} ({:.2}% of initial), \
              zero-velocity {zero_velocity:.5}",

@@ -3,15 +3,13 @@
 //! density output), trained with the Euclidean loss of equation 2; at inference its every
 //! prediction is filtered by the D-AE before it is fed back (section 3.3).
 //!
-//! The stacked-LSTM plumbing ([`StackState`], [`stacked_lstm`], [`forward_stack`]) and the loss
-//! ([`next_pose_loss`]) are shared with the ERD baseline in [`super::erd`], which puts the same
-//! kind of stack between its encoder and decoder.
+//! Its forward pass, step and loss are those of every [`NextPose`] predictor.
 
-use burn::nn::{Dropout, Linear, LinearConfig, Lstm, LstmConfig, LstmState};
+use burn::nn::{Dropout, Linear, Lstm};
 use burn::prelude::*;
 
-use super::{LayerDropout, bptt, dropout};
-use burn::optim::GradientsParams;
+use super::next_pose::{Layers, NextPose, read_out_layer, stacked_lstm};
+use super::{LayerDropout, dropout};
 
 /// Hyperparameters of the LSTM-3LR.
 #[derive(Config, Debug)]
@@ -45,32 +43,6 @@ impl Lstm3Config {
     }
 }
 
-/// The linear map from `inputs` units to a pose of `features`. A residual model's starts at zero,
-/// so that the untrained model is zero velocity exactly.
-pub(crate) fn read_out_layer(
-    inputs: usize,
-    features: usize,
-    residual: bool,
-    device: &Device,
-) -> Linear {
-    let config = LinearConfig::new(inputs, features);
-    if residual {
-        config
-            .with_initializer(burn::nn::Initializer::Zeros)
-            .init(device)
-    } else {
-        config.init(device)
-    }
-}
-
-/// The recurrent state of a stack of LSTM layers: one (cell, hidden) pair per layer, bottom layer
-/// first, each tensor `[batch, hidden]`. Carry it from one call to the next to continue a sequence.
-#[derive(Clone, Debug)]
-pub struct StackState(pub Vec<LstmState<2>>);
-
-/// The LSTM-3LR's recurrent state: that of its three layers.
-pub type Lstm3State = StackState;
-
 /// The LSTM-3LR: stacked LSTM layers, then a linear map from the top layer's hidden state to the
 /// next pose. The read-out is linear because poses are regressed, not classified.
 #[derive(Module, Debug)]
@@ -89,17 +61,8 @@ impl LayerDropout for Lstm3 {
     }
 }
 
-impl Lstm3 {
-    /// Runs poses `[batch, time, features]` through the network, starting from `state` (zeros if
-    /// `None`). Output `[batch, time, features]`: the prediction at `t` is for frame `t + 1`. Also
-    /// returns the state after the last frame.
-    pub fn forward(&self, poses: Tensor<3>, state: Option<Lstm3State>) -> (Tensor<3>, Lstm3State) {
-        let (hidden, state) = forward_stack(&self.layers, &self.dropout, poses.clone(), state);
-        (self.read_out(hidden, poses), state)
-    }
-
-    /// The predicted next poses from the top layer's hidden states and the poses that were fed in.
-    pub(crate) fn read_out(&self, top: Tensor<3>, poses: Tensor<3>) -> Tensor<3> {
+impl NextPose for Lstm3 {
+    fn decode(&self, top: Tensor<3>, poses: Tensor<3>) -> Tensor<3> {
         let change = self.output.forward(top);
         if self.residual {
             change + poses
@@ -108,140 +71,34 @@ impl Lstm3 {
         }
     }
 
-    /// Whether the model predicts changes of the input pose ([`Lstm3Config::residual`]).
-    pub fn residual(&self) -> bool {
-        self.residual
+    fn layers(&self) -> Layers<'_> {
+        Layers {
+            encoder: Vec::new(),
+            stack: &self.layers,
+            decoder: vec![(&self.output, false)],
+            adds_pose: self.residual.then_some(0),
+            filter_skip: None,
+        }
     }
 
-    /// One frame `[batch, features]`: predicts the next one and returns the updated state. A
-    /// sequence fed frame by frame gives the same predictions as one [`Self::forward`] over it.
-    pub fn step(&self, pose: Tensor<2>, state: Option<Lstm3State>) -> (Tensor<2>, Lstm3State) {
-        let (next, state) = self.forward(pose.unsqueeze_dim(1), state);
-        (next.squeeze_dim(1), state)
-    }
-
-    /// Equation 2 over sequences `[batch, time, features]`, starting from a zero state; see
-    /// [`next_pose_loss`].
-    pub fn loss(&self, poses: Tensor<3>) -> Tensor<1> {
-        next_pose_loss(poses, |seen| self.forward(seen, None).0)
-    }
-
-    /// One training batch: eq. 2 on `poses` `[batch, time, features]` (on an autodiff device) with
-    /// Gaussian noise of standard deviation `input_noise` on the inputs ([`next_pose_loss`]), and
-    /// the gradient of every parameter, by the hand-written back-propagation of [`bptt`]. Equal (within rounding) to the noisy
-    /// [`Self::loss`] and burn's `backward` on it, several times faster on the CPU.
-    pub fn loss_and_grads(
-        &self,
-        poses: Tensor<3>,
-        input_noise: f64,
-    ) -> (Tensor<1>, GradientsParams) {
-        let (seen, target) = split_next_pose(poses);
-        let seen = add_noise(seen, input_noise);
-        let fed = seen.clone();
-        bptt::train_step(self, &self.layers, self.dropout_rate(), seen, |top| {
-            squared_error(self.read_out(top, fed), target)
-        })
-    }
-
-    /// The rate of the dropout between layers (0 when it is off).
-    pub(crate) fn dropout_rate(&self) -> f64 {
-        super::active_rate(&self.dropout)
+    fn stack_dropout(&self) -> &Dropout {
+        &self.dropout
     }
 }
 
-/// The frames a next-pose predictor sees (`0..T-1`) and those it must predict (`1..T`).
-pub(crate) fn split_next_pose(poses: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
-    let [_, time, _] = poses.dims();
-    assert!(time >= 2, "the next-pose loss needs two frames, got {time}");
-    let seen = poses.clone().slice(s![.., 0..time - 1, ..]);
-    (seen, poses.slice(s![.., 1..time, ..]))
-}
-
-/// `x` plus Gaussian noise of standard deviation `sigma` (none when it is 0).
-pub(crate) fn add_noise(x: Tensor<3>, sigma: f64) -> Tensor<3> {
-    if sigma > 0.0 {
-        x.clone() + x.random_like(burn::tensor::Distribution::Normal(0.0, sigma))
-    } else {
-        x
-    }
-}
-
-/// Eq. 2's reduction: the squared error summed over features, averaged over batch and time.
-pub(crate) fn squared_error(predicted: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
-    (predicted - target).powi_scalar(2).sum_dim(2).mean()
-}
-
-/// Read access for the hand-written inference engine ([`crate::predict::engine`]).
 impl Lstm3 {
-    /// The stacked LSTM layers, bottom first.
-    pub(crate) fn layers(&self) -> &[Lstm] {
-        &self.layers
-    }
-
-    /// The linear read-out.
+    /// The linear read-out, for the fine-tuning that runs it by hand.
     pub(crate) fn output(&self) -> &Linear {
         &self.output
     }
-}
-
-/// `layers` LSTM layers of `hidden` units, the first reading `input` features, the others the
-/// layer below. Batch-first, like the rest of the crate's tensors.
-pub fn stacked_lstm(input: usize, hidden: usize, layers: usize, device: &Device) -> Vec<Lstm> {
-    (0..layers)
-        .map(|i| {
-            let width = if i == 0 { input } else { hidden };
-            LstmConfig::new(width, hidden, true).init(device)
-        })
-        .collect()
-}
-
-/// Runs `x` `[batch, time, input]` up a stack of LSTM layers, each starting from its part of
-/// `state` (zeros if `None`), with `dropout` on every layer's output. Returns the top layer's
-/// hidden states `[batch, time, hidden]` and every layer's final state.
-///
-/// The whole sequence goes through one layer before the next starts: burn's `Lstm` is a single
-/// layer, and this order gives the same numbers as interleaving the layers frame by frame.
-pub fn forward_stack(
-    layers: &[Lstm],
-    dropout: &Dropout,
-    x: Tensor<3>,
-    state: Option<StackState>,
-) -> (Tensor<3>, StackState) {
-    let initial = match state {
-        Some(StackState(states)) => {
-            assert_eq!(
-                states.len(),
-                layers.len(),
-                "state has {} layers, the stack {}",
-                states.len(),
-                layers.len()
-            );
-            states.into_iter().map(Some).collect()
-        }
-        None => vec![None; layers.len()],
-    };
-    let mut finals = Vec::with_capacity(layers.len());
-    let top = layers.iter().zip(initial).fold(x, |x, (layer, state)| {
-        let (hidden, last) = layer.forward(x, state);
-        finals.push(last);
-        dropout.forward(hidden)
-    });
-    (top, StackState(finals))
-}
-
-/// Equation 2 for a next-pose predictor: `predict` sees frames `0..T-1` of `poses`
-/// `[batch, T, features]` and its output is compared with frames `1..T`. The squared Euclidean
-/// error is summed over features and averaged over batch and time, so the value does not grow
-/// with the window length or batch size. Needs `T >= 2`.
-pub fn next_pose_loss(poses: Tensor<3>, predict: impl FnOnce(Tensor<3>) -> Tensor<3>) -> Tensor<1> {
-    let (seen, target) = split_next_pose(poses);
-    squared_error(predict(seen), target)
 }
 
 /// Helpers shared by this module's tests and [`super::erd`]'s.
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::model::bptt;
+    use crate::model::next_pose::{StackState, add_noise, next_pose_loss};
     use burn::module::Module;
     use burn::optim::{AdamConfig, GradientsParams};
     use burn::tensor::{Distribution, TensorData};
@@ -373,7 +230,7 @@ pub(crate) mod tests {
             16,
             |x| model.forward(x, None),
             |x, st| model.step(x, Some(st)),
-            |x| model.loss(x),
+            |x| model.next_pose_loss(x),
         );
     }
 
@@ -431,7 +288,7 @@ pub(crate) mod tests {
             let mut losses = vec![];
             for _ in 0..6 {
                 let (loss, grads) = if hand {
-                    model.loss_and_grads(data.clone(), 0.0)
+                    bptt::next_pose_step(&model, data.clone(), 0.0)
                 } else {
                     let loss =
                         next_pose_loss(data.clone(), |x| model.forward(add_noise(x, 0.0), None).0);
@@ -464,7 +321,7 @@ pub(crate) mod tests {
                 .with_hidden(32)
                 .with_residual(Some(residual))
                 .init(&device);
-            model.loss(data.clone()).into_scalar()
+            model.next_pose_loss(data.clone()).into_scalar()
         };
         let (plain, residual) = (loss(false), loss(true));
         eprintln!(
@@ -484,7 +341,7 @@ pub(crate) mod tests {
             .init(&device);
         let data = sinusoids(8, 30, 6, &device);
         let zero_velocity = zero_velocity_loss(data.clone());
-        let (_, initial, last) = train(model, |m, x| m.loss(x), data, 300, 1e-2);
+        let (_, initial, last) = train(model, |m, x| m.next_pose_loss(x), data, 300, 1e-2);
         eprintln!(
             "LSTM-3LR loss: initial {initial:.4}, after training {last:.5} ({:.2}% of initial), \
              zero-velocity {zero_velocity:.5}",

@@ -7,6 +7,7 @@ pub mod dae_lstm;
 pub mod erd;
 pub mod joint_dropout;
 pub mod lstm;
+pub mod next_pose;
 
 /// A model with ordinary dropout between its layers (section 4.2: 0.5 in the first stage of
 /// training, annealed as validation stalls, off for fine-tuning). Not the D-AE's joint dropout,
@@ -36,6 +37,7 @@ mod tests {
     use super::LayerDropout;
     use super::lstm::Lstm3Config;
     use super::lstm::tests::seeded;
+    use super::next_pose::NextPose;
     use burn::prelude::*;
     use burn::tensor::Distribution;
 

@@ -13,13 +13,14 @@ use std::sync::Arc;
 use glam::{Quat, Vec3};
 use ndarray::{Array2, ArrayView1, ArrayView2};
 
+use super::Trained;
 pub use super::engine::Precision;
 use super::engine::{Engine, EngineState};
 use super::foot_plant::FootPlant;
-use super::{SequenceModel, Trained};
 use crate::error::{Error, Result};
 use crate::features::{RootMotion, RootTrack};
 use crate::fk::{local_rotation, local_translation};
+use crate::model::next_pose::NextPose;
 use crate::run::RunState;
 use crate::skeleton::Skeleton;
 use crate::steering::Control;
@@ -38,11 +39,11 @@ impl Model {
 
     /// The same model as `trained`, laid out for stepping.
     pub fn from_trained(trained: &Trained) -> Self {
-        Self::new(trained.state.clone(), &trained.model)
+        Self::new(trained.state.clone(), trained.model.next_pose())
     }
 
     /// `model` (built or trained in code) for frames of `run`'s skeleton and normaliser.
-    pub fn new(run: RunState, model: &SequenceModel) -> Self {
+    pub fn new(run: RunState, model: &dyn NextPose) -> Self {
         Model {
             run,
             engine: Engine::from_model(model),
@@ -478,8 +479,7 @@ mod tests {
         state.root = RootMotion::Velocity;
         let trained = Trained {
             state,
-            model: SequenceModel::DaeLstm(model),
-            device,
+            model: crate::predict::SequenceModel::DaeLstm(model),
         };
         (walk, trained)
     }
@@ -495,6 +495,33 @@ mod tests {
         (a - b).iter().fold(0.0f32, |m, d| m.max(d.abs()))
     }
 
+    /// The rollout burn's forward pass and steps make, the reference the engine must equal.
+    fn burn_rollout(trained: &Trained, seed: ArrayView2<f64>, frames: usize) -> Array2<f64> {
+        use burn::tensor::{Tensor, TensorData};
+        let (run, model) = (&trained.state, trained.model.next_pose());
+        let mut track = crate::features::RootTrack::after(run.root, &run.skeleton, seed);
+        let features = run.root.encode(&run.skeleton, seed);
+        let features = run.normalizer.normalize(features.view()).unwrap();
+        let (t, dim) = features.dim();
+        let values = features.into_raw_vec_and_offset().0;
+        let seed = Tensor::<3>::from_data(TensorData::new(values, [1, t, dim]), &Device::flex());
+        let (outputs, mut state) = model.forward(seed, None);
+        let mut pose = outputs
+            .slice(burn::tensor::s![.., t - 1, ..])
+            .reshape([1, dim]);
+        let mut predicted = Vec::with_capacity(frames * dim);
+        for _ in 0..frames {
+            predicted.extend(pose.clone().into_data().iter::<f32>());
+            (pose, state) = model.step(pose, Some(state));
+        }
+        let predicted = Array2::from_shape_vec((frames, dim), predicted).unwrap();
+        let mut frames = run.normalizer.denormalize(predicted.view()).unwrap();
+        for mut frame in frames.outer_iter_mut() {
+            track.decode(frame.as_slice_mut().unwrap());
+        }
+        frames
+    }
+
     #[test]
     fn stepwise_batched_and_burn_rollouts_agree() {
         let (walk, trained) = walk_model();
@@ -504,7 +531,7 @@ mod tests {
             walk.frames.slice(ndarray::s![0..50, ..]),
             walk.frames.slice(ndarray::s![100..150, ..]),
         );
-        let burn = trained.rollout(seed, 30).unwrap();
+        let burn = burn_rollout(&trained, seed, 30);
         let rolled = Predictor::new(&model, seed).unwrap().rollout(30).remove(0);
         let mut stepper = Predictor::new(&model, seed).unwrap();
         let stepped = Array2::from_shape_fn((30, walk.frames.ncols()), |_| 0.0);

@@ -143,13 +143,7 @@ pub fn train_dae_lstm(
                 kind: ModelKind::Lstm3lr,
                 config: serde_json::to_value(&config.lstm).expect("configs serialise"),
             };
-            let lstm = train_sequence(
-                &stage_job,
-                id,
-                config.lstm.init(device),
-                |m, x| m.forward(x, None).0,
-                progress,
-            )?;
+            let lstm = train_sequence(&stage_job, id, config.lstm.init(device), progress)?;
             (lstm, config.lstm.clone())
         }
     };

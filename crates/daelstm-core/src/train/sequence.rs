@@ -2,7 +2,6 @@
 //! with eq. 2. Gaussian noise is added to the inputs, not the targets, rising over the epochs as in
 //! the S-RNN code, so that the model learns to recover from its own errors at rollout time.
 
-use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::TensorData;
 
@@ -10,48 +9,9 @@ use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
 use crate::model::LayerDropout;
 use crate::model::bptt;
-use crate::model::erd::Erd;
-use crate::model::lstm::{Lstm3, add_noise, next_pose_loss};
+use crate::model::next_pose::{NextPose, add_noise, next_pose_loss};
 use crate::train::fit::{BatchStep, ModelId, Settings, fit};
 
-/// A next-pose predictor that [`train_sequence`] trains. A model may compute a batch's gradients
-/// itself (the LSTM-3LR does, with [`bptt`], on the CPU); otherwise burn's autodiff graph of its
-/// forward pass is used.
-pub trait SequenceModel: Module + LayerDropout {
-    /// Eq. 2 on `clean` windows `[batch, time, features]` with input noise `noise`, and every
-    /// parameter's gradient, when this model back-propagates by hand on this device; `None` to
-    /// use burn's graph.
-    fn loss_and_grads(&self, clean: Tensor<3>, noise: f64) -> Option<(Tensor<1>, GradientsParams)> {
-        let _ = (clean, noise);
-        None
-    }
-
-    /// Whether the read-out adds its output to the input pose, so that the untrained model is
-    /// zero-velocity.
-    fn is_residual(&self) -> bool;
-}
-
-/// Models with their own hand-written `loss_and_grads`, used where it pays ([`bptt::is_worthwhile`]).
-macro_rules! back_propagated_by_hand {
-    ($($model:ty),*) => {$(
-        impl SequenceModel for $model {
-            fn loss_and_grads(
-                &self,
-                clean: Tensor<3>,
-                noise: f64,
-            ) -> Option<(Tensor<1>, GradientsParams)> {
-                bptt::is_worthwhile(&clean.device())
-                    .then(|| <$model>::loss_and_grads(self, clean, noise))
-            }
-
-            fn is_residual(&self) -> bool {
-                self.residual()
-            }
-        }
-    )*};
-}
-
-back_propagated_by_hand!(Lstm3, Erd);
 use crate::train::{Progress, TrainJob};
 
 /// `[windows, frames, features]` from `clips` at the given `(clip, start)` positions.
@@ -74,21 +34,22 @@ fn windows(
     Tensor::from_data(TensorData::new(values, [at.len(), len, dim]), device)
 }
 
-/// Trains (or resumes) a next-pose predictor; `predict` maps poses `[batch, time, features]` to
-/// the predicted next poses. Its loss is eq. 2 on inputs with the epoch's noise added.
-pub fn train_sequence<M: SequenceModel>(
+/// Trains (or resumes) a next-pose predictor. Its loss is eq. 2 on inputs with the epoch's noise
+/// added. The stack back-propagates by hand where that pays ([`bptt::is_worthwhile`]); elsewhere
+/// burn's graph of the whole forward pass does.
+pub fn train_sequence<M: NextPose + Module + LayerDropout>(
     job: &TrainJob,
     id: ModelId,
     model: M,
-    predict: impl Fn(&M, Tensor<3>) -> Tensor<3>,
     progress: &mut dyn Progress,
 ) -> Result<M> {
     let loss = |model: &M, clean: Tensor<3>, _: &mut RandomState, s: Settings| -> BatchStep {
-        if let Some(step) = model.loss_and_grads(clean.clone(), s.noise) {
-            return step.into();
+        if bptt::is_worthwhile(&clean.device()) {
+            return bptt::next_pose_step(model, clean, s.noise).into();
         }
-        next_pose_loss(clean, |x| predict(model, add_noise(x, s.noise))).into()
+        next_pose_loss(clean, |x| model.forward(add_noise(x, s.noise), None).0).into()
     };
+    let predict = |model: &M, x| model.forward(x, None).0;
     let mut watch = Watch {
         inner: progress,
         zero_velocity: None,
@@ -100,7 +61,7 @@ pub fn train_sequence<M: SequenceModel>(
     if let (Some(bar), Some(last)) = (watch.zero_velocity, watch.last)
         && last > 2.0 * bar
     {
-        let residual = if !model.is_residual() {
+        let residual = if !model.residual() {
             ", or add --residual, which starts from zero-velocity"
         } else {
             ""

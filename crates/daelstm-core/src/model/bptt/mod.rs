@@ -20,6 +20,8 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::Distribution;
 
+use super::next_pose::{NextPose, add_noise, split_next_pose, squared_error};
+
 mod fed_back;
 mod layer;
 mod matmul;
@@ -129,6 +131,29 @@ pub fn train_step_above<M: Module>(
         }
     }
     (loss, grads)
+}
+
+/// One training batch of a next-pose predictor: eq. 2 on `poses` `[batch, time, features]` (on
+/// an autodiff device) with Gaussian noise of standard deviation `input_noise` on the inputs, and
+/// every parameter's gradient. The stack back-propagates by hand; the layers around it are
+/// burn's graph. Equal (within rounding) to the noisy [`NextPose::next_pose_loss`] and burn's
+/// `backward` on it, several times faster on the CPU.
+pub fn next_pose_step<M: NextPose + Module>(
+    model: &M,
+    poses: Tensor<3>,
+    input_noise: f64,
+) -> (Tensor<1>, GradientsParams) {
+    let (seen, target) = split_next_pose(poses);
+    let seen = add_noise(seen, input_noise);
+    let layers = model.layers();
+    let rate = super::active_rate(model.stack_dropout());
+    let fed = seen.clone();
+    let head = |top| squared_error(model.decode(top, fed), target);
+    if layers.encoder.is_empty() {
+        return train_step(model, layers.stack, rate, seen, head);
+    }
+    let below: Vec<&Linear> = layers.encoder.iter().map(|&(linear, _)| linear).collect();
+    train_step_above(model, &below, layers.stack, rate, model.encode(seen), head)
 }
 
 /// [`train_step`] after the stack's forward pass.

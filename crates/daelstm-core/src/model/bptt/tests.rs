@@ -4,7 +4,8 @@ use super::layer::gates;
 use super::*;
 use crate::model::LayerDropout;
 use crate::model::lstm::tests::seeded;
-use crate::model::lstm::{Lstm3, Lstm3Config, split_next_pose, squared_error};
+use crate::model::lstm::{Lstm3, Lstm3Config};
+use crate::model::next_pose::{NextPose, split_next_pose, squared_error};
 use burn::module::ParamId;
 
 /// Every `Linear` of `layers` (then `extra`), named: `(name, weight id, bias id)`.
@@ -76,7 +77,7 @@ fn graph_loss(
     masks: &Option<Vec<Tensor<3>>>,
 ) -> Tensor<1> {
     let mut x = seen;
-    for (l, layer) in model.layers().iter().enumerate() {
+    for (l, layer) in model.layers().stack.iter().enumerate() {
         x = layer.forward(x, None).0;
         if let Some(m) = masks {
             x = x * m[l].clone().autodiff();
@@ -102,8 +103,8 @@ fn gradients_equal_burns_autodiff_graph() {
         let reference = graph_loss(&model, seen.clone(), target.clone(), &masks);
         let reference_value: f32 = reference.clone().into_scalar();
         let reference = GradientsParams::from_grads(reference.backward(), &model);
-        let tape = StackTape::forward(model.layers(), seen.inner(), masks.as_deref());
-        let (loss, ours) = train_step_with(&model, model.layers(), tape, &device, |top| {
+        let tape = StackTape::forward(model.layers().stack, seen.inner(), masks.as_deref());
+        let (loss, ours) = train_step_with(&model, model.layers().stack, tape, &device, |top| {
             squared_error(model.output().forward(top), target)
         });
         let value: f32 = loss.into_scalar();
@@ -111,7 +112,7 @@ fn gradients_equal_burns_autodiff_graph() {
             ((value - reference_value) / reference_value).abs() < 1e-5,
             "loss {value} vs {reference_value}"
         );
-        let linears = linears(model.layers(), &[("read-out", model.output())]);
+        let linears = linears(model.layers().stack, &[("read-out", model.output())]);
         let worst = assert_same_gradients(&linears, &ours, &reference, 1e-4);
         eprintln!(
             "hidden {hidden}, {layers} layers, dropout {rate}: worst relative gradient difference {worst:e}"

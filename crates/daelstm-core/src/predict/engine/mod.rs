@@ -77,7 +77,8 @@ use burn::prelude::*;
 
 use std::sync::OnceLock;
 
-use super::SequenceModel;
+use crate::model::next_pose::NextPose;
+use burn::nn::Linear;
 
 mod kernel;
 mod layers;
@@ -165,52 +166,24 @@ pub struct Engine {
 }
 
 impl Engine {
-    /// Copies the weights out of a burn model (any of the three variants of
-    /// [`SequenceModel`]: Lstm3, Erd, DaeLstm = Lstm3 followed by a Dae filter applied to each
-    /// prediction), as f32. Dropout layers are inactive at inference and have no counterpart here.
-    pub fn from_model(model: &SequenceModel) -> Engine {
+    /// Copies the weights out of a burn model (an LSTM-3LR, an ERD, or a DAE-LSTM, whose D-AE
+    /// filters each prediction), as f32. Dropout layers are inactive at inference and have no
+    /// counterpart here.
+    pub fn from_model(model: &dyn NextPose) -> Engine {
         Engine::from_model_with(model, Precision::F32)
     }
 
     /// [`Self::from_model`] with the weight matrices stored in `precision`.
-    pub fn from_model_with(model: &SequenceModel, precision: Precision) -> Engine {
-        let residual = match model {
-            SequenceModel::Lstm3(m) => m.residual().then_some(0),
-            SequenceModel::DaeLstm(m) => m.lstm.residual().then_some(0),
-            SequenceModel::Erd(m) => m.residual().then_some(m.decoder().len()),
+    pub fn from_model_with(model: &dyn NextPose, precision: Precision) -> Engine {
+        let layers = model.layers();
+        let dense = |layers: &[(&Linear, bool)]| -> Vec<Dense> {
+            layers
+                .iter()
+                .map(|&(linear, relu)| Dense::from_linear(linear, relu))
+                .collect()
         };
-        // The D-AE's input is the read-out's output, `post[1]`.
-        let filter_skip = match model {
-            SequenceModel::DaeLstm(m) if m.dae.residual() => Some(1),
-            _ => None,
-        };
-        let (pre, lstm, post) = match model {
-            SequenceModel::Lstm3(m) => (
-                vec![],
-                m.layers(),
-                vec![Dense::from_linear(m.output(), false)],
-            ),
-            SequenceModel::Erd(m) => {
-                let [hidden, output] = m.encoder();
-                let pre = vec![
-                    Dense::from_linear(hidden, true),
-                    Dense::from_linear(output, false),
-                ];
-                let mut post: Vec<Dense> = m
-                    .decoder()
-                    .iter()
-                    .map(|l| Dense::from_linear(l, true))
-                    .collect();
-                post.push(Dense::from_linear(m.output(), false));
-                (pre, m.lstm(), post)
-            }
-            SequenceModel::DaeLstm(m) => {
-                let mut post = vec![Dense::from_linear(m.lstm.output(), false)];
-                post.extend(m.dae.hidden().iter().map(|l| Dense::from_linear(l, true)));
-                post.push(Dense::from_linear(m.dae.output(), false));
-                (vec![], m.lstm.layers(), post)
-            }
-        };
+        let (pre, post) = (dense(&layers.encoder), dense(&layers.decoder));
+        let (lstm, residual, filter_skip) = (layers.stack, layers.adds_pose, layers.filter_skip);
         let lstm: Vec<LstmLayer> = lstm.iter().map(LstmLayer::from_lstm).collect();
         assert!(!lstm.is_empty(), "a sequence model has LSTM layers");
         let features = pre.first().map_or(lstm[0].inputs, |d| d.inputs);

@@ -5,23 +5,23 @@ use super::*;
 use crate::model::dae::DaeConfig;
 use crate::model::dae_lstm::DaeLstmConfig;
 use crate::model::erd::ErdConfig;
-use crate::model::lstm::Lstm3Config;
+use crate::model::lstm::{Lstm3, Lstm3Config};
 use burn::tensor::Distribution;
 
 // Sizes chosen so that rows need padding (7, 37 and 100 are no multiples of 8), tiles have
 // remainders (7 rows, batch 3) and the larger layers take the parallel path at batch 3.
 const FEATURES: usize = 7;
 
-fn models(device: &Device) -> Vec<(&'static str, SequenceModel)> {
+fn models(device: &Device) -> Vec<(&'static str, Box<dyn NextPose>)> {
     device.seed(21);
     vec![
         (
             "LSTM-3LR",
-            SequenceModel::Lstm3(Lstm3Config::new(FEATURES).with_hidden(100).init(device)),
+            Box::new(Lstm3Config::new(FEATURES).with_hidden(100).init(device)),
         ),
         (
             "ERD",
-            SequenceModel::Erd(
+            Box::new(
                 ErdConfig::new(FEATURES)
                     .with_encoder(24)
                     .with_lstm_hidden(37)
@@ -31,7 +31,7 @@ fn models(device: &Device) -> Vec<(&'static str, SequenceModel)> {
         ),
         (
             "residual ERD",
-            SequenceModel::Erd(crate::model::erd::tests::random_residual(
+            Box::new(crate::model::erd::tests::random_residual(
                 ErdConfig::new(FEATURES)
                     .with_encoder(24)
                     .with_lstm_hidden(37)
@@ -41,7 +41,7 @@ fn models(device: &Device) -> Vec<(&'static str, SequenceModel)> {
         ),
         (
             "DAE-LSTM",
-            SequenceModel::DaeLstm(
+            Box::new(
                 DaeLstmConfig::new(
                     Lstm3Config::new(FEATURES).with_hidden(100),
                     DaeConfig::new(FEATURES).with_hidden(150),
@@ -49,10 +49,7 @@ fn models(device: &Device) -> Vec<(&'static str, SequenceModel)> {
                 .init(device),
             ),
         ),
-        (
-            "residual DAE-LSTM",
-            SequenceModel::DaeLstm(residual_dae_lstm(device)),
-        ),
+        ("residual DAE-LSTM", Box::new(residual_dae_lstm(device))),
     ]
 }
 
@@ -109,7 +106,8 @@ fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
 fn steps_like_burn_forward() {
     let device = Device::flex();
     for (name, model) in models(&device) {
-        let engine = Engine::from_model(&model);
+        let model = &*model;
+        let engine = Engine::from_model(model);
         assert_eq!(engine.features(), FEATURES);
         // The CPU's best kernel and, where that is another, the portable one.
         for engine in &kernels(&engine) {
@@ -118,7 +116,7 @@ fn steps_like_burn_forward() {
                 let time = 10;
                 let poses =
                     Tensor::<3>::random([batch, time, FEATURES], Distribution::Default, &device);
-                let expected = values(model.forward(poses.clone()).0);
+                let expected = values(model.forward(poses.clone(), None).0);
                 let mut state = engine.state(batch);
                 let got = run(engine, &mut state, &values(poses), time);
                 let diff = max_abs_diff(&got, &expected);
@@ -181,15 +179,16 @@ fn int8_steps_close_to_burn_forward() {
 fn rounded_steps_close_to_burn_forward(precision: Precision, tolerance: f32) {
     let device = Device::flex();
     for (name, model) in models(&device) {
-        let f32_engine = Engine::from_model(&model);
-        let engine = Engine::from_model_with(&model, precision);
+        let model = &*model;
+        let f32_engine = Engine::from_model(model);
+        let engine = Engine::from_model_with(model, precision);
         assert_eq!(engine.precision(), precision);
         for engine in &kernels(&engine) {
             for batch in [1, 3, 9] {
                 let time = 10;
                 let poses =
                     Tensor::<3>::random([batch, time, FEATURES], Distribution::Default, &device);
-                let expected = values(model.forward(poses.clone()).0);
+                let expected = values(model.forward(poses.clone(), None).0);
                 let poses = values(poses);
                 let got = run(engine, &mut engine.state(batch), &poses, time);
                 let exact = run(&f32_engine, &mut f32_engine.state(batch), &poses, time);
@@ -253,15 +252,16 @@ fn bf16_rounds_to_nearest_even() {
 fn a_state_without_panel_scratch_steps_an_engine_with_panels() {
     let device = Device::flex();
     for (name, model) in models(&device) {
-        let engine = Engine::from_model(&model);
+        let model = &*model;
+        let engine = Engine::from_model(model);
         let (batch, time) = (5, 4);
         let _ = engine.state(batch);
         let portable = Engine {
             kernel: Kernel::Portable,
-            ..Engine::from_model(&model)
+            ..Engine::from_model(model)
         };
         let poses = Tensor::<3>::random([batch, time, FEATURES], Distribution::Default, &device);
-        let expected = values(model.forward(poses.clone()).0);
+        let expected = values(model.forward(poses.clone(), None).0);
         let got = run(&engine, &mut portable.state(batch), &values(poses), time);
         let diff = max_abs_diff(&got, &expected);
         assert!(diff < 1e-5, "{name}: outputs differ by {diff}");
@@ -272,7 +272,8 @@ fn a_state_without_panel_scratch_steps_an_engine_with_panels() {
 fn state_carries_across_calls_and_reset_restarts() {
     let device = Device::flex();
     for (name, model) in models(&device) {
-        let engine = Engine::from_model(&model);
+        let model = &*model;
+        let engine = Engine::from_model(model);
         let (batch, time) = (3, 12);
         let poses = values(Tensor::<3>::random(
             [batch, time, FEATURES],
@@ -318,15 +319,13 @@ fn state_carries_across_calls_and_reset_restarts() {
 }
 
 /// A two-layer LSTM-3LR of 10 units, the model of the weight-byte tests.
-fn two_layer_lstm() -> SequenceModel {
+fn two_layer_lstm() -> Lstm3 {
     let device = Device::flex();
     device.seed(1);
-    SequenceModel::Lstm3(
-        Lstm3Config::new(FEATURES)
-            .with_hidden(10)
-            .with_layers(2)
-            .init(&device),
-    )
+    Lstm3Config::new(FEATURES)
+        .with_hidden(10)
+        .with_layers(2)
+        .init(&device)
 }
 
 #[test]
@@ -489,9 +488,10 @@ fn step_allocates_nothing() {
     use std::sync::atomic::Ordering;
     let device = Device::flex();
     let (_, model) = models(&device).pop().expect("the DAE-LSTM");
-    let engine = Engine::from_model(&model);
-    let bf16 = Engine::from_model_with(&model, Precision::Bf16);
-    let int8 = Engine::from_model_with(&model, Precision::Int8);
+    let model = &*model;
+    let engine = Engine::from_model(model);
+    let bf16 = Engine::from_model_with(model, Precision::Bf16);
+    let int8 = Engine::from_model_with(model, Precision::Int8);
     // Every thread of this pool is counted; no other test uses it.
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
