@@ -601,7 +601,7 @@ fn finetuning_options_are_checked_before_training() {
     let tmp = scratch("bad-finetuning");
     let data = format!("bvh:{}", common::fixture("cmu").display());
     let run = tmp.join("run");
-    let not_dae_lstm = "--fed-back, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative[-unit] apply to --model dae-lstm";
+    let not_dae_lstm = "applies to --model dae-lstm, not ";
     for (model, option, value, error) in [
         ("lstm3lr", "--fed-back", "24", not_dae_lstm),
         ("erd", "--finetune-noise", "0", not_dae_lstm),

@@ -8,7 +8,7 @@ use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::io::expmap_text::load_h36m;
 
 use crate::common::{self, arg, daelstm, scratch, stderr, stdout};
-use crate::helpers::{TINY, check_bvh, predict, refused, train};
+use crate::helpers::{TINY_DAE_LSTM, check_bvh, predict, refused, train};
 
 #[test]
 fn data_info_describes_a_bvh_file() {
@@ -294,7 +294,7 @@ fn every_command_runs_on_rigs_of_other_sources() {
         };
         assert!(info.contains(&format!("{joints} joints")), "{name}: {info}");
         let run = tmp.join(format!("{name}-run"));
-        ok(train("dae-lstm", &data, &run, TINY), "train");
+        ok(train("dae-lstm", &data, &run, TINY_DAE_LSTM), "train");
         let pred = tmp.join(format!("{name}-pred.bvh"));
         ok(
             predict(&[&run], arg(&file), &pred, "--frames 60"),
@@ -361,7 +361,7 @@ fn every_command_runs_on_rigs_of_other_sources() {
         "{info}"
     );
     let run = tmp.join("mixed-run");
-    let o = train("dae-lstm", &data, &run, TINY);
+    let o = train("dae-lstm", &data, &run, TINY_DAE_LSTM);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         stdout(&o).contains("1 clip of another skeleton or rate skipped"),

@@ -26,8 +26,11 @@ pub fn predict(models: &[&Path], seed: &str, out: &Path, options: &str) -> Outpu
 }
 
 /// The options of a training that takes a second: every stage runs, nothing is learnt.
-pub const TINY: &str = "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --dae-hidden 16 \
-                    --finetune-epochs 1 --window 20";
+pub const TINY: &str = "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 --window 20";
+
+/// [`TINY`] for a DAE-LSTM: its D-AE small too, one epoch of fine-tuning.
+pub const TINY_DAE_LSTM: &str = "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16 \
+                    --window 20 --dae-hidden 16 --finetune-epochs 1";
 
 /// The numbers of every markdown table row of `text` that starts with `prefix`, row by row.
 pub fn table_rows(text: &str, prefix: &str) -> Vec<Vec<f64>> {

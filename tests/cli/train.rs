@@ -8,7 +8,7 @@ use daelstm_core::predict::predictor::{Model, Predictor};
 use ndarray::s;
 
 use crate::common::{self, arg, daelstm, scratch, stderr, stdout};
-use crate::helpers::{TINY, check_bvh, predict, train};
+use crate::helpers::{TINY, TINY_DAE_LSTM, check_bvh, predict, train};
 
 /// LSTM-3LR and ERD train on real BVH windows: validation loss (eq. 2) falls, and the run folder
 /// records the model, its config and the command.
@@ -337,7 +337,12 @@ fn a_folder_of_one_bvh_file_trains() {
     let data = format!("bvh:{}", folder.display());
     for model in ["dae", "lstm3lr", "dae-lstm"] {
         let out = tmp.join(model);
-        let o = train(model, &data, &out, TINY);
+        let options = if model == "dae-lstm" {
+            TINY_DAE_LSTM
+        } else {
+            TINY
+        };
+        let o = train(model, &data, &out, options);
         assert!(o.status.success(), "{model}: {}", stderr(&o));
         assert!(
             stdout(&o).contains("1 training and 1 validation clips"),

@@ -3,29 +3,22 @@
 //! dependency F1, action-class probability, energy), as markdown tables and JSON.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
-use daelstm_core::dataset::numpy_random::RandomState;
-use daelstm_core::dataset::{
-    DataSpec, DatasetIndex, DatasetKind, SEED_FRAMES, TARGET_FRAMES, TEST_WINDOW_SEED, WindowCount,
-};
+use daelstm_core::Skeleton;
+use daelstm_core::dataset::{DataSpec, DatasetKind, TARGET_FRAMES};
 use daelstm_core::io::write_atomically;
 use daelstm_core::predict::predictor::{Model, Precision, Predictor};
 use daelstm_core::predict::{SequenceModel, Trained};
-use daelstm_core::run::RANGE_FILE;
-use daelstm_core::train::data::bvh_validation;
-use daelstm_core::{Motion, Skeleton};
 use daelstm_metrics::baseline::zero_velocity;
-use daelstm_metrics::classifier::{ActionClassifier, label_of};
+use daelstm_metrics::classifier::ActionClassifier;
 use daelstm_metrics::euler::REPORT_FRAMES;
-use daelstm_metrics::evaluation::{Evaluation, Metric, TestCase, WindowGroup};
-use daelstm_metrics::h36m::Protocol;
-use daelstm_metrics::plausibility::MotionRange;
+use daelstm_metrics::evaluation::{Evaluation, Metric, WindowGroup};
 use daelstm_metrics::report::{ClassifierInfo, GroupReport, ModelInfo, ScoreReport};
 use daelstm_metrics::targets;
-use ndarray::{ArrayView2, s};
+use daelstm_metrics::test_set::{self, TestGroup, TestSetOptions, horizon_frames, longest};
+use ndarray::ArrayView2;
 
 #[derive(Args)]
 pub struct ScoreArgs {
@@ -102,6 +95,15 @@ enum Split {
     All,
 }
 
+impl From<Split> for test_set::Split {
+    fn from(split: Split) -> Self {
+        match split {
+            Split::Validation => test_set::Split::Validation,
+            Split::All => test_set::Split::All,
+        }
+    }
+}
+
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Baseline {
     /// Repeat the last seed frame.
@@ -120,364 +122,6 @@ const LONG_METRICS: [Metric; 6] = [
     Metric::Energy,
     Metric::Plausible,
 ];
-
-/// Frames of `horizon` (`12s`, `4000ms`, `300`) at `fps`.
-fn horizon_frames(horizon: &str, fps: f64) -> Result<usize> {
-    let h = horizon.trim();
-    let frames = if let Some(ms) = h.strip_suffix("ms") {
-        ms.parse::<f64>().map(|ms| ms * fps / 1000.0)
-    } else if let Some(s) = h.strip_suffix('s') {
-        s.parse::<f64>().map(|s| s * fps)
-    } else {
-        h.parse::<f64>()
-    }
-    .ok()
-    .filter(|f| f.is_finite() && *f >= 1.0)
-    .with_context(|| format!("--horizon {horizon}: give seconds (12s), milliseconds or frames"))?;
-    Ok(frames.round() as usize)
-}
-
-/// The frames to predict of a group's longest window.
-fn longest(group: &WindowGroup) -> usize {
-    group
-        .cases
-        .iter()
-        .map(|c| c.target.nrows())
-        .max()
-        .unwrap_or(0)
-}
-
-/// The windows and their provenance, for every action to score.
-struct TestSet {
-    skeleton: Arc<Skeleton>,
-    fps: f64,
-    /// `(protocol windows, long windows)` per action; protocol windows for Human3.6M only.
-    groups: Vec<(Option<WindowGroup>, Option<WindowGroup>, String)>,
-    data: String,
-    windows: String,
-    files_used: usize,
-    files_missing: Vec<String>,
-    /// Files too short for one window, with their lengths.
-    files_short: Vec<String>,
-    /// The training data's bounds, for `--metrics plausible`.
-    range: Option<MotionRange>,
-}
-
-fn h36m_set(
-    spec: &DataSpec,
-    args: &ScoreArgs,
-    metrics: &[Metric],
-    long: Option<usize>,
-) -> Result<TestSet> {
-    let count = match args.windows {
-        0 => bail!("--windows 0: score at least one window per action"),
-        8 => WindowCount::Eight,
-        256 => WindowCount::TwoFiftySix,
-        n => WindowCount::Drawn(n),
-    };
-    let protocol = Protocol::new(spec.index()?, count)?;
-    let actions = if args.actions.is_empty() {
-        ["walking", "eating", "smoking", "discussion"]
-            .map(String::from)
-            .to_vec()
-    } else {
-        args.actions.clone()
-    };
-    let mut groups = Vec::new();
-    for action in &actions {
-        let subject = protocol.test_subject(action);
-        let group = |target: usize| -> Result<WindowGroup> {
-            let windows = protocol.windows_of(action, target)?;
-            Ok(WindowGroup {
-                label: action.clone(),
-                source: subject.clone(),
-                cases: windows
-                    .into_iter()
-                    .map(|w| TestCase {
-                        id: format!(
-                            "{subject}/{}_{}@{}",
-                            action, w.window.subaction, w.window.start
-                        ),
-                        seed: w.seed,
-                        target: w.target,
-                    })
-                    .collect(),
-            })
-        };
-        let note = if subject == "S5" {
-            String::new()
-        } else {
-            format!(" (on {subject}: S5 lacks it)")
-        };
-        groups.push((
-            Some(group(TARGET_FRAMES)?),
-            long.map(group).transpose()?,
-            note,
-        ));
-    }
-    Ok(TestSet {
-        skeleton: Arc::new(Skeleton::h36m()),
-        fps: 25.0,
-        groups,
-        data: format!(
-            "Human3.6M exp-map at {} (25 fps; statistics from S1 S6 S7 S8 S9 S11, {} training files absent)",
-            protocol.index.root.display(),
-            protocol.missing_train.len()
-        ),
-        windows: format!(
-            "{} per action, numpy RandomState({TEST_WINDOW_SEED}), {SEED_FRAMES} seed frames, \
-             drawn as Martinez et al.'s find_indices_srnn",
-            count.count()
-        ),
-        files_used: protocol.index.clips.len(),
-        files_missing: protocol.index.missing.clone(),
-        files_short: Vec::new(),
-        range: metrics
-            .contains(&Metric::Plausible)
-            .then(|| protocol.motion_range())
-            .transpose()?,
-    })
-}
-
-/// CMU's `test` split, or the BVH files the models held out, `--windows` windows from each file.
-/// `model` is the first model and its run folder; without one (the baseline alone), the first
-/// file gives the skeleton and the rate.
-fn file_set(
-    spec: &DataSpec,
-    args: &ScoreArgs,
-    metrics: &[Metric],
-    model: Option<(&Model, &std::path::Path)>,
-    horizon: &str,
-) -> Result<TestSet> {
-    let mut like: Option<(Arc<Skeleton>, f64)> =
-        model.map(|(m, _)| (Arc::new(m.skeleton().clone()), m.fps()));
-    let split_seed = model.map_or(0, |(m, _)| m.run().train.seed);
-    if model.is_none() && spec.kind == DatasetKind::Bvh && args.split == Split::Validation {
-        bail!(
-            "--data {}: the validation split is a model's; score the baseline alone on every \
-             file with --split all",
-            args.data
-        );
-    }
-    let index: DatasetIndex = spec.index()?;
-    let plausible = metrics.contains(&Metric::Plausible);
-    let mut motions: Vec<(String, String, Motion)> = Vec::new();
-    let mut train: Vec<Motion> = Vec::new();
-    for clip in &index.clips {
-        let cmu_train = spec.kind == DatasetKind::CmuExpmap && clip.subject != "test";
-        if cmu_train && !plausible {
-            continue;
-        }
-        let m = index.load(clip)?;
-        let (model_skeleton, fps) = like
-            .get_or_insert_with(|| (m.skeleton.clone(), m.fps))
-            .clone();
-        let difference = model_skeleton.layout_difference(&m.skeleton);
-        if let (true, false, Some(difference)) = (motions.is_empty(), cmu_train, difference) {
-            // Before resampling: the rate of another skeleton's files may not divide the models'.
-            bail!(
-                "{}: its first file {} has another skeleton than the models' ({difference}): \
-                 score a model on the data it was trained on",
-                spec.dir.display(),
-                clip.path.display(),
-            );
-        }
-        let m = m.resample(fps)?;
-        if cmu_train {
-            train.push(m);
-            continue;
-        }
-        let label = label_of(spec.kind, clip).unwrap_or_else(|| "all".into());
-        motions.push((label, clip.path.display().to_string(), m));
-    }
-    let (Some((_, _, first)), Some((_, fps))) = (motions.first(), like) else {
-        bail!("{}: no test clips", spec.dir.display());
-    };
-    // Training kept the files of its first file's skeleton: so that the validation files are
-    // the same ones, so does scoring.
-    let skeleton = first.skeleton.clone();
-    let before = motions.len();
-    motions.retain(|(_, _, m)| m.skeleton.same_layout(&skeleton));
-    let other_skeletons = before - motions.len();
-    if spec.kind != DatasetKind::Bvh && args.split == Split::All {
-        bail!("--split all: for BVH folders; CMU and Human3.6M score their test split");
-    }
-    if spec.kind == DatasetKind::Bvh && args.split == Split::Validation {
-        let valid = bvh_validation(motions.len(), split_seed);
-        let (test, rest): (Vec<_>, Vec<_>) = motions
-            .into_iter()
-            .enumerate()
-            .partition(|(i, _)| valid.contains(i));
-        if test.is_empty() {
-            bail!(
-                "{}: the models' validation split holds none of its {} files: score them all \
-                 with --split all",
-                spec.dir.display(),
-                rest.len()
-            );
-        }
-        motions = test.into_iter().map(|(_, m)| m).collect();
-        if plausible {
-            train = rest.into_iter().map(|(_, (_, _, m))| m).collect();
-        }
-    }
-    let range = if plausible && args.split == Split::All {
-        // Every file is a test file: the bounds are those the first model saved of its own
-        // training data.
-        let Some((_, run)) = model else {
-            bail!(
-                "--metrics plausible --split all: needs a --model, whose range.json it judges by"
-            );
-        };
-        let path = run.join(RANGE_FILE);
-        let bytes = std::fs::read(&path).with_context(|| {
-            format!(
-                "--metrics plausible --split all: the training range of the first model ({}), \
-                 which `daelstm train` writes",
-                path.display()
-            )
-        })?;
-        Some(serde_json::from_slice(&bytes).with_context(|| path.display().to_string())?)
-    } else if plausible {
-        let views: Vec<_> = train.iter().map(|m| m.frames.view()).collect();
-        Some(MotionRange::fit(&skeleton, &views, fps).with_context(|| {
-            format!(
-                "--metrics plausible: the training files of {}",
-                spec.dir.display()
-            )
-        })?)
-    } else {
-        None
-    };
-    let target = horizon_frames(horizon, fps)?;
-    let span = SEED_FRAMES + target;
-    // A file shorter than the horizon is scored to its own end; one that cannot reach the
-    // first reported horizon is too short.
-    let least = horizon_frames("80ms", fps)?.min(target);
-    let reach = |m: &Motion| m.num_frames().saturating_sub(SEED_FRAMES + 17).min(target);
-    let (long_enough, short): (Vec<_>, Vec<_>) =
-        motions.into_iter().partition(|(_, _, m)| reach(m) >= least);
-    let mut labels: Vec<String> = long_enough.iter().map(|(l, _, _)| l.clone()).collect();
-    labels.sort();
-    labels.dedup();
-    if !args.actions.is_empty() {
-        labels.retain(|l| args.actions.contains(l));
-    }
-    if labels.is_empty() {
-        let longest = short
-            .iter()
-            .map(|(_, _, m)| m.num_frames())
-            .max()
-            .unwrap_or(0);
-        bail!(
-            "{}: no test file has the {} frames at {fps} fps the shortest window needs (16 to \
-             skip, {SEED_FRAMES} of seed, {least} to predict); the longest of its {} has \
-             {longest}",
-            spec.dir.display(),
-            SEED_FRAMES + least + 17,
-            short.len()
-        );
-    }
-    let mut groups = Vec::new();
-    for label in &labels {
-        let files: Vec<_> = long_enough.iter().filter(|(l, _, _)| l == label).collect();
-        let mut cases = Vec::new();
-        for (_, path, m) in &files {
-            let mut rng = RandomState::new(TEST_WINDOW_SEED);
-            let span = SEED_FRAMES + reach(m);
-            for _ in 0..args.windows {
-                let start = rng.randint(16, (m.num_frames() - span) as i64) as usize;
-                let seed_end = start + SEED_FRAMES;
-                cases.push(TestCase {
-                    id: format!("{path}@{start}"),
-                    seed: m.frames.slice(s![start..seed_end, ..]).to_owned(),
-                    target: m.frames.slice(s![seed_end..start + span, ..]).to_owned(),
-                });
-            }
-        }
-        let source = files
-            .iter()
-            .map(|(_, p, _)| p.rsplit('/').next().unwrap_or(p).to_string())
-            .collect::<Vec<_>>()
-            .join(", ");
-        groups.push((
-            None,
-            Some(WindowGroup {
-                label: label.clone(),
-                source: source.clone(),
-                cases,
-            }),
-            format!(" ({source})"),
-        ));
-    }
-    // One number per horizon for the whole set, as the paper's Table 3 gives: every window of
-    // every action. (Not for the classifier, whose groups are the classes it must name.)
-    if labels.len() > 1 && !metrics.contains(&Metric::Classifier) {
-        let cases: Vec<_> = groups
-            .iter()
-            .flat_map(|(_, g, _)| g.iter().flat_map(|g| g.cases.clone()))
-            .collect();
-        let files = long_enough
-            .iter()
-            .filter(|(l, _, _)| labels.contains(l))
-            .count();
-        groups.push((
-            None,
-            Some(WindowGroup {
-                label: "all".into(),
-                source: format!("{files} files"),
-                cases,
-            }),
-            format!(" (every window above, {files} files)"),
-        ));
-    }
-    Ok(TestSet {
-        skeleton,
-        fps,
-        groups,
-        data: format!(
-            "{} ({:?}) at {fps} fps: {}",
-            spec.dir.display(),
-            spec.kind,
-            match (spec.kind, args.split) {
-                (DatasetKind::Bvh, Split::Validation) =>
-                    format!("the validation files of the models' split (seed {split_seed})"),
-                (DatasetKind::Bvh, Split::All) => "every file (--split all)".into(),
-                _ => "the test split".into(),
-            }
-        ),
-        windows: {
-            let files = |n: usize| format!("{n} file{}", if n == 1 { "" } else { "s" });
-            let mut windows = format!(
-                "{} per file, numpy RandomState({TEST_WINDOW_SEED}) starts in [16, frames - {span})",
-                args.windows
-            );
-            let shorter = long_enough.iter().filter(|(_, _, m)| reach(m) < target);
-            let notes = [
-                (
-                    shorter.count(),
-                    format!("shorter than {} frames scored to their own end", span + 17),
-                ),
-                (
-                    short.len(),
-                    format!("shorter than {} left out", SEED_FRAMES + least + 17),
-                ),
-                (other_skeletons, "of another skeleton left out".into()),
-            ];
-            for (n, what) in notes.into_iter().filter(|(n, _)| *n > 0) {
-                windows.push_str(&format!("; {} {what}", files(n)));
-            }
-            windows
-        },
-        files_used: long_enough.len(),
-        files_missing: Vec::new(),
-        files_short: short
-            .into_iter()
-            .map(|(_, p, m)| format!("{p} ({} frames)", m.num_frames()))
-            .collect(),
-        range,
-    })
-}
 
 /// The columns of the table: one per model, except that runs of one folder that each learnt
 /// their own actions (`train --actions`, no action twice) share one, named after the folder.
@@ -597,6 +241,13 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         ),
         (None, false) => None,
     };
+    let options = TestSetOptions {
+        windows: args.windows,
+        actions: args.actions.clone(),
+        split: args.split.into(),
+        metrics: metrics.clone(),
+        horizon,
+    };
     let set = if spec.kind == DatasetKind::H36m {
         for (name, m) in models
             .iter()
@@ -610,9 +261,9 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                 );
             }
         }
-        let h = horizon_frames(&horizon, 25.0)?;
+        let h = horizon_frames(&options.horizon, 25.0)?;
         let long = (h > TARGET_FRAMES || long_metrics).then_some(h);
-        h36m_set(&spec, &args, &metrics, long)?
+        test_set::h36m(&spec, &options, long)?
     } else {
         if models.iter().any(|(_, ms)| ms.len() > 1) {
             bail!("models of one action each are scored together on Human3.6M only");
@@ -637,7 +288,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         }
         let first = first.map(|m| (m, args.model[0].as_path()));
         // The horizon in frames needs the rate: the models', else the first file's.
-        file_set(&spec, &args, &metrics, first, &horizon)?
+        test_set::files(&spec, &options, first)?
     };
     if let Some(c) = &classifier
         && c.fps() != set.fps
@@ -659,7 +310,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
     let long_frames = set
         .groups
         .iter()
-        .filter_map(|g| g.1.as_ref())
+        .filter_map(|g| g.long.as_ref())
         .map(longest)
         .max()
         .unwrap_or(0);
@@ -689,7 +340,12 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         fps: set.fps,
     };
     let mut groups = Vec::new();
-    for (protocol, long_group, note) in &set.groups {
+    for TestGroup {
+        protocol,
+        long: long_group,
+        note,
+    } in &set.groups
+    {
         let score_all = |ev: &Evaluation, g: &WindowGroup| -> Result<Vec<_>> {
             let mut rows = Vec::new();
             if args.baseline == Baseline::ZeroVelocity {

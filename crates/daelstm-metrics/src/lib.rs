@@ -27,6 +27,7 @@ pub mod position;
 pub mod report;
 pub mod steering;
 pub mod targets;
+pub mod test_set;
 
 /// A BVH file of the repository's `tests/fixtures/`, for the unit tests.
 #[cfg(test)]

@@ -4,24 +4,26 @@
 use std::path::PathBuf;
 
 use anyhow::{Result, bail};
+use burn::prelude::{Device, Module};
 use clap::{Args, ValueEnum};
 use daelstm_core::backend::Backend;
-use daelstm_core::dataset::DataSpec;
 use daelstm_core::features::Scaling;
-use daelstm_core::model::dae::DaeConfig;
-use daelstm_core::model::dae_lstm::DaeLstmConfig;
-use daelstm_core::model::erd::ErdConfig;
-use daelstm_core::model::lstm::Lstm3Config;
+use daelstm_core::model::LayerDropout;
+use daelstm_core::model::next_pose::NextPose;
 use daelstm_core::run::{ModelKind, RANGE_FILE, RunDir};
 use daelstm_core::train::dae::train_dae;
-use daelstm_core::train::dae_lstm::{DaeLstmRecipe, train_dae_lstm};
+use daelstm_core::train::dae_lstm::train_dae_lstm;
 use daelstm_core::train::data::TrainData;
 use daelstm_core::train::fit::ModelId;
 use daelstm_core::train::sequence::train_sequence;
-use daelstm_core::train::{EpochSummary, Progress, TrainConfig, TrainJob};
+use daelstm_core::train::{EpochSummary, Progress, TrainJob};
 use daelstm_metrics::classifier::{self, LabelledData};
 use daelstm_metrics::plausibility::MotionRange;
 use indicatif::{ProgressBar, ProgressStyle};
+
+mod plan;
+
+use plan::{ModelConfig, TrainPlan};
 
 /// `daelstm train`'s flags. Each doc's first line is its `-h` line; the rest is for `--help`.
 #[derive(Args, Debug)]
@@ -345,123 +347,7 @@ fn check_windows(data: &TrainData, windows: &[usize]) -> Result<()> {
 
 /// Trains as `args` say; `command` is the command line that runs record.
 pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
-    let kind = ModelKind::from(args.model);
-    if args.residual
-        && !matches!(
-            kind,
-            ModelKind::Lstm3lr | ModelKind::Erd | ModelKind::DaeLstm
-        )
-    {
-        bail!("--residual applies to --model lstm3lr, erd and dae-lstm");
-    }
-    if (args.fed_back > 0
-        || args.finetune_noise.is_some()
-        || args.finetune_lr.is_some()
-        || args.finetune_speed != 0.0
-        || args.finetune_relative != 0.0
-        || args.finetune_relative_unit != RelativeUnit::Frame)
-        && !matches!(kind, ModelKind::DaeLstm)
-    {
-        bail!(
-            "--fed-back, --finetune-lr, --finetune-noise, --finetune-speed and --finetune-relative[-unit] apply to --model dae-lstm (its fine-tuning)"
-        );
-    }
-    if !(0.0..=2.0).contains(&args.finetune_relative) {
-        bail!(
-            "--finetune-relative: {} is not an exponent from 0 (eq. 2) to 2",
-            args.finetune_relative
-        );
-    }
-    if !(args.finetune_speed >= 0.0 && args.finetune_speed.is_finite()) {
-        bail!(
-            "--finetune-speed: {} is not a weight (use 0 or more)",
-            args.finetune_speed
-        );
-    }
-    let noises = args.noise.iter().flatten().chain(&args.finetune_noise);
-    if let Some(bad) = noises.into_iter().find(|n| !(**n >= 0.0 && n.is_finite())) {
-        bail!("--noise / --finetune-noise: {bad} is not a standard deviation (use 0 or more)");
-    }
-    if args.patience == Some(0) {
-        bail!("--patience: 0 would halve the learning rate after every epoch (use 1 or more)");
-    }
-    if let Some(bad) = args.min_gain.filter(|g| !(0.0..1.0).contains(g)) {
-        bail!("--min-gain: {bad} is not a relative gain (use 0 or more, below 1)");
-    }
-    let mut spec: DataSpec = args.data.parse()?;
-    spec.actions = args.actions.clone();
-    spec.action_input = args.action_input;
-    // Command-line overrides apply to every recipe a model uses.
-    let apply = |mut t: TrainConfig, epochs: Option<usize>| {
-        t.seed = args.seed;
-        t.epochs = epochs.unwrap_or(t.epochs);
-        t.batch_size = args.batch_size.unwrap_or(t.batch_size);
-        if t.window > 1 {
-            t.window = args.window.unwrap_or(t.window);
-        }
-        t.batches_per_epoch = args.batches_per_epoch.or(t.batches_per_epoch);
-        t.learning_rate = args.lr.unwrap_or(t.learning_rate);
-        t.layer_dropout = args.layer_dropout.unwrap_or(t.layer_dropout);
-        t.patience = args.patience.unwrap_or(t.patience);
-        t.min_gain = args.min_gain.unwrap_or(t.min_gain);
-        t
-    };
-    // A D-AE's curricula (a DAE-LSTM's pre-training D-AE's too), or an LSTM-3LR / ERD's input
-    // noise.
-    let curricula = |mut t: TrainConfig| {
-        t.noise = args.noise.clone().unwrap_or(t.noise);
-        t.dropout = args.joint_dropout.clone().unwrap_or(t.dropout);
-        t
-    };
-    if (!args.actions.is_empty() || args.action_input) && matches!(kind, ModelKind::Classifier) {
-        bail!(
-            "--actions and --action-input: the classifier learns every action; they apply to \
-             the other models"
-        );
-    }
-    if args.joint_dropout.is_some() && !matches!(kind, ModelKind::Dae | ModelKind::DaeLstm) {
-        bail!("--joint-dropout applies to --model dae and dae-lstm");
-    }
-    if args.dae_residual && !matches!(kind, ModelKind::Dae | ModelKind::DaeLstm) {
-        bail!("--dae-residual applies to --model dae and dae-lstm");
-    }
-    let train = match kind {
-        ModelKind::Dae => curricula(apply(TrainConfig::dae_paper(), args.epochs)),
-        ModelKind::Classifier => apply(classifier::recipe(), args.epochs),
-        ModelKind::Lstm3lr | ModelKind::Erd => {
-            curricula(apply(TrainConfig::sequence_paper(), args.epochs))
-        }
-        ModelKind::DaeLstm => apply(TrainConfig::sequence_paper(), args.epochs),
-    };
-    let labelled = match kind {
-        ModelKind::Classifier => Some(LabelledData::load(&spec, args.fps)?),
-        _ => None,
-    };
-    let data = match &labelled {
-        Some(l) => l.train_data()?,
-        None => TrainData::load(
-            &spec,
-            args.fps,
-            Scaling::MinMax,
-            args.seed,
-            args.control.is_some(),
-        )?,
-    };
-    println!("data: {}", data.description);
-    // Every window a stage cuts must fit a training and a validation clip. Checked before the
-    // first stage, so that a D-AE stage does not finish before the LSTM's fails.
-    let windows = match kind {
-        ModelKind::Dae | ModelKind::Classifier => Vec::new(),
-        ModelKind::Lstm3lr | ModelKind::Erd => vec![train.window],
-        ModelKind::DaeLstm => {
-            let paper = DaeLstmRecipe::paper();
-            [paper.lstm.window, paper.finetune.window]
-                .map(|w| args.window.unwrap_or(w))
-                .to_vec()
-        }
-    };
-    check_windows(&data, &windows)?;
-    let device = args.backend.device()?.autodiff();
+    let plan = TrainPlan::new(&args)?;
     let run = RunDir::new(&args.out);
     let existing = ["", "pretrain-dae", "pretrain-lstm"]
         .iter()
@@ -481,6 +367,24 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
             state.epoch
         );
     }
+    let labelled = match plan.kind {
+        ModelKind::Classifier => Some(LabelledData::load(&plan.spec, args.fps)?),
+        _ => None,
+    };
+    let data = match &labelled {
+        Some(l) => l.train_data()?,
+        None => TrainData::load(
+            &plan.spec,
+            args.fps,
+            Scaling::MinMax,
+            args.seed,
+            args.control.is_some(),
+        )?,
+    };
+    println!("data: {}", data.description);
+    // Checked before the first stage, so that a D-AE stage does not finish before the LSTM's fails.
+    check_windows(&data, &plan.windows)?;
+    let device = args.backend.device()?.autodiff();
     // Every run keeps the bounds of its training motion for the long-term checks; written once
     // training has run, so that a refused command leaves no folder behind.
     let range = match &labelled {
@@ -494,74 +398,32 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
     let job = TrainJob {
         run: &run,
         data: &data,
-        train: &train,
+        train: &plan.train,
         command: &command,
         data_spec: &args.data,
         device: &device,
         stop_after: args.stop_after,
     };
-    let features = data.normalizer.feature_dim();
-    // Widths of the D-AE's dense layers and of the recurrent layers.
-    let (dae_width, rnn_width) = match args.preset {
-        Preset::Paper => (3000, 1000),
-        Preset::Cpu => (1024, 512),
-    };
-    let rnn_hidden = args.hidden.unwrap_or(rnn_width);
     let bars = &mut Bars { bar: None };
-    match kind {
-        ModelKind::Dae => {
-            let hidden = args.hidden.unwrap_or(dae_width);
-            let config = DaeConfig::new(features)
-                .with_hidden(hidden)
-                .with_residual(args.dae_residual.then_some(true));
+    match plan.model(data.normalizer.feature_dim()) {
+        ModelConfig::Dae(config) => {
             train_dae(&job, &config, bars)?;
         }
-        ModelKind::Lstm3lr => {
-            let config = Lstm3Config::new(features)
-                .with_hidden(rnn_hidden)
-                .with_residual(args.residual.then_some(true));
-            device.seed(train.seed as u64);
-            let id = ModelId {
-                kind: ModelKind::Lstm3lr,
-                config: serde_json::to_value(&config)?,
-            };
-            train_sequence(&job, id, config.init(&device), bars)?;
+        ModelConfig::Lstm3(c) => {
+            let json = serde_json::to_value(&c)?;
+            next_pose(&job, ModelKind::Lstm3lr, json, bars, |d| c.init(d))?
         }
-        ModelKind::DaeLstm => {
-            let paper_recipe = DaeLstmRecipe::paper();
-            let recipe = DaeLstmRecipe {
-                dae: curricula(apply(paper_recipe.dae, args.epochs)),
-                lstm: apply(paper_recipe.lstm, args.epochs),
-                // Fine-tuning keeps no layer dropout and its own rate (the paper's unless --finetune-lr).
-                finetune: TrainConfig {
-                    learning_rate: args
-                        .finetune_lr
-                        .unwrap_or(paper_recipe.finetune.learning_rate),
-                    layer_dropout: paper_recipe.finetune.layer_dropout,
-                    noise: args
-                        .finetune_noise
-                        .map_or(paper_recipe.finetune.noise.clone(), |n| vec![n]),
-                    fed_back: args.fed_back,
-                    speed: args.finetune_speed,
-                    relative: args.finetune_relative,
-                    relative_unit: args.finetune_relative_unit.into(),
-                    ..apply(paper_recipe.finetune, Some(args.finetune_epochs))
-                },
-                from_dae: args.from_dae.clone(),
-                from_lstm: args.from_lstm.clone(),
-            };
-            let lstm = Lstm3Config::new(features)
-                .with_hidden(rnn_hidden)
-                .with_residual(args.residual.then_some(true));
-            let dae = DaeConfig::new(features)
-                .with_hidden(args.dae_hidden.unwrap_or(dae_width))
-                .with_residual(args.dae_residual.then_some(true));
-            train_dae_lstm(&job, &recipe, &DaeLstmConfig::new(lstm, dae), bars)?;
+        ModelConfig::Erd(c) => {
+            let json = serde_json::to_value(&c)?;
+            next_pose(&job, ModelKind::Erd, json, bars, |d| c.init(d))?
         }
-        ModelKind::Classifier => {
+        ModelConfig::DaeLstm(config) => {
+            let recipe = plan.recipe.as_ref().expect("planned for a dae-lstm");
+            train_dae_lstm(&job, recipe, &config, bars)?;
+        }
+        ModelConfig::Classifier(hidden) => {
             let labelled = labelled.as_ref().expect("loaded above");
-            device.seed(train.seed as u64);
-            let hidden = args.hidden.unwrap_or(classifier::HIDDEN);
+            device.seed(plan.train.seed as u64);
             let c = classifier::train_classifier(&job, labelled, hidden, bars)?;
             let a = c.accuracy.as_ref().expect("measured after training");
             println!(
@@ -576,17 +438,6 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
             }
             println!("\n{}", a.confusion_markdown(&labelled.classes));
         }
-        ModelKind::Erd => {
-            let config = ErdConfig::new(features)
-                .with_lstm_hidden(rnn_hidden)
-                .with_residual(args.residual.then_some(true));
-            device.seed(train.seed as u64);
-            let id = ModelId {
-                kind: ModelKind::Erd,
-                config: serde_json::to_value(&config)?,
-            };
-            train_sequence(&job, id, config.init(&device), bars)?;
-        }
     }
     if let Some(range) = range {
         daelstm_core::io::write_atomically(
@@ -598,6 +449,20 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
         "run saved in {} (run.json, model-*.bpk, log.jsonl, {RANGE_FILE})",
         args.out.display()
     );
+    Ok(())
+}
+
+/// Trains an LSTM-3LR or ERD that `init` builds on the device once the run's seed is set.
+fn next_pose<M: NextPose + Module + LayerDropout>(
+    job: &TrainJob,
+    kind: ModelKind,
+    config: serde_json::Value,
+    bars: &mut Bars,
+    init: impl FnOnce(&Device) -> M,
+) -> Result<()> {
+    job.device.seed(job.train.seed as u64);
+    let id = ModelId { kind, config };
+    train_sequence(job, id, init(job.device), bars)?;
     Ok(())
 }
 
