@@ -32,12 +32,13 @@ use criterion::{
     criterion_main,
 };
 use daelstm_core::model::LayerDropout;
-use daelstm_core::model::bptt::next_pose_step;
 use daelstm_core::model::dae::{DaeConfig, corrupt};
-use daelstm_core::model::dae_lstm::{DaeLstmConfig, Objective};
+use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::erd::ErdConfig;
 use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::model::next_pose::{NextPose, next_pose_loss};
+use daelstm_core::train::bptt::next_pose_step;
+use daelstm_core::train::finetune::Objective;
 
 const FEATURES: usize = 54;
 const BATCH: usize = 16;

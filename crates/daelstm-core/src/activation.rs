@@ -1,5 +1,5 @@
 //! The LSTM's activations in plain f32 without libm calls, branch-free so that the hand-written
-//! training step's loops over whole gate slices ([`crate::model::bptt`]) vectorise. The inference
+//! training step's loops over whole gate slices ([`crate::train::bptt`]) vectorise. The inference
 //! engine keeps libm's: its cell update gathers one unit's four gates at a time, which does not
 //! vectorise, and a batch-16 rollout measured no faster with these.
 

@@ -1,6 +1,6 @@
 //! Products of a few rows by a matrix packed once: `c[m, n] (+)= a[m, k] b[k, n]` with `m` the
 //! batch (16 in training) and `b` a weight matrix that stays the same for many products: a
-//! recurrent matrix over the time steps of a training step (`model::bptt`), or a layer of the
+//! recurrent matrix over the time steps of a training step (`train::bptt`), or a layer of the
 //! inference engine over a rollout (`predict::engine`, batches of 4 and more).
 //!
 //! The `gemm` crate repacks `b` on every call and runs such a skinny product on one thread; with

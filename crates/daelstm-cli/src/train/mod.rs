@@ -204,7 +204,7 @@ pub struct TrainArgs {
 }
 
 /// What a weight of --finetune-relative covers (mirrors the library's
-/// [`daelstm_core::model::dae_lstm::RelativeUnit`]).
+/// [`daelstm_core::train::finetune::RelativeUnit`]).
 #[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
 enum RelativeUnit {
     /// One per frame, over the batch.
@@ -213,7 +213,7 @@ enum RelativeUnit {
     Feature,
 }
 
-impl From<RelativeUnit> for daelstm_core::model::dae_lstm::RelativeUnit {
+impl From<RelativeUnit> for daelstm_core::train::finetune::RelativeUnit {
     fn from(u: RelativeUnit) -> Self {
         match u {
             RelativeUnit::Frame => Self::Frame,

@@ -127,11 +127,11 @@ impl NextPose for Erd {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::model::bptt;
     use crate::model::lstm::tests::seeded;
     use crate::model::lstm::tests::{
         check_shapes, max_abs_diff, sinusoids, step_through, train, zero_velocity_loss,
     };
+    use crate::train::bptt;
     use burn::optim::GradientsParams;
     use burn::tensor::Distribution;
 
@@ -189,7 +189,7 @@ pub(crate) mod tests {
     }
 
     fn hand_gradients_equal_graph(residual: bool) {
-        use crate::model::bptt::tests::{assert_same_gradients, linears};
+        use crate::train::bptt::tests::{assert_same_gradients, linears};
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 17);
         let mut model = if residual {

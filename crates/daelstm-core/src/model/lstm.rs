@@ -97,8 +97,8 @@ impl Lstm3 {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::model::bptt;
     use crate::model::next_pose::{StackState, add_noise, next_pose_loss};
+    use crate::train::bptt;
     use burn::module::Module;
     use burn::optim::{AdamConfig, GradientsParams};
     use burn::tensor::{Distribution, TensorData};

@@ -1,7 +1,6 @@
 //! Models, as burn modules. Device-agnostic: the backend is the `Device` they are built on
 //! (see [`crate::backend`]), so the same code trains on the CPU or a GPU.
 
-pub mod bptt;
 pub mod dae;
 pub mod dae_lstm;
 pub mod erd;

@@ -9,13 +9,14 @@ use burn::prelude::*;
 
 use crate::dataset::numpy_random::RandomState;
 use crate::error::Result;
-use crate::model::bptt;
 use crate::model::dae::DaeConfig;
-use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig, Objective};
+use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig};
 use crate::model::joint_dropout::JointGroups;
 use crate::model::lstm::Lstm3Config;
 use crate::run::{ModelKind, RunDir};
+use crate::train::bptt;
 use crate::train::dae::train_dae;
+use crate::train::finetune::Objective;
 use crate::train::fit::{BatchStep, ModelId, Settings, load_trained, tensor2};
 use crate::train::sequence::{train_sequence, train_windows};
 use crate::train::{Progress, TrainConfig, TrainJob};

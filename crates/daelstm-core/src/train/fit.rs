@@ -37,7 +37,7 @@ fn record_error(what: &str) -> impl Fn(burn::store::RecordError) -> Error + '_ {
     move |e| Error::invalid(what, e.to_string())
 }
 
-/// One batch's loss and, where the model back-propagated by hand (see [`crate::model::bptt`]),
+/// One batch's loss and, where the model back-propagated by hand (see [`crate::train::bptt`]),
 /// the gradients of its parameters; otherwise `fit` calls burn's `backward` on the loss.
 pub struct BatchStep {
     /// The batch's loss.

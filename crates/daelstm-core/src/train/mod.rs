@@ -1,13 +1,15 @@
 //! Training: configs, data, schedules and the training loops (run folders: [`crate::run`]).
 
+pub mod bptt;
 pub mod dae;
 pub mod dae_lstm;
 pub mod data;
+pub mod finetune;
 pub mod fit;
 pub mod schedule;
 pub mod sequence;
 
-use crate::model::dae_lstm::RelativeUnit;
+use crate::train::finetune::RelativeUnit;
 use serde::{Deserialize, Serialize};
 
 /// How a model is trained. Saved in every run folder.
@@ -48,17 +50,17 @@ pub struct TrainConfig {
     #[serde(default)]
     pub fed_back: usize,
     /// DAE-LSTM fine-tuning: weight of the speed term on the fed-back frames
-    /// ([`crate::model::dae_lstm::Objective::speed`]; not in the paper: 0). Runs saved before
+    /// ([`crate::train::finetune::Objective::speed`]; not in the paper: 0). Runs saved before
     /// it existed read as 0, and keep reading back as they were written.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub speed: f64,
     /// DAE-LSTM fine-tuning: exponent of each predicted frame's (or feature's) weight against
-    /// zero-velocity's error there ([`crate::model::dae_lstm::Objective::relative`]; not in the
+    /// zero-velocity's error there ([`crate::train::finetune::Objective::relative`]; not in the
     /// paper: 0). Runs saved before it existed read as 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub relative: f64,
     /// DAE-LSTM fine-tuning: what each of those weights covers
-    /// ([`crate::model::dae_lstm::RelativeUnit`]). Runs saved before it existed read as one
+    /// ([`crate::train::finetune::RelativeUnit`]). Runs saved before it existed read as one
     /// weight per frame.
     #[serde(default, skip_serializing_if = "RelativeUnit::is_frame")]
     pub relative_unit: RelativeUnit,

@@ -8,8 +8,8 @@ use burn::tensor::TensorData;
 use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
 use crate::model::LayerDropout;
-use crate::model::bptt;
 use crate::model::next_pose::{NextPose, add_noise, next_pose_loss};
+use crate::train::bptt;
 use crate::train::fit::{BatchStep, ModelId, Settings, fit};
 
 use crate::train::{Progress, TrainJob};

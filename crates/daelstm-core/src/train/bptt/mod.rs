@@ -20,7 +20,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::Distribution;
 
-use super::next_pose::{NextPose, add_noise, split_next_pose, squared_error};
+use crate::model::next_pose::{NextPose, add_noise, split_next_pose, squared_error};
 
 mod fed_back;
 mod layer;
@@ -146,7 +146,7 @@ pub fn next_pose_step<M: NextPose + Module>(
     let (seen, target) = split_next_pose(poses);
     let seen = add_noise(seen, input_noise);
     let layers = model.layers();
-    let rate = super::active_rate(model.stack_dropout());
+    let rate = crate::model::active_rate(model.stack_dropout());
     let fed = seen.clone();
     let head = |top| squared_error(model.decode(top, fed), target);
     if layers.encoder.is_empty() {
