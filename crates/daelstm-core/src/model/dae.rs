@@ -136,7 +136,7 @@ mod tests {
     fn an_untrained_residual_dae_is_the_identity() {
         let device = Device::flex();
         // burn's generator is global: unlocked draws would change other tests' seeded weights.
-        let _rng = crate::model::lstm::tests::seeded(&device, 5);
+        let _rng = crate::model::next_pose::tests::seeded(&device, 5);
         let poses = Tensor::<2>::random([5, 9], Distribution::Default, &device);
         let gap = |residual| -> f32 {
             let dae = DaeConfig::new(9)

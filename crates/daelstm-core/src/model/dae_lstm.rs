@@ -161,8 +161,8 @@ mod tests {
         }
     }
 
-    use crate::model::lstm::tests::seeded;
-    use crate::model::lstm::tests::step_through;
+    use crate::model::next_pose::tests::seeded;
+    use crate::model::next_pose::tests::step_through;
 
     #[test]
     fn filters_every_prediction_and_steps_like_forward() {

@@ -127,10 +127,7 @@ impl NextPose for Erd {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::model::lstm::tests::seeded;
-    use crate::model::lstm::tests::{
-        check_shapes, max_abs_diff, sinusoids, step_through, train, zero_velocity_loss,
-    };
+    use crate::model::next_pose::tests::*;
     use crate::train::bptt;
     use burn::optim::GradientsParams;
     use burn::tensor::Distribution;
@@ -159,17 +156,10 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn shapes() {
+    fn steps_like_its_forward() {
         let device = Device::flex();
         let _rng = seeded(&device, 1);
-        let model = small(&device);
-        check_shapes(
-            2,
-            32,
-            |x| model.forward(x, None),
-            |x, st| model.step(x, Some(st)),
-            |x| model.next_pose_loss(x),
-        );
+        check_predictor(&small(&device), 2, 32, "ERD");
     }
 
     #[test]
@@ -225,53 +215,14 @@ pub(crate) mod tests {
     fn a_residual_erd_starts_at_zero_velocity() {
         let device = Device::flex();
         let _rng = seeded(&device, 11);
-        let data = sinusoids(8, 30, 6, &device);
-        let zero_velocity = zero_velocity_loss(data.clone());
-        let loss = |residual| -> f32 {
-            small_config(residual)
-                .init(&device)
-                .next_pose_loss(data.clone())
-                .into_scalar()
-        };
-        let (plain, residual) = (loss(false), loss(true));
-        eprintln!(
-            "untrained ERD: plain {plain:.4}, residual {residual:.4}, zero-velocity {zero_velocity:.4}"
-        );
-        assert!((residual - zero_velocity).abs() < 1e-6 * zero_velocity.max(1.0));
-        assert!(plain > 2.0 * zero_velocity, "{plain} vs {zero_velocity}");
-    }
-
-    #[test]
-    fn stepping_matches_forward() {
-        let device = Device::flex();
-        let _rng = seeded(&device, 5);
-        let model = small(&device);
-        let poses = Tensor::random([3, 12, 6], Distribution::Default, &device);
-        let (whole, _) = model.forward(poses.clone(), None);
-        let (stepped, _) = step_through(poses, |x, st| model.step(x, st));
-        let diff = max_abs_diff(whole, stepped);
-        eprintln!("ERD step vs forward: outputs {diff:e}");
-        assert!(diff < 1e-5, "outputs differ by {diff}");
+        residual_starts_at_zero_velocity(|residual| small_config(residual).init(&device));
     }
 
     #[test]
     fn learns_sinusoids_better_than_zero_velocity() {
         let device = Device::flex().autodiff();
         let _rng = seeded(&device, 13);
-        let model = small(&device);
-        let data = sinusoids(8, 30, 6, &device);
-        let zero_velocity = zero_velocity_loss(data.clone());
-        let (_, initial, last) = train(model, |m, x| m.next_pose_loss(x), data, 300, 1e-2);
-        eprintln!(
-            "ERD loss: initial {initial:.4}, after training {last:.5} ({:.2}% of initial), \
-             zero-velocity {zero_velocity:.5}",
-            100.0 * last / initial
-        );
         // Measured: initial 1.800, trained 0.00135 (0.08%), zero-velocity 0.0885.
-        assert!(last < 0.2 * initial, "loss {last} vs initial {initial}");
-        assert!(
-            last < 0.25 * zero_velocity,
-            "loss {last} vs zero-velocity {zero_velocity}"
-        );
+        learns_sinusoids(small(&device), &device, "ERD");
     }
 }

@@ -35,8 +35,8 @@ pub(crate) fn active_rate(dropout: &burn::nn::Dropout) -> f64 {
 mod tests {
     use super::LayerDropout;
     use super::lstm::Lstm3Config;
-    use super::lstm::tests::seeded;
     use super::next_pose::NextPose;
+    use super::next_pose::tests::seeded;
     use burn::prelude::*;
     use burn::tensor::Distribution;
 

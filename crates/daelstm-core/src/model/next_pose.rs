@@ -170,3 +170,178 @@ pub(crate) fn add_noise(x: Tensor<3>, sigma: f64) -> Tensor<3> {
 pub(crate) fn squared_error(predicted: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
     (predicted - target).powi_scalar(2).sum_dim(2).mean()
 }
+
+/// Helpers shared by the predictors' tests: data, the shared contract, training.
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use burn::optim::{AdamConfig, GradientsParams};
+    use burn::tensor::{Distribution, TensorData};
+    use std::time::Instant;
+
+    /// burn's random generator is global to the backend, so tests that seed it and then draw from
+    /// it hold this lock: parallel tests would otherwise draw from one another's sequence.
+    pub(crate) fn seeded(device: &Device, seed: u64) -> std::sync::MutexGuard<'static, ()> {
+        static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let guard = RNG.lock().unwrap_or_else(|e| e.into_inner());
+        device.seed(seed);
+        guard
+    }
+
+    /// Sinusoids of different phases and frequencies, one start phase per sequence:
+    /// `[batch, time, features]`, values in about `[0.1, 0.9]` like min-max normalised poses.
+    pub(crate) fn sinusoids(
+        batch: usize,
+        time: usize,
+        features: usize,
+        device: &Device,
+    ) -> Tensor<3> {
+        let mut values = Vec::with_capacity(batch * time * features);
+        for b in 0..batch {
+            let start = b as f32 * 0.7;
+            for t in 0..time {
+                for k in 0..features {
+                    // A period of 12-20 frames: the zero-velocity predictor, which is right for
+                    // slow motion, is far from perfect here.
+                    let omega = std::f32::consts::TAU / (12.0 + 2.0 * (k % 5) as f32);
+                    let phase = k as f32 * 0.9;
+                    values.push(0.5 + 0.4 * (omega * t as f32 + phase + start).sin());
+                }
+            }
+        }
+        Tensor::from_data(TensorData::new(values, [batch, time, features]), device)
+    }
+
+    /// Equation 2 for the zero-velocity predictor (frame `t + 1` = frame `t`).
+    pub(crate) fn zero_velocity_loss(poses: Tensor<3>) -> f32 {
+        next_pose_loss(poses, |seen| seen).into_scalar()
+    }
+
+    /// Checks a next-pose predictor with `layers` recurrent layers of `hidden` units on poses of
+    /// 6 features: output, state, step and loss shapes.
+    pub(crate) fn check_shapes(
+        layers: usize,
+        hidden: usize,
+        forward: impl Fn(Tensor<3>) -> (Tensor<3>, StackState),
+        step: impl Fn(Tensor<2>, StackState) -> (Tensor<2>, StackState),
+        loss: impl Fn(Tensor<3>) -> Tensor<1>,
+    ) {
+        let device = Device::flex();
+        let poses = Tensor::random([4, 7, 6], Distribution::Default, &device);
+        let (out, state) = forward(poses.clone());
+        assert_eq!(out.dims(), [4, 7, 6]);
+        assert_eq!(state.0.len(), layers);
+        for layer in &state.0 {
+            assert_eq!(layer.cell.dims(), [4, hidden]);
+            assert_eq!(layer.hidden.dims(), [4, hidden]);
+        }
+        let (next, state) = step(poses.slice(s![.., 0, ..]).squeeze_dim(1), state);
+        assert_eq!(next.dims(), [4, 6]);
+        assert_eq!(state.0.len(), layers);
+        assert_eq!(loss(Tensor::zeros([4, 7, 6], &device)).dims(), [1]);
+    }
+
+    /// `step` over every frame of `poses` `[batch, time, features]`, carrying the state from one
+    /// frame to the next: the stepped outputs, stacked over time, and the final state.
+    pub(crate) fn step_through(
+        poses: Tensor<3>,
+        step: impl Fn(Tensor<2>, Option<StackState>) -> (Tensor<2>, StackState),
+    ) -> (Tensor<3>, StackState) {
+        let [_, time, _] = poses.dims();
+        let mut state = None;
+        let mut outputs = Vec::with_capacity(time);
+        for t in 0..time {
+            let (next, s) = step(poses.clone().slice(s![.., t, ..]).squeeze_dim(1), state);
+            outputs.push(next);
+            state = Some(s);
+        }
+        (
+            Tensor::stack::<3>(outputs, 1),
+            state.expect("at least one frame"),
+        )
+    }
+
+    /// Largest absolute difference between two tensors of the same shape.
+    pub(crate) fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
+        (a - b).abs().max().into_scalar()
+    }
+
+    /// `steps` full-batch Adam steps at learning rate `lr` on `data`. Returns the trained model and
+    /// the loss before the first and after the last step.
+    pub(crate) fn train<M: Module>(
+        mut model: M,
+        loss: impl Fn(&M, Tensor<3>) -> Tensor<1>,
+        data: Tensor<3>,
+        steps: usize,
+        lr: f64,
+    ) -> (M, f32, f32) {
+        let mut optim = AdamConfig::new().init();
+        let started = Instant::now();
+        let initial: f32 = loss(&model, data.clone()).into_scalar();
+        for _ in 0..steps {
+            let l = loss(&model, data.clone());
+            let grads = GradientsParams::from_grads(l.backward(), &model);
+            model = optim.step(lr, model, grads);
+        }
+        let last: f32 = loss(&model, data).into_scalar();
+        eprintln!("{steps} Adam steps in {:.1?}", started.elapsed());
+        (model, initial, last)
+    }
+
+    /// Every predictor's contract, on poses of 6 features: the shapes of forward, step, state
+    /// and loss, and stepping frame by frame gives one forward's outputs and final state.
+    pub(crate) fn check_predictor(model: &impl NextPose, layers: usize, hidden: usize, name: &str) {
+        check_shapes(
+            layers,
+            hidden,
+            |x| model.forward(x, None),
+            |x, st| model.step(x, Some(st)),
+            |x| model.next_pose_loss(x),
+        );
+        let poses = Tensor::random([3, 12, 6], Distribution::Default, &Device::flex());
+        let (whole, whole_state) = model.forward(poses.clone(), None);
+        let (stepped, state) = step_through(poses, |x, st| model.step(x, st));
+        let diff = max_abs_diff(whole, stepped);
+        let state_diff = (whole_state.0.iter().zip(&state.0))
+            .map(|(a, b)| {
+                max_abs_diff(a.cell.clone(), b.cell.clone())
+                    .max(max_abs_diff(a.hidden.clone(), b.hidden.clone()))
+            })
+            .fold(0.0f32, f32::max);
+        eprintln!("{name} step vs forward: outputs {diff:e}, final state {state_diff:e}");
+        assert!(diff < 1e-5, "outputs differ by {diff}");
+        assert!(state_diff < 1e-5, "states differ by {state_diff}");
+    }
+
+    /// Untrained, the residual model that `init(true)` builds repeats its input (zero velocity)
+    /// on sinusoids; the plain one, `init(false)`, does not.
+    pub(crate) fn residual_starts_at_zero_velocity<M: NextPose>(init: impl Fn(bool) -> M) {
+        let data = sinusoids(8, 30, 6, &Device::flex());
+        let zero_velocity = zero_velocity_loss(data.clone());
+        let loss = |residual| -> f32 { init(residual).next_pose_loss(data.clone()).into_scalar() };
+        let (plain, residual) = (loss(false), loss(true));
+        eprintln!(
+            "untrained: plain {plain:.4}, residual {residual:.4}, zero-velocity {zero_velocity:.4}"
+        );
+        assert!((residual - zero_velocity).abs() < 1e-6 * zero_velocity.max(1.0));
+        assert!(plain > 2.0 * zero_velocity, "{plain} vs {zero_velocity}");
+    }
+
+    /// 300 Adam steps on sinusoids take `model` (on an autodiff device) far below its initial
+    /// loss and below a quarter of zero-velocity's.
+    pub(crate) fn learns_sinusoids<M: NextPose + Module>(model: M, device: &Device, name: &str) {
+        let data = sinusoids(8, 30, 6, device);
+        let zero_velocity = zero_velocity_loss(data.clone());
+        let (_, initial, last) = train(model, |m, x| m.next_pose_loss(x), data, 300, 1e-2);
+        eprintln!(
+            "{name} loss: initial {initial:.4}, after training {last:.5} ({:.2}% of initial), \
+             zero-velocity {zero_velocity:.5}",
+            100.0 * last / initial
+        );
+        assert!(last < 0.2 * initial, "loss {last} vs initial {initial}");
+        assert!(
+            last < 0.25 * zero_velocity,
+            "loss {last} vs zero-velocity {zero_velocity}"
+        );
+    }
+}

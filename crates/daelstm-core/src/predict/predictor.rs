@@ -441,7 +441,7 @@ mod tests {
     use crate::model::dae::DaeConfig;
     use crate::model::dae_lstm::DaeLstmConfig;
     use crate::model::lstm::Lstm3Config;
-    use crate::model::lstm::tests::seeded;
+    use crate::model::next_pose::tests::seeded;
     use crate::run::ModelKind;
     use burn::prelude::Device;
 

@@ -241,7 +241,7 @@ mod tests {
     use crate::model::dae::DaeConfig;
     use crate::model::dae_lstm::DaeLstmConfig;
     use crate::model::lstm::Lstm3Config;
-    use crate::model::lstm::tests::seeded;
+    use crate::model::next_pose::tests::seeded;
     use crate::train::bptt::tests::{assert_same_gradients, linears};
     use crate::train::bptt::{StackTape, dropout_masks, train_step_with};
     use burn::tensor::Distribution;

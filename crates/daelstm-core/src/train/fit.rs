@@ -382,7 +382,7 @@ mod tests {
     use super::*;
     use crate::features::{Normalizer, RootMotion, Scaling};
     use crate::model::dae::{Dae, DaeConfig};
-    use crate::model::lstm::tests::seeded;
+    use crate::model::next_pose::tests::seeded;
     use crate::skeleton::Skeleton;
     use crate::train::TrainConfig;
     use crate::train::data::TrainData;

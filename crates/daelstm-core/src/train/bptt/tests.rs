@@ -3,8 +3,8 @@
 use super::layer::gates;
 use super::*;
 use crate::model::LayerDropout;
-use crate::model::lstm::tests::seeded;
 use crate::model::lstm::{Lstm3, Lstm3Config};
+use crate::model::next_pose::tests::seeded;
 use crate::model::next_pose::{NextPose, split_next_pose, squared_error};
 use burn::module::ParamId;
 
