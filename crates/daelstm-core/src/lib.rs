@@ -9,6 +9,7 @@
 pub mod action;
 mod activation;
 pub mod backend;
+pub mod body_parts;
 pub mod convert;
 pub mod dataset;
 pub mod error;

@@ -28,6 +28,7 @@
 //!   diagonal out.
 //! - **Horizon.** The graph at horizon `h` frames is fitted on the first `h` predicted frames.
 
+use daelstm_core::body_parts::BodyPart;
 use daelstm_core::{Error, Result, Skeleton};
 use ndarray::{Array2, ArrayView2, s};
 use serde::Serialize;
@@ -95,20 +96,16 @@ impl MainJoints {
         MainJoints::from_names(skeleton, &groups)
     }
 
-    /// Groups found by common BVH naming: a side (`Left` / `Right`, a `_L` / `.R` token, or an
-    /// `l` / `r` prefix before a body-part word as in CMU's `lhumerus` or `RHipJoint`) with a leg
-    /// word (hip, upleg, thigh, femur, leg, knee, tibia, shin, calf, ankle, foot, toe) or an arm
-    /// word (collar, clavicle, shoulder, arm, humerus, elbow, radius, ulna, wrist, hand); the spine
-    /// is every joint without a side named spine, back, chest, thorax, torso, abdomen, neck or head.
-    /// Fingers, thumbs and end sites are left out (small, noisy, and not in the paper's parts).
+    /// Groups found by common BVH naming ([`BodyPart::of_name`]). Fingers, thumbs and end sites
+    /// are left out: they are small, noisy, and not in the paper's parts.
     pub fn by_pattern(skeleton: &Skeleton) -> Result<MainJoints> {
         let mut groups: Vec<(String, Vec<usize>)> = MAIN_JOINT_NAMES
             .iter()
             .map(|n| (n.to_string(), Vec::new()))
             .collect();
         for (j, joint) in skeleton.joints().iter().enumerate() {
-            if let Some(g) = classify(&joint.name) {
-                groups[g].1.push(j);
+            if let Some(part) = BodyPart::of_name(&joint.name) {
+                groups[part as usize].1.push(j);
             }
         }
         if let Some((name, _)) = groups.iter().find(|(_, joints)| joints.is_empty()) {
@@ -155,66 +152,6 @@ impl MainJoints {
     /// The names of the main joints, in order.
     pub fn names(&self) -> Vec<String> {
         self.groups.iter().map(|(n, _)| n.clone()).collect()
-    }
-}
-
-/// Which of [`MAIN_JOINT_NAMES`] a BVH joint name belongs to, if any.
-fn classify(name: &str) -> Option<usize> {
-    let lower = name.to_lowercase();
-    const SKIP: [&str; 8] = [
-        "finger", "thumb", "index", "middle", "ring", "pinky", "site", "end",
-    ];
-    const LEG: [&str; 13] = [
-        "hip", "upleg", "upperleg", "thigh", "femur", "leg", "knee", "tibia", "shin", "calf",
-        "ankle", "foot", "toe",
-    ];
-    const ARM: [&str; 10] = [
-        "collar", "clavicle", "shoulder", "arm", "humerus", "elbow", "radius", "ulna", "wrist",
-        "hand",
-    ];
-    const SPINE: [&str; 8] = [
-        "spine", "back", "chest", "thorax", "torso", "abdomen", "neck", "head",
-    ];
-    if SKIP.iter().any(|w| lower.contains(w)) {
-        return None;
-    }
-    let part = |s: &str| -> Option<bool> {
-        // Some(true) for a leg word, Some(false) for an arm word.
-        if LEG.iter().any(|w| s.contains(w)) {
-            Some(true)
-        } else if ARM.iter().any(|w| s.contains(w)) {
-            Some(false)
-        } else {
-            None
-        }
-    };
-    let tokens: Vec<&str> = lower
-        .split(|c: char| !c.is_ascii_alphanumeric())
-        .filter(|t| !t.is_empty())
-        .collect();
-    let side = if lower.contains("left") || tokens.contains(&"l") {
-        Some(true)
-    } else if lower.contains("right") || tokens.contains(&"r") {
-        Some(false)
-    } else {
-        // An `l` / `r` prefix only where a body-part word follows it directly (`lhumerus`, not
-        // `lowerback`).
-        let limb_word = |rest: &str| LEG.iter().chain(&ARM).any(|w| rest.starts_with(w));
-        tokens.iter().find_map(|t| match t.split_at_checked(1) {
-            Some(("l", rest)) if limb_word(rest) => Some(true),
-            Some(("r", rest)) if limb_word(rest) => Some(false),
-            _ => None,
-        })
-    };
-    match (side, part(&lower)) {
-        (Some(left), Some(leg)) => Some(match (leg, left) {
-            (true, false) => 0,
-            (true, true) => 1,
-            (false, true) => 3,
-            (false, false) => 4,
-        }),
-        (None, _) if SPINE.iter().any(|w| lower.contains(w)) => Some(2),
-        _ => None,
     }
 }
 
@@ -585,6 +522,7 @@ mod tests {
     fn main_joints_are_found_by_name() {
         let h36m = MainJoints::for_skeleton(&Skeleton::h36m()).unwrap();
         assert_eq!(h36m.names(), MAIN_JOINT_NAMES);
+        assert_eq!(MAIN_JOINT_NAMES, BodyPart::ALL.map(BodyPart::name));
         assert_eq!(h36m.groups[0].1, [1, 2, 3, 4]);
         let names = |path: &str| {
             let m = crate::fixture(path);
@@ -620,10 +558,14 @@ mod tests {
             ]
         );
         for name in ["lhumerus", "rfemur", "mixamorig:LeftForeArm", "Thigh.R"] {
-            assert!(classify(name).is_some(), "{name}");
+            assert!(BodyPart::of_name(name).is_some(), "{name}");
         }
         for name in ["lowerback", "Hips", "LeftHandIndex1", "RightToeSite"] {
-            assert_ne!(classify(name).map(|g| g != 2), Some(true), "{name}");
+            assert_ne!(
+                BodyPart::of_name(name).map(|p| p != BodyPart::Torso),
+                Some(true),
+                "{name}"
+            );
         }
         let custom = MainJoints::from_names(
             &Skeleton::h36m(),
