@@ -2,16 +2,12 @@
 //! seeded with each window's seed frames, rolled out over the window's ground truth, and the
 //! rollouts are scored against it metric by metric, each averaged over the windows.
 
-use std::fmt;
-use std::str::FromStr;
-
 use daelstm_core::{Error, Motion, Result, Skeleton};
 use ndarray::{Array2, ArrayView2, Axis, concatenate, s};
-use serde::Serialize;
 use std::sync::Arc;
 
 use crate::classifier::ActionClassifier;
-use crate::dependency::{Graph, MainJoints, PAPER_HORIZONS_S, dependency_f1, horizon_frames};
+use crate::dependency::{MainJoints, PAPER_HORIZONS_S, dependency_f1, horizon_frames};
 use crate::energy::energy;
 use crate::euler::{channel_errors, frame_errors, joint_channel_errors, joint_errors, to_euler};
 use crate::mpjpe::mpjpe;
@@ -19,71 +15,13 @@ use crate::npss::{Spectrum, euler_features, npss_batch};
 use crate::plausibility::{Checks, MotionRange};
 use crate::position::cm_per_joint;
 
-/// A measure `daelstm score --metrics` can report.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Metric {
-    /// Martinez et al.'s Euler-angle error (exp-map data).
-    Euler,
-    /// The same error joint by joint: which joints it comes from.
-    Joints,
-    /// Joint-position error: MPJPE in the skeleton's unit (mm for Human3.6M) on exp-map data, the
-    /// paper's cm per joint at 1.7 m on BVH data.
-    Mpjpe,
-    /// The dependency-graph F1 of section 4.5 at 2, 4, 8 and 12 s.
-    F1,
-    /// The probability an action classifier gives the seed's action, second by second.
-    Classifier,
-    /// Normalised power-spectrum similarity over the whole horizon.
-    Npss,
-    /// Predicted over true motion energy, second by second (the collapse detector).
-    Energy,
-    /// Second by second: frames whose joint angles lie in the training range, whether the root
-    /// stays upright, and foot skating on BVH data.
-    Plausible,
-}
+mod metric;
+mod scores;
+#[cfg(test)]
+mod tests;
 
-/// Every metric, in report order.
-pub const ALL_METRICS: [Metric; 8] = [
-    Metric::Euler,
-    Metric::Joints,
-    Metric::Mpjpe,
-    Metric::F1,
-    Metric::Classifier,
-    Metric::Npss,
-    Metric::Energy,
-    Metric::Plausible,
-];
-
-impl FromStr for Metric {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        ALL_METRICS
-            .into_iter()
-            .find(|m| m.to_string() == s)
-            .ok_or_else(|| {
-                Error::invalid(
-                    format!("metric `{s}`"),
-                    "use euler, joints, mpjpe, f1, classifier, npss, energy or plausible",
-                )
-            })
-    }
-}
-
-impl fmt::Display for Metric {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Metric::Euler => "euler",
-            Metric::Joints => "joints",
-            Metric::Mpjpe => "mpjpe",
-            Metric::F1 => "f1",
-            Metric::Classifier => "classifier",
-            Metric::Npss => "npss",
-            Metric::Energy => "energy",
-            Metric::Plausible => "plausible",
-        })
-    }
-}
+pub use metric::{ALL_METRICS, Metric};
+pub use scores::{AtHorizons, CheckSecond, EnergySecond, GroupScore, JointScore};
 
 /// One test window: where it is, its seed and the truth that follows.
 #[derive(Clone, Debug)]
@@ -122,103 +60,6 @@ pub struct Evaluation<'a> {
     pub classifier: Option<&'a ActionClassifier>,
     /// For [`Metric::Plausible`]: the bounds of the training motion.
     pub range: Option<&'a MotionRange>,
-}
-
-/// A per-frame error reduced to its horizons.
-#[derive(Clone, Debug, Serialize)]
-pub struct AtHorizons {
-    /// The unit (`rad`, `mm`, `cm/joint` ...).
-    pub unit: String,
-    /// `(milliseconds, error)`.
-    pub values: Vec<(u32, f64)>,
-    /// The windows long enough for each of `values`' horizons, which its error averages.
-    pub windows: Vec<usize>,
-    /// The mean over the windows at every predicted frame.
-    pub per_frame: Vec<f64>,
-}
-
-/// The Euler-angle error of one joint (see [`joint_errors`]).
-#[derive(Clone, Debug, Serialize)]
-pub struct JointScore {
-    /// The joint's name.
-    pub joint: String,
-    /// `(milliseconds, error in rad)`, the mean over the windows.
-    pub values: Vec<(u32, f64)>,
-}
-
-/// Energy of one second of horizon, over all windows.
-#[derive(Clone, Debug, Serialize)]
-pub struct EnergySecond {
-    /// Which second, from 0.
-    pub second: usize,
-    /// Mean joint speed of the truth.
-    pub truth_speed: f64,
-    /// Mean joint speed of the prediction.
-    pub pred_speed: f64,
-    /// `pred_speed / truth_speed`: 0 for a frozen pose, 1 for motion as lively as the truth.
-    pub ratio: Option<f64>,
-}
-
-/// The long-term checks of one second of horizon, over all windows (see [`MotionRange::check`]).
-#[derive(Clone, Debug, Serialize)]
-pub struct CheckSecond {
-    /// Which second, from 0.
-    pub second: usize,
-    /// Share of predicted frames whose every joint angle lies in the training range.
-    pub plausible: f64,
-    /// The same share of the truth's frames.
-    pub truth_plausible: f64,
-    /// Share of predicted frames whose root height lies outside the training range.
-    pub height_outside: f64,
-    /// Share of predicted frames whose root tilts beyond the training range.
-    pub tilted: f64,
-    /// The largest root tilt of any window, in degrees.
-    pub max_tilt_deg: f64,
-    /// Mean foot skating in cm/s on BVH data; `None` on exp-map data, whose root is not placed
-    /// in the room.
-    pub skating_cm_s: Option<f64>,
-    /// The truth's own skating.
-    pub truth_skating_cm_s: Option<f64>,
-}
-
-impl CheckSecond {
-    /// No frame of the second lies down, flies or tilts beyond the training range.
-    pub fn upright(&self) -> bool {
-        self.height_outside == 0.0 && self.tilted == 0.0
-    }
-}
-
-/// Everything measured of one method on one group.
-#[derive(Clone, Debug, Serialize)]
-pub struct GroupScore {
-    /// The method.
-    pub method: String,
-    /// The group's label.
-    pub group: String,
-    /// Windows scored.
-    pub windows: usize,
-    /// Windows as long as the longest, which the measures over the whole horizon (F1, the
-    /// classifier, NPSS, energy and the checks) score.
-    pub windows_whole: usize,
-    /// Euler-angle error.
-    pub euler: Option<AtHorizons>,
-    /// Euler-angle error of each joint that moves in some window.
-    pub joints: Option<Vec<JointScore>>,
-    /// Joint-position error.
-    pub position: Option<AtHorizons>,
-    /// Dependency F1 (diagonal included, the paper's Table 4) `(seconds, mean F1)`.
-    pub f1: Option<Vec<(f64, f64)>>,
-    /// The first window's graphs at the longest F1 horizon, `(truth, prediction)`: the paper's
-    /// Fig. 4 for this method.
-    pub graphs: Option<(Graph, Graph)>,
-    /// Mean probability of the seed's class `(seconds after the seed, probability)`.
-    pub classifier: Option<Vec<(f64, f64)>>,
-    /// NPSS over the whole horizon (lower is better; 0 for identical spectra).
-    pub npss: Option<f64>,
-    /// Energy per second.
-    pub energy: Option<Vec<EnergySecond>>,
-    /// Plausibility, upright and skating per second.
-    pub checks: Option<Vec<CheckSecond>>,
 }
 
 impl Evaluation<'_> {
@@ -615,169 +456,4 @@ fn class_probability(
             (end as f64 / fps, sum / sequences.len() as f64)
         })
         .collect())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::baseline::zero_velocity;
-
-    /// Four windows of 50 seed + 100 frames of the CMU 131 walk, at 30 fps.
-    fn walk() -> (Arc<Skeleton>, WindowGroup) {
-        let m = crate::fixture("cmu/131_01.bvh").resample(30.0).unwrap();
-        let cases = (0..4)
-            .map(|i| {
-                let start = 20 + 20 * i;
-                TestCase {
-                    id: format!("131_01@{start}"),
-                    seed: m.frames.slice(s![start..start + 50, ..]).to_owned(),
-                    target: m.frames.slice(s![start + 50..start + 150, ..]).to_owned(),
-                }
-            })
-            .collect();
-        let group = WindowGroup {
-            label: "walk".into(),
-            source: "131_01".into(),
-            cases,
-        };
-        (m.skeleton.clone(), group)
-    }
-
-    /// Every metric the walk's skeleton has, with the bounds of the walk's own take.
-    fn evaluation(skeleton: Arc<Skeleton>) -> Evaluation<'static> {
-        let train = crate::fixture("cmu/131_01.bvh").resample(30.0).unwrap();
-        let range = MotionRange::fit(&skeleton, &[train.frames.view()], 30.0).unwrap();
-        Evaluation {
-            skeleton,
-            fps: 30.0,
-            metrics: &ALL_METRICS,
-            horizons_ms: vec![80, 1000, 3000],
-            classifier: None,
-            // A test's few kilobytes, kept for the test binary's life.
-            range: Some(Box::leak(Box::new(range))),
-        }
-    }
-
-    #[test]
-    fn the_truth_passes_the_checks_and_a_falling_root_fails_them() {
-        let (skeleton, group) = walk();
-        let ev = Evaluation {
-            metrics: &[Metric::Plausible],
-            ..evaluation(skeleton.clone())
-        };
-        let truth: Vec<Array2<f64>> = group.cases.iter().map(|c| c.target.clone()).collect();
-        let checks = ev
-            .score("truth", &group, |_, _| Ok(truth))
-            .unwrap()
-            .checks
-            .unwrap();
-        assert_eq!(
-            checks.len(),
-            4,
-            "100 frames at 30 fps: three seconds and a rest"
-        );
-        for c in &checks {
-            assert_eq!(c.plausible, c.truth_plausible);
-            assert_eq!(c.skating_cm_s, c.truth_skating_cm_s);
-            assert!(c.plausible > 0.9 && c.upright(), "{c:?}");
-            assert!(c.skating_cm_s.is_some(), "a walk touches the floor");
-        }
-        // The root tipped forward by 3 degrees a frame: flat on the ground within a second.
-        let x = skeleton.channel_range(0).start + 5;
-        let fallen: Vec<Array2<f64>> = group
-            .cases
-            .iter()
-            .map(|c| {
-                let mut f = c.target.clone();
-                for (t, mut row) in f.outer_iter_mut().enumerate() {
-                    row[x] += (3.0 * (t + 1) as f64).min(90.0);
-                }
-                f
-            })
-            .collect();
-        let checks = ev
-            .score("fallen", &group, |_, _| Ok(fallen))
-            .unwrap()
-            .checks
-            .unwrap();
-        assert!(
-            !checks[1].upright() && checks[1].max_tilt_deg > 80.0,
-            "{:?}",
-            checks[1]
-        );
-        let err = Evaluation { range: None, ..ev }
-            .score("no range", &group, |s, n| {
-                Ok(s.iter().map(|s| zero_velocity(*s, n)).collect())
-            })
-            .unwrap_err();
-        assert!(err.to_string().contains("range"), "{err}");
-    }
-
-    #[test]
-    fn the_truth_scores_perfectly_and_a_frozen_pose_has_no_energy() {
-        let (skeleton, group) = walk();
-        let ev = evaluation(skeleton);
-        assert!(
-            !ev.has_euler(),
-            "BVH Euler channels are not the protocol's angles"
-        );
-        let truth: Vec<Array2<f64>> = group.cases.iter().map(|c| c.target.clone()).collect();
-        let perfect = ev.score("truth", &group, |_, _| Ok(truth)).unwrap();
-        let position = perfect.position.unwrap();
-        assert_eq!(position.unit, "cm/joint");
-        let ms: Vec<u32> = position.values.iter().map(|v| v.0).collect();
-        assert_eq!(ms, [80, 1000, 3000], "every horizon within the 100 frames");
-        assert!(position.per_frame.iter().all(|&e| e == 0.0));
-        assert_eq!(perfect.npss, Some(0.0));
-        assert_eq!(
-            perfect.f1.unwrap(),
-            [(2.0, 1.0)],
-            "only 2 s fits in 100 frames at 30 fps"
-        );
-        for second in perfect.energy.unwrap() {
-            assert!((second.ratio.unwrap() - 1.0).abs() < 1e-12);
-        }
-        let euler = perfect.euler.unwrap();
-        assert_eq!(euler.unit, "rad, BVH channels");
-        assert!(euler.per_frame.iter().all(|&e| e == 0.0));
-        // By joint on the BVH channels: every joint exact, so none is listed as moving.
-        assert!(perfect.joints.as_ref().is_some_and(|j| j.is_empty()));
-        assert!(perfect.classifier.is_none());
-
-        let frozen = ev
-            .score("zero-velocity", &group, |seeds, n| {
-                Ok(seeds.iter().map(|s| zero_velocity(*s, n)).collect())
-            })
-            .unwrap();
-        let error = frozen.position.unwrap().per_frame;
-        assert!(
-            error[0] > 0.0 && error[99] > error[0],
-            "a walk moves away from its last pose"
-        );
-        assert!(frozen.npss.unwrap() > 0.1, "{:?}", frozen.npss);
-        for second in frozen.energy.unwrap() {
-            assert_eq!(second.pred_speed, 0.0);
-            assert_eq!(second.ratio, Some(0.0));
-        }
-    }
-
-    #[test]
-    fn a_prediction_of_the_wrong_length_is_refused() {
-        let (skeleton, group) = walk();
-        let err = evaluation(skeleton)
-            .score("short", &group, |seeds, n| {
-                Ok(seeds.iter().map(|s| zero_velocity(*s, n - 1)).collect())
-            })
-            .unwrap_err();
-        assert!(err.to_string().contains("short"), "{err}");
-    }
-
-    #[test]
-    fn metrics_parse_by_name() {
-        for m in ALL_METRICS {
-            assert_eq!(m.to_string().parse::<Metric>().unwrap(), m);
-        }
-        let err = "mpjep".parse::<Metric>().unwrap_err().to_string();
-        assert!(err.contains("mpjep") && err.contains("npss"), "{err}");
-    }
 }
