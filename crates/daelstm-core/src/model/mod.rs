@@ -7,6 +7,7 @@ pub mod erd;
 pub mod joint_dropout;
 pub mod lstm;
 pub mod next_pose;
+pub mod srnn;
 
 /// A model with ordinary dropout between its layers (section 4.2: 0.5 in the first stage of
 /// training, annealed as validation stalls, off for fine-tuning). Not the D-AE's joint dropout,
