@@ -95,6 +95,26 @@ pub(crate) fn read_out_layer(
 #[derive(Clone, Debug)]
 pub struct StackState(pub Vec<LstmState<2>>);
 
+/// A plain LSTM layer's four gates in burn's order, input, forget, output and cell: the layout
+/// the hand-written training step and the engine both unpack. Panics for a layer they cannot
+/// run: a coupled forget gate, cell clipping, reversal, or activations other than sigmoid gates
+/// and tanh cell and hidden.
+pub(crate) fn lstm_gates(lstm: &Lstm) -> [&burn::nn::GateController; 4] {
+    use burn::nn::activation::Activation;
+    assert!(
+        !lstm.input_forget && lstm.clip.is_none() && !lstm.reverse,
+        "plain LSTM layers only (no coupled forget gate, cell clipping or reversal)"
+    );
+    assert!(
+        matches!(lstm.gate_activation, Activation::Sigmoid(_))
+            && matches!(lstm.cell_activation, Activation::Tanh(_))
+            && matches!(lstm.hidden_activation, Activation::Tanh(_)),
+        "sigmoid gates and tanh cell and hidden activations only"
+    );
+    let forget = lstm.forget_gate.as_ref().expect("a forget gate");
+    [&lstm.input_gate, forget, &lstm.output_gate, &lstm.cell_gate]
+}
+
 /// `layers` LSTM layers of `hidden` units, the first reading `input` features, the others the
 /// layer below. Batch-first, like the rest of the crate's tensors.
 pub fn stacked_lstm(input: usize, hidden: usize, layers: usize, device: &Device) -> Vec<Lstm> {

@@ -1,6 +1,5 @@
 //! The layers: dense and LSTM, their weights laid out for the kernel, and their steps.
 
-use burn::nn::activation::Activation;
 use burn::nn::{Linear, Lstm};
 use rayon::prelude::*;
 
@@ -134,18 +133,7 @@ pub(super) struct LstmLayer {
 
 impl LstmLayer {
     pub(super) fn from_lstm(lstm: &Lstm) -> LstmLayer {
-        assert!(
-            !lstm.input_forget && lstm.clip.is_none() && !lstm.reverse,
-            "the engine steps plain LSTM layers (no coupled forget gate, cell clipping or reversal)"
-        );
-        assert!(
-            matches!(lstm.gate_activation, Activation::Sigmoid(_))
-                && matches!(lstm.cell_activation, Activation::Tanh(_))
-                && matches!(lstm.hidden_activation, Activation::Tanh(_)),
-            "the engine expects sigmoid gates and tanh cell and hidden activations"
-        );
-        let forget = lstm.forget_gate.as_ref().expect("a forget gate");
-        let gates = [&lstm.input_gate, forget, &lstm.output_gate, &lstm.cell_gate];
+        let gates = crate::model::next_pose::lstm_gates(lstm);
         let hidden = lstm.d_hidden;
         let [inputs, _] = lstm.input_gate.input_transform.weight.dims();
         let stride = padded(inputs + hidden);

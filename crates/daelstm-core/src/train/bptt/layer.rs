@@ -1,6 +1,5 @@
 //! One LSTM layer by hand: its packed weights, its forward and backward passes through time.
 
-use burn::nn::activation::Activation;
 use burn::nn::{Linear, Lstm};
 use burn::optim::GradientsParams;
 use burn::prelude::*;
@@ -31,17 +30,10 @@ pub(super) struct Packed {
 
 pub(super) fn gates(lstm: &Lstm) -> [&burn::nn::GateController; 4] {
     assert!(
-        !lstm.input_forget && lstm.clip.is_none() && !lstm.reverse && lstm.batch_first,
-        "hand-written BPTT supports plain batch-first LSTM layers only"
+        lstm.batch_first,
+        "hand-written BPTT runs batch-first LSTM layers"
     );
-    assert!(
-        matches!(lstm.gate_activation, Activation::Sigmoid(_))
-            && matches!(lstm.cell_activation, Activation::Tanh(_))
-            && matches!(lstm.hidden_activation, Activation::Tanh(_)),
-        "hand-written BPTT expects sigmoid gates and tanh cell and hidden activations"
-    );
-    let forget = lstm.forget_gate.as_ref().expect("a forget gate");
-    [&lstm.input_gate, forget, &lstm.output_gate, &lstm.cell_gate]
+    crate::model::next_pose::lstm_gates(lstm)
 }
 
 impl Packed {
