@@ -192,6 +192,36 @@ fn same_seed_and_config_give_bit_identical_checkpoints() {
     );
 }
 
+/// An S-RNN stopped after its first epoch and resumed ends on the uninterrupted run's bytes:
+/// its sixteen LSTM states, shared weights and noise draws all come back.
+#[test]
+fn a_stopped_srnn_resumes_to_the_uninterrupted_checkpoint() {
+    let tmp = scratch("srnn-resume");
+    let data = bandai(&tmp);
+    let options = "--epochs 3 --batches-per-epoch 4 --hidden 16 --window 10 --seed 3";
+    let (whole, parted) = (tmp.join("whole"), tmp.join("parted"));
+    run_ok(train("srnn", &data, &whole, options));
+    run_ok(train(
+        "srnn",
+        &data,
+        &parted,
+        &format!("{options} --stop-after 1"),
+    ));
+    assert_eq!(epochs_done(&parted), 1);
+    run_ok(train(
+        "srnn",
+        &data,
+        &parted,
+        &format!("{options} --resume"),
+    ));
+    let (a, b) = (checkpoint(&whole, 3), checkpoint(&parted, 3));
+    assert_eq!(a.2, b.2, "the epochs' losses differ");
+    assert!(
+        a.0 == b.0 && a.1 == b.1,
+        "resumed S-RNN differs from the uninterrupted run"
+    );
+}
+
 /// An absurd learning rate makes the loss explode in the first epoch: training stops with an
 /// error naming the batch and epoch, and writes no checkpoint. (That an earlier good epoch is kept
 /// is `train::fit`'s unit test `a_nan_loss_stops_training_and_keeps_the_last_good_epoch`.)

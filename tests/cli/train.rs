@@ -10,8 +10,8 @@ use ndarray::s;
 use crate::common::{self, arg, daelstm, scratch, stderr, stdout};
 use crate::helpers::{TINY, TINY_DAE_LSTM, check_bvh, predict, train};
 
-/// LSTM-3LR and ERD train on real BVH windows: validation loss (eq. 2) falls, and the run folder
-/// records the model, its config and the command.
+/// LSTM-3LR, ERD and S-RNN train on real BVH windows: validation loss (eq. 2) falls, and the run
+/// folder records the model, its config and the command.
 #[test]
 fn sequence_models_train_on_real_windows() {
     let Some(dir) = common::data("dataset-1/data") else {
@@ -19,7 +19,7 @@ fn sequence_models_train_on_real_windows() {
     };
     let tmp = scratch("sequence");
     let data = format!("bvh:{}", dir.display());
-    for model in ["lstm3lr", "erd"] {
+    for model in ["lstm3lr", "erd", "srnn"] {
         let out = tmp.join(model);
         let options = "--epochs 3 --batches-per-epoch 15 --hidden 32 --window 30";
         let o = train(model, &data, &out, options);

@@ -123,6 +123,22 @@ const LONG_METRICS: [Metric; 6] = [
     Metric::Plausible,
 ];
 
+/// For each window, the target of the next window of another file or take: `None` unless every
+/// window has one, and all are as long.
+fn other_takes(group: &WindowGroup) -> Option<Vec<ndarray::Array2<f64>>> {
+    let take = |c: &daelstm_metrics::evaluation::TestCase| c.id.split('@').next().map(String::from);
+    let n = group.cases.len();
+    let frames = group.cases.first()?.target.nrows();
+    (0..n)
+        .map(|i| {
+            let other = (1..n)
+                .map(|k| &group.cases[(i + k) % n])
+                .find(|c| take(c) != take(&group.cases[i]))?;
+            (other.target.nrows() == frames).then(|| other.target.clone())
+        })
+        .collect()
+}
+
 /// The columns of the table: one per model, except that runs of one folder that each learnt
 /// their own actions (`train --actions`, no action twice) share one, named after the folder.
 /// Also each model's column name, in order.
@@ -371,6 +387,20 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                     Ok(p.rollout(n))
                 })?);
             }
+            if ev.classifier.is_some()
+                && let Some(others) = other_takes(g)
+            {
+                // Real motion of the seed's action that does not continue it: the F1 and NPSS
+                // of natural but unrelated motion. Pooled measures (energy, plausibility) would
+                // only repeat the truth's, as the takes are the truth's, permuted.
+                let pairwise = Evaluation {
+                    metrics: &[Metric::F1, Metric::Npss],
+                    skeleton: ev.skeleton.clone(),
+                    horizons_ms: Vec::new(),
+                    ..*ev
+                };
+                rows.push(pairwise.score("another take", g, |_, _| Ok(others))?);
+            }
             if ev.classifier.is_some() {
                 // What the classifier makes of the real continuation: the bar for every model.
                 let truth = Evaluation {
@@ -436,4 +466,47 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         println!("\nwrote {} pictures in {}", files.len(), dir.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use daelstm_metrics::evaluation::TestCase;
+
+    /// A window `id` whose target frames all hold `value`.
+    fn case(id: &str, value: f64, frames: usize) -> TestCase {
+        TestCase {
+            id: id.into(),
+            seed: ndarray::Array2::zeros((2, 3)),
+            target: ndarray::Array2::from_elem((frames, 3), value),
+        }
+    }
+
+    fn group(cases: Vec<TestCase>) -> WindowGroup {
+        WindowGroup {
+            label: "walking".into(),
+            source: "S5".into(),
+            cases,
+        }
+    }
+
+    /// Each window gets the next window of another take, never its own take's.
+    #[test]
+    fn another_take_is_the_next_window_of_another_take() {
+        let takes = group(vec![
+            case("S5/walking_1@10", 1.0, 4),
+            case("S5/walking_1@90", 2.0, 4),
+            case("S5/walking_2@30", 3.0, 4),
+        ]);
+        let others = other_takes(&takes).unwrap();
+        let firsts: Vec<f64> = others.iter().map(|o| o[(0, 0)]).collect();
+        assert_eq!(firsts, [3.0, 3.0, 1.0]);
+        let one_take = group(vec![case("a@1", 1.0, 4), case("a@9", 2.0, 4)]);
+        assert!(
+            other_takes(&one_take).is_none(),
+            "no other take to draw from"
+        );
+        let uneven = group(vec![case("a@1", 1.0, 4), case("b@9", 2.0, 3)]);
+        assert!(other_takes(&uneven).is_none(), "takes of unequal length");
+    }
 }

@@ -10,12 +10,13 @@ use daelstm_core::backend::Backend;
 use daelstm_core::features::Scaling;
 use daelstm_core::model::LayerDropout;
 use daelstm_core::model::next_pose::NextPose;
+use daelstm_core::model::srnn::SrnnConfig;
 use daelstm_core::run::{ModelKind, RANGE_FILE, RunDir};
 use daelstm_core::train::dae::train_dae;
 use daelstm_core::train::dae_lstm::train_dae_lstm;
 use daelstm_core::train::data::TrainData;
 use daelstm_core::train::fit::ModelId;
-use daelstm_core::train::sequence::train_sequence;
+use daelstm_core::train::sequence::{train_sequence, train_srnn};
 use daelstm_core::train::{EpochSummary, Progress, TrainJob};
 use daelstm_metrics::classifier::{self, LabelledData};
 use daelstm_metrics::plausibility::MotionRange;
@@ -65,13 +66,15 @@ pub struct TrainArgs {
     stop_after: Option<usize>,
     /// Model sizes: `paper` or `cpu`.
     ///
-    /// `paper`: D-AE 3 x 3000, LSTM 3 x 1000, ERD LSTM 2 x 1000. `cpu`: D-AE 3 x 1024,
-    /// LSTM 3 x 512, ERD LSTM 2 x 512, for 2 cores.
+    /// `paper`: D-AE 3 x 3000, LSTM 3 x 1000, ERD LSTM 2 x 1000, S-RNN nodes 256 and edges
+    /// 512. `cpu`: D-AE 3 x 1024, LSTM 3 x 512, ERD LSTM 2 x 512, S-RNN 128 and 256, for 2
+    /// cores.
     #[arg(long, value_enum, default_value_t = Preset::Cpu)]
     preset: Preset,
     /// Width of the hidden layers, over the preset.
     ///
-    /// The D-AE's dense layers, the LSTM's and the ERD's recurrent ones.
+    /// The D-AE's dense layers, the LSTM's and the ERD's recurrent ones, the S-RNN's node RNNs
+    /// and encoders (its edge RNNs are twice as wide).
     #[arg(long, value_name = "WIDTH")]
     hidden: Option<usize>,
     /// DAE-LSTM: width of the D-AE's layers.
@@ -138,7 +141,7 @@ pub struct TrainArgs {
     layer_dropout: Option<f64>,
     /// Predict each pose as a change of the one before.
     ///
-    /// LSTM-3LR, ERD, DAE-LSTM: Martinez et al.'s residual connection, not in the paper. The
+    /// LSTM-3LR, ERD, DAE-LSTM, S-RNN: Martinez et al.'s residual connection, not in the paper. The
     /// untrained model is then zero velocity, which short trainings on a CPU would not reach.
     #[arg(long)]
     residual: bool,
@@ -234,6 +237,8 @@ enum ModelArg {
     Erd,
     /// The Dropout-Autoencoder LSTM (section 3.3): pre-trains both parts, then fine-tunes.
     DaeLstm,
+    /// Jain et al.'s Structural-RNN: five body parts, edge and node RNNs.
+    Srnn,
     /// The action classifier that `daelstm score --metrics classifier` judges rollouts with
     /// (section 4.6); reports its accuracy on held-out clips.
     Classifier,
@@ -247,6 +252,7 @@ impl From<ModelArg> for ModelKind {
             ModelArg::Erd => Self::Erd,
             ModelArg::DaeLstm => Self::DaeLstm,
             ModelArg::Classifier => Self::Classifier,
+            ModelArg::Srnn => Self::Srnn,
         }
     }
 }
@@ -416,6 +422,20 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
         ModelConfig::Erd(c) => {
             let json = serde_json::to_value(&c)?;
             next_pose(&job, ModelKind::Erd, json, bars, |d| c.init(d))?
+        }
+        ModelConfig::Srnn { hidden, residual } => {
+            let c = SrnnConfig::for_skeleton(&data.skeleton, &data.normalizer)?
+                .with_node_hidden(hidden)
+                .with_encoder(hidden)
+                .with_edge_hidden(2 * hidden)
+                .with_residual(residual);
+            device.seed(plan.train.seed as u64);
+            let config = serde_json::to_value(&c)?;
+            let id = ModelId {
+                kind: ModelKind::Srnn,
+                config,
+            };
+            train_srnn(&job, id, c.init(&device), bars)?;
         }
         ModelConfig::DaeLstm(config) => {
             let recipe = plan.recipe.as_ref().expect("planned for a dae-lstm");

@@ -46,6 +46,14 @@ pub(crate) enum ModelConfig {
     DaeLstm(DaeLstmConfig),
     /// `--model classifier`, of this hidden width.
     Classifier(usize),
+    /// `--model srnn`: node RNNs and encoders of this width, edge RNNs twice as wide (Jain et
+    /// al.: 256 and 512); the nodes come from the skeleton.
+    Srnn {
+        /// Units of a node RNN.
+        hidden: usize,
+        /// See [`daelstm_core::model::srnn::SrnnConfig::residual`].
+        residual: Option<bool>,
+    },
 }
 
 impl TrainPlan {
@@ -68,7 +76,7 @@ impl TrainPlan {
         let train = match kind {
             ModelKind::Dae => curricula(apply(TrainConfig::dae_paper(), args.epochs)),
             ModelKind::Classifier => apply(classifier::recipe(), args.epochs),
-            ModelKind::Lstm3lr | ModelKind::Erd => {
+            ModelKind::Lstm3lr | ModelKind::Erd | ModelKind::Srnn => {
                 curricula(apply(TrainConfig::sequence_paper(), args.epochs))
             }
             ModelKind::DaeLstm => apply(TrainConfig::sequence_paper(), args.epochs),
@@ -98,18 +106,19 @@ impl TrainPlan {
         });
         let windows = match (kind, &recipe) {
             (_, Some(r)) => vec![r.lstm.window, r.finetune.window],
-            (ModelKind::Lstm3lr | ModelKind::Erd, None) => vec![train.window],
+            (ModelKind::Lstm3lr | ModelKind::Erd | ModelKind::Srnn, None) => vec![train.window],
             _ => Vec::new(),
         };
-        // Widths of the D-AE's dense layers and of the recurrent layers.
-        let (dae_width, rnn_width) = match args.preset {
-            Preset::Paper => (3000, 1000),
-            Preset::Cpu => (1024, 512),
+        // Widths of the D-AE's dense layers, of the recurrent layers and of the S-RNN's nodes.
+        let (dae_width, rnn_width, node_width) = match args.preset {
+            Preset::Paper => (3000, 1000, 256),
+            Preset::Cpu => (1024, 512, 128),
         };
         let hidden = args.hidden.unwrap_or(match kind {
             ModelKind::Dae => dae_width,
             ModelKind::Classifier => classifier::HIDDEN,
             ModelKind::Lstm3lr | ModelKind::Erd | ModelKind::DaeLstm => rnn_width,
+            ModelKind::Srnn => node_width,
         });
         Ok(TrainPlan {
             kind,
@@ -147,6 +156,10 @@ impl TrainPlan {
                 ModelConfig::DaeLstm(DaeLstmConfig::new(lstm, dae(self.dae_hidden)))
             }
             ModelKind::Classifier => ModelConfig::Classifier(self.hidden),
+            ModelKind::Srnn => ModelConfig::Srnn {
+                hidden: self.hidden,
+                residual,
+            },
         }
     }
 }
@@ -169,10 +182,10 @@ fn overrides(args: &TrainArgs, mut t: TrainConfig, epochs: Option<usize>) -> Tra
 
 /// The flags only some models read, whether `args` sets each, and the models that read it.
 fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]); 13] {
-    use ModelKind::{Dae, DaeLstm, Erd, Lstm3lr};
-    const SEQUENCES: &[ModelKind] = &[Lstm3lr, Erd, DaeLstm];
+    use ModelKind::{Dae, DaeLstm, Erd, Lstm3lr, Srnn};
+    const SEQUENCES: &[ModelKind] = &[Lstm3lr, Erd, DaeLstm, Srnn];
     const WITH_DAE: &[ModelKind] = &[Dae, DaeLstm];
-    const MOTION: &[ModelKind] = &[Dae, Lstm3lr, Erd, DaeLstm];
+    const MOTION: &[ModelKind] = &[Dae, Lstm3lr, Erd, DaeLstm, Srnn];
     [
         ("--residual", args.residual, SEQUENCES),
         ("--dae-residual", args.dae_residual, WITH_DAE),

@@ -18,17 +18,17 @@ use crate::body_parts::BodyPart;
 use crate::error::{Error, Result};
 
 /// The kinds of node, whose nodes share their RNNs.
-const TORSO: usize = 0;
+pub(crate) const TORSO: usize = 0;
 const ARM: usize = 1;
 const LEG: usize = 2;
 
 /// Each node's kind, nodes in [`BodyPart::ALL`] order: right leg, left leg, torso, left arm,
 /// right arm.
-const NODE_KIND: [usize; 5] = [LEG, LEG, TORSO, ARM, ARM];
+pub(crate) const NODE_KIND: [usize; 5] = [LEG, LEG, TORSO, ARM, ARM];
 
 /// The spatial edges: the two nodes and the edge's kind, 0 torso-arm, 1 torso-leg, 2 arm-arm,
 /// 3 leg-leg.
-const EDGES: [(usize, usize, usize); 6] = [
+pub(crate) const EDGES: [(usize, usize, usize); 6] = [
     (2, 3, 0),
     (2, 4, 0),
     (2, 1, 1),
@@ -38,7 +38,7 @@ const EDGES: [(usize, usize, usize); 6] = [
 ];
 
 /// The spatial edge kinds that touch each node kind: a node reads the sum of each kind's edges.
-const TOUCHING: [[usize; 2]; 3] = [[0, 1], [0, 2], [1, 3]];
+pub(crate) const TOUCHING: [[usize; 2]; 3] = [[0, 1], [0, 2], [1, 3]];
 
 /// Hyperparameters of the S-RNN.
 #[derive(Config, Debug)]
@@ -79,6 +79,12 @@ impl SrnnConfig {
                 (0..normalizer.kept.len()).filter(|&k| range.contains(&normalizer.kept[k])),
             );
         }
+        // Columns after the skeleton's, an action's one-hot or a control, are the whole
+        // body's: the torso reads them.
+        let channels = skeleton.num_channels();
+        let torso = BodyPart::ALL.iter().position(|p| *p == BodyPart::Torso);
+        nodes[torso.expect("a torso")]
+            .extend((0..normalizer.kept.len()).filter(|&k| normalizer.kept[k] >= channels));
         if let Some(empty) = nodes.iter().position(|n| n.is_empty()) {
             return Err(Error::invalid(
                 "S-RNN nodes",
@@ -160,6 +166,18 @@ pub struct Srnn {
     residual: bool,
 }
 
+/// An S-RNN's weights by kind, as [`Srnn`] holds them, and its node map.
+pub(crate) struct SrnnGraph<'a> {
+    pub temporal: &'a [Lstm],
+    pub spatial: &'a [Lstm],
+    pub encoder: &'a [Linear],
+    pub node: &'a [Lstm],
+    pub output: &'a [Linear],
+    pub nodes: &'a [Vec<usize>],
+    pub widths: &'a [usize],
+    pub residual: bool,
+}
+
 impl LayerDropout for Srnn {
     fn set_layer_dropout(&mut self, rate: f64) {
         self.dropout = dropout(rate);
@@ -233,6 +251,20 @@ impl Srnn {
     /// Whether the model predicts changes of the input pose ([`SrnnConfig::residual`]).
     pub fn residual(&self) -> bool {
         self.residual
+    }
+
+    /// The weights and the node map, for the engine that runs the graph by hand.
+    pub(crate) fn graph(&self) -> SrnnGraph<'_> {
+        SrnnGraph {
+            temporal: &self.temporal,
+            spatial: &self.spatial,
+            encoder: &self.encoder,
+            node: &self.node,
+            output: &self.output,
+            nodes: &self.nodes,
+            widths: &self.widths,
+            residual: self.residual,
+        }
     }
 
     /// Node `n`'s features of `poses`, zero-padded to its kind's width: `[batch, time, width]`.

@@ -15,7 +15,8 @@ use crate::error::{Error, Result};
 use crate::model::dae_lstm::{DaeLstm, DaeLstmConfig};
 use crate::model::erd::{Erd, ErdConfig};
 use crate::model::lstm::{Lstm3, Lstm3Config};
-use crate::model::next_pose::NextPose;
+use crate::model::next_pose::{NextPose, StackState};
+use crate::model::srnn::{Srnn, SrnnConfig};
 use crate::run::{ModelKind, RunDir, RunState, sha256_hex, weights_from_bytes};
 
 /// A trained next-pose predictor.
@@ -27,15 +28,28 @@ pub enum SequenceModel {
     Erd(Erd),
     /// DAE-LSTM: LSTM-3LR predictions filtered by the D-AE.
     DaeLstm(DaeLstm),
+    /// S-RNN.
+    Srnn(Srnn),
 }
 
 impl SequenceModel {
-    /// The model behind the kind.
-    pub fn next_pose(&self) -> &dyn NextPose {
+    /// The weights laid out for the hand-written engine.
+    pub fn engine(&self) -> engine::Engine {
         match self {
-            SequenceModel::Lstm3(m) => m,
-            SequenceModel::Erd(m) => m,
-            SequenceModel::DaeLstm(m) => m,
+            SequenceModel::Lstm3(m) => engine::Engine::from_model(m),
+            SequenceModel::Erd(m) => engine::Engine::from_model(m),
+            SequenceModel::DaeLstm(m) => engine::Engine::from_model(m),
+            SequenceModel::Srnn(m) => engine::Engine::from_srnn(m),
+        }
+    }
+
+    /// burn's forward pass over poses `[batch, time, features]` from `state` (zeros if `None`).
+    pub fn forward(&self, poses: Tensor<3>, state: Option<StackState>) -> (Tensor<3>, StackState) {
+        match self {
+            SequenceModel::Lstm3(m) => m.forward(poses, state),
+            SequenceModel::Erd(m) => m.forward(poses, state),
+            SequenceModel::DaeLstm(m) => m.forward(poses, state),
+            SequenceModel::Srnn(m) => m.forward(poses, state),
         }
     }
 }
@@ -50,7 +64,7 @@ pub struct Trained {
 }
 
 impl Trained {
-    /// Loads the run folder at `path` (an `lstm3lr`, `erd` or `dae-lstm` run) onto the CPU.
+    /// Loads the run folder at `path` (an `lstm3lr`, `erd`, `dae-lstm` or `srnn` run) onto the CPU.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         Self::load_on(path, &Device::flex())
     }
@@ -100,11 +114,15 @@ impl Trained {
                 let c: DaeLstmConfig = serde_json::from_value(c).map_err(config)?;
                 SequenceModel::DaeLstm(weights_from_bytes(weights, context, c.init(device))?)
             }
+            ModelKind::Srnn => {
+                let c: SrnnConfig = serde_json::from_value(c).map_err(config)?;
+                SequenceModel::Srnn(weights_from_bytes(weights, context, c.init(device))?)
+            }
             other @ (ModelKind::Dae | ModelKind::Classifier) => {
                 return Err(Error::invalid(
                     context,
                     format!(
-                        "holds a `{other}` model, which does not predict motion (use an lstm3lr, erd or dae-lstm run)"
+                        "holds a `{other}` model, which does not predict motion (use an lstm3lr, erd, dae-lstm or srnn run)"
                     ),
                 ));
             }

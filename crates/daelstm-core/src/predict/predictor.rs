@@ -32,14 +32,17 @@ pub struct Model {
 }
 
 impl Model {
-    /// Loads the run folder at `path` (an `lstm3lr`, `erd` or `dae-lstm` run).
+    /// Loads the run folder at `path` (an `lstm3lr`, `erd`, `dae-lstm` or `srnn` run).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         Ok(Self::from_trained(&Trained::load(path)?))
     }
 
     /// The same model as `trained`, laid out for stepping.
     pub fn from_trained(trained: &Trained) -> Self {
-        Self::new(trained.state.clone(), trained.model.next_pose())
+        Model {
+            run: trained.state.clone(),
+            engine: trained.model.engine(),
+        }
     }
 
     /// `model` (built or trained in code) for frames of `run`'s skeleton and normaliser.
@@ -498,7 +501,7 @@ mod tests {
     /// The rollout burn's forward pass and steps make, the reference the engine must equal.
     fn burn_rollout(trained: &Trained, seed: ArrayView2<f64>, frames: usize) -> Array2<f64> {
         use burn::tensor::{Tensor, TensorData};
-        let (run, model) = (&trained.state, trained.model.next_pose());
+        let (run, model) = (&trained.state, &trained.model);
         let mut track = crate::features::RootTrack::after(run.root, &run.skeleton, seed);
         let features = run.root.encode(&run.skeleton, seed);
         let features = run.normalizer.normalize(features.view()).unwrap();
@@ -512,7 +515,8 @@ mod tests {
         let mut predicted = Vec::with_capacity(frames * dim);
         for _ in 0..frames {
             predicted.extend(pose.clone().into_data().iter::<f32>());
-            (pose, state) = model.step(pose, Some(state));
+            let (next, after) = model.forward(pose.unsqueeze_dim(1), Some(state));
+            (pose, state) = (next.squeeze_dim(1), after);
         }
         let predicted = Array2::from_shape_vec((frames, dim), predicted).unwrap();
         let mut frames = run.normalizer.denormalize(predicted.view()).unwrap();

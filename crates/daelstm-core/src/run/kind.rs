@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 
 /// Which model a run folder holds: `run.json`'s `model`, serialised as its kebab-case name
-/// (`dae`, `lstm3lr`, `erd`, `dae-lstm`, `classifier`), the same text [`fmt::Display`] writes and
+/// (`dae`, `lstm3lr`, `erd`, `dae-lstm`, `srnn`, `classifier`), the same text [`fmt::Display`] writes and
 /// [`FromStr`] reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -24,15 +24,18 @@ pub enum ModelKind {
     DaeLstm,
     /// The action classifier of `daelstm-metrics` (section 4.6): `classifier`.
     Classifier,
+    /// Jain et al.'s Structural-RNN, a baseline of the paper's tables: `srnn`.
+    Srnn,
 }
 
 impl ModelKind {
     /// Every kind, in the order the command line lists them.
-    pub const ALL: [ModelKind; 5] = [
+    pub const ALL: [ModelKind; 6] = [
         ModelKind::Dae,
         ModelKind::Lstm3lr,
         ModelKind::Erd,
         ModelKind::DaeLstm,
+        ModelKind::Srnn,
         ModelKind::Classifier,
     ];
 
@@ -44,6 +47,7 @@ impl ModelKind {
             ModelKind::Erd => "erd",
             ModelKind::DaeLstm => "dae-lstm",
             ModelKind::Classifier => "classifier",
+            ModelKind::Srnn => "srnn",
         }
     }
 }
@@ -79,7 +83,7 @@ mod tests {
     /// run.json, `Display` and `FromStr` agree on every name, and those are today's names.
     #[test]
     fn names_round_trip() {
-        let names = ["dae", "lstm3lr", "erd", "dae-lstm", "classifier"];
+        let names = ["dae", "lstm3lr", "erd", "dae-lstm", "srnn", "classifier"];
         for (kind, name) in ModelKind::ALL.into_iter().zip(names) {
             assert_eq!(kind.to_string(), name);
             assert_eq!(serde_json::to_string(&kind).unwrap(), format!("\"{name}\""));
@@ -91,7 +95,7 @@ mod tests {
         }
         let err = "lstm".parse::<ModelKind>().unwrap_err().to_string();
         assert!(
-            err.contains("lstm") && err.contains("dae-lstm, classifier"),
+            err.contains("lstm") && err.contains("dae-lstm, srnn, classifier"),
             "{err}"
         );
     }

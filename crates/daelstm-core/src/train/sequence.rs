@@ -1,4 +1,4 @@
-//! Training the next-pose predictors (LSTM-3LR, ERD; section 3.2) on windows of consecutive frames
+//! Training the next-pose predictors (LSTM-3LR, ERD, S-RNN; section 3.2) on windows of consecutive frames
 //! with eq. 2. Gaussian noise is added to the inputs, not the targets, rising over the epochs as in
 //! the S-RNN code, so that the model learns to recover from its own errors at rollout time.
 
@@ -9,6 +9,7 @@ use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
 use crate::model::LayerDropout;
 use crate::model::next_pose::{NextPose, add_noise, next_pose_loss};
+use crate::model::srnn::Srnn;
 use crate::train::bptt;
 use crate::train::fit::{BatchStep, ModelId, Settings, fit};
 
@@ -50,18 +51,46 @@ pub fn train_sequence<M: NextPose + Module + LayerDropout>(
         next_pose_loss(clean, |x| model.forward(add_noise(x, s.noise), None).0).into()
     };
     let predict = |model: &M, x| model.forward(x, None).0;
+    train_watched(job, id, model, loss, &predict, M::residual, progress)
+}
+
+/// Trains (or resumes) an S-RNN as Jain et al. train it: eq. 2 on inputs with the epoch's noise
+/// added, through burn's graph.
+pub fn train_srnn(
+    job: &TrainJob,
+    id: ModelId,
+    model: Srnn,
+    progress: &mut dyn Progress,
+) -> Result<Srnn> {
+    let loss = |model: &Srnn, clean: Tensor<3>, _: &mut RandomState, s: Settings| {
+        next_pose_loss(clean, |x| model.forward(add_noise(x, s.noise), None).0)
+    };
+    let predict = |model: &Srnn, x| model.forward(x, None).0;
+    train_watched(job, id, model, loss, &predict, Srnn::residual, progress)
+}
+
+/// [`train_windows`], warning at the end when the model is far behind zero-velocity.
+fn train_watched<M: Module + LayerDropout, L: Into<BatchStep>>(
+    job: &TrainJob,
+    id: ModelId,
+    model: M,
+    loss: impl Fn(&M, Tensor<3>, &mut RandomState, Settings) -> L,
+    predict: &dyn Fn(&M, Tensor<3>) -> Tensor<3>,
+    residual: impl Fn(&M) -> bool,
+    progress: &mut dyn Progress,
+) -> Result<M> {
     let mut watch = Watch {
         inner: progress,
         zero_velocity: None,
         last: None,
     };
-    let model = train_windows(job, id, model, loss, &predict, &mut watch)?;
+    let model = train_windows(job, id, model, loss, predict, &mut watch)?;
     // A predictor far behind repeating the last frame jumps away from every seed at its first
     // frame; say so while the fix is one flag away.
     if let (Some(bar), Some(last)) = (watch.zero_velocity, watch.last)
         && last > 2.0 * bar
     {
-        let residual = if !model.residual() {
+        let residual = if !residual(&model) {
             ", or add --residual, which starts from zero-velocity"
         } else {
             ""

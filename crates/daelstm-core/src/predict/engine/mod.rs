@@ -12,6 +12,8 @@
 //! - `layers`: the dense and LSTM layers and their steps.
 //! - `kernel`: the choice of kernel, the portable tile and the loops around the tiles.
 //! - `x86`: the AVX2 + FMA tile and the AVX-512 int8 rows, in intrinsics.
+//! - `stack`: the LSTM-3LR, ERD and DAE-LSTM: dense layers, an LSTM stack, dense layers.
+//! - `graph`: the S-RNN's sixteen LSTMs, which share weights by kind.
 //! - this file: [`Engine`], [`EngineState`] and the copies between layers.
 //!
 //! **Layout.** It is chosen for one streaming pass over the weights per step.
@@ -78,10 +80,12 @@ use burn::prelude::*;
 use std::sync::OnceLock;
 
 use crate::model::next_pose::NextPose;
-use burn::nn::Linear;
+use crate::model::srnn::Srnn;
 
+mod graph;
 mod kernel;
 mod layers;
+mod stack;
 #[cfg(test)]
 mod tests;
 mod weights;
@@ -91,7 +95,6 @@ mod x86;
 pub use weights::Precision;
 
 use kernel::Kernel;
-use layers::{Dense, LstmLayer, packed};
 use weights::Weights;
 
 /// Lanes of the vector accumulators; rows are padded to a multiple of this.
@@ -144,25 +147,21 @@ fn copy_rows(src: &[f32], width: usize, dst: &mut [f32], stride: usize, offset: 
     }
 }
 
-/// The weights of a trained next-pose predictor as plain f32 (or bf16) arrays laid out for
-/// stepping.
-///
-/// A model is dense layers before the recurrence (the ERD's encoder), the LSTM stack, and dense
-/// layers after it (the read-out; the ERD's decoder; the D-AE of a DAE-LSTM).
+/// The weights of a trained predictor as plain f32, bf16 or int8 arrays laid out for stepping.
 #[derive(Clone, Debug)]
 pub struct Engine {
-    features: usize,
-    pre: Vec<Dense>,
-    lstm: Vec<LstmLayer>,
-    post: Vec<Dense>,
-    /// The `post` layer whose output is added to the input pose: the read-out of a residual
-    /// model (`Lstm3Config::residual`, `ErdConfig::residual`).
-    residual: Option<usize>,
-    /// The last layer's output is added to the input of this `post` layer: a residual D-AE's
-    /// correction of the prediction it filters (`DaeConfig::residual`).
-    filter_skip: Option<usize>,
+    net: Net,
     kernel: Kernel,
     precision: Precision,
+}
+
+/// How the layers connect.
+#[derive(Clone, Debug)]
+enum Net {
+    /// A stack of LSTM layers between dense layers.
+    Stack(stack::Stack),
+    /// The S-RNN's graph.
+    Graph(Box<graph::Graph>),
 }
 
 impl Engine {
@@ -175,68 +174,50 @@ impl Engine {
 
     /// [`Self::from_model`] with the weight matrices stored in `precision`.
     pub fn from_model_with(model: &dyn NextPose, precision: Precision) -> Engine {
-        let layers = model.layers();
-        let dense = |layers: &[(&Linear, bool)]| -> Vec<Dense> {
-            layers
-                .iter()
-                .map(|&(linear, relu)| Dense::from_linear(linear, relu))
-                .collect()
-        };
-        let (pre, post) = (dense(&layers.encoder), dense(&layers.decoder));
-        let (lstm, residual, filter_skip) = (layers.stack, layers.adds_pose, layers.filter_skip);
-        let lstm: Vec<LstmLayer> = lstm.iter().map(LstmLayer::from_lstm).collect();
-        assert!(!lstm.is_empty(), "a sequence model has LSTM layers");
-        let features = pre.first().map_or(lstm[0].inputs, |d| d.inputs);
-        // Each layer must read what the one below writes.
-        let mut width = features;
-        for d in &pre {
-            assert_eq!(d.inputs, width, "encoder widths");
-            width = d.outputs();
-        }
-        for l in &lstm {
-            assert_eq!(l.inputs, width, "LSTM input widths");
-            width = l.hidden;
-        }
-        for d in &post {
-            assert_eq!(d.inputs, width, "read-out widths");
-            width = d.outputs();
-        }
-        assert_eq!(
-            width, features,
-            "the model predicts a pose of its input's width"
-        );
+        Engine::new(Net::Stack(stack::Stack::from_model(model))).with_precision(precision)
+    }
+
+    /// Copies the weights out of an S-RNN, as f32.
+    pub fn from_srnn(model: &Srnn) -> Engine {
+        Engine::new(Net::Graph(Box::new(graph::Graph::from_srnn(model))))
+    }
+
+    fn new(net: Net) -> Engine {
         Engine {
-            features,
-            pre,
-            lstm,
-            post,
-            residual,
-            filter_skip,
+            net,
             kernel: Kernel::detect(),
             precision: Precision::F32,
         }
-        .with_precision(precision)
+    }
+
+    /// Every dense and LSTM layer's weights with their row length, and its panels.
+    fn weights_mut(
+        &mut self,
+    ) -> Vec<(
+        &mut Weights,
+        usize,
+        &mut OnceLock<Option<crate::panels::Panels>>,
+    )> {
+        let (dense, lstm) = match &mut self.net {
+            Net::Stack(s) => s.layers_mut(),
+            Net::Graph(g) => g.layers_mut(),
+        };
+        let dense = dense
+            .into_iter()
+            .map(|d| (&mut d.weights, d.stride, &mut d.panels));
+        let lstm = lstm
+            .into_iter()
+            .map(|l| (&mut l.weights, l.stride, &mut l.panels));
+        dense.chain(lstm).collect()
     }
 
     /// The same engine with its weight matrices stored in `precision`. From f32 to bf16 each
     /// weight is rounded to nearest even, to int8 each row is quantised (as
     /// [`Self::from_model_with`] does); back to f32 the rounded weights are kept, widened.
     pub fn with_precision(mut self, precision: Precision) -> Engine {
-        let dense = self
-            .pre
-            .iter_mut()
-            .chain(&mut self.post)
-            .map(|d| (&mut d.weights, d.stride));
-        for (weights, stride) in
-            dense.chain(self.lstm.iter_mut().map(|l| (&mut l.weights, l.stride)))
-        {
+        for (weights, stride, panels) in self.weights_mut() {
             weights.convert(precision, stride);
-        }
-        for d in self.pre.iter_mut().chain(&mut self.post) {
-            d.panels = OnceLock::new();
-        }
-        for l in &mut self.lstm {
-            l.panels = OnceLock::new();
+            *panels = OnceLock::new();
         }
         self.precision = precision;
         self
@@ -249,17 +230,25 @@ impl Engine {
 
     /// Features per pose (input and output width).
     pub fn features(&self) -> usize {
-        self.features
+        match &self.net {
+            Net::Stack(s) => s.features,
+            Net::Graph(g) => g.features,
+        }
     }
 
     /// Bytes of weights read per step (for bandwidth figures): every matrix, with its row
     /// padding, in the engine's [`Precision`], and every bias (f32).
     pub fn weight_bytes(&self) -> usize {
+        let (dense, lstm) = match &self.net {
+            Net::Stack(s) => s.layers(),
+            Net::Graph(g) => g.layers(),
+        };
         let layer = |weights: &Weights, bias: &[f32]| weights.bytes() + size_of_val(bias);
-        let dense = |d: &Dense| layer(&d.weights, &d.bias);
-        self.pre.iter().chain(&self.post).map(dense).sum::<usize>()
-            + self
-                .lstm
+        dense
+            .iter()
+            .map(|d| layer(&d.weights, &d.bias))
+            .sum::<usize>()
+            + lstm
                 .iter()
                 .map(|l| layer(&l.weights, &l.bias))
                 .sum::<usize>()
@@ -268,56 +257,25 @@ impl Engine {
     /// Fresh zeroed recurrent state and scratch buffers for `batch` sequences.
     pub fn state(&self, batch: usize) -> EngineState {
         assert!(batch > 0, "a batch of at least one sequence");
-        let rows = self
-            .pre
-            .iter()
-            .chain(&self.post)
-            .map(Dense::outputs)
-            .chain(self.lstm.iter().map(|l| 4 * l.hidden))
-            .max()
-            .unwrap_or(0);
-        let hidden = self.lstm.iter().map(|l| l.hidden).max().unwrap_or(0);
         if batch >= PANEL_BATCH && self.kernel != Kernel::Portable {
-            for d in self.pre.iter().chain(&self.post) {
+            let (dense, lstm) = match &self.net {
+                Net::Stack(s) => s.layers(),
+                Net::Graph(g) => g.layers(),
+            };
+            for d in dense {
                 d.panels
                     .get_or_init(|| d.weights.panels(d.outputs(), d.stride));
             }
-            for l in &self.lstm {
+            for l in lstm {
                 l.panels
                     .get_or_init(|| l.weights.panels(4 * l.hidden, l.stride));
             }
         }
-        let panels = packed(&self.lstm[0].panels, self.kernel, batch).is_some();
-        EngineState {
-            batch,
-            pre: self
-                .pre
-                .iter()
-                .map(|d| vec![0.0; batch * d.stride])
-                .collect(),
-            xh: self
-                .lstm
-                .iter()
-                .map(|l| vec![0.0; batch * l.stride])
-                .collect(),
-            cell: self
-                .lstm
-                .iter()
-                .map(|l| vec![0.0; l.hidden * batch])
-                .collect(),
-            post: self
-                .post
-                .iter()
-                .map(|d| vec![0.0; batch * d.stride])
-                .collect(),
-            scratch: vec![0.0; rows * batch],
-            wide: if panels {
-                vec![0.0; rows * batch]
-            } else {
-                vec![]
-            },
-            h_new: vec![0.0; hidden * batch],
-        }
+        let buffers = match &self.net {
+            Net::Stack(s) => Buffers::Stack(s.buffers(batch, self.kernel)),
+            Net::Graph(g) => Buffers::Graph(g.buffers(batch)),
+        };
+        EngineState { batch, buffers }
     }
 
     /// Advances every sequence of the batch by one frame: `input` is `[batch * features]`
@@ -327,38 +285,19 @@ impl Engine {
         let batch = state.batch;
         assert_eq!(
             output.len(),
-            batch * self.features,
+            batch * self.features(),
             "output is [batch * features]"
         );
-        self.observe(state, input);
-        let EngineState {
-            post,
-            scratch,
-            wide,
-            ..
-        } = state;
-        let last = self.post.len() - 1;
-        for (k, dense) in self.post.iter().enumerate() {
-            dense.forward(self.kernel, &post[k], batch, scratch, wide);
-            let rows = dense.outputs();
-            if self.residual == Some(k) {
-                add_rows(input, rows, self.features, scratch, batch);
+        self.check_input(state, input);
+        match (&self.net, &mut state.buffers) {
+            (Net::Stack(s), Buffers::Stack(b)) => {
+                s.observe(self.kernel, b, batch, input);
+                s.read_out(self.kernel, b, batch, input, output);
             }
-            if k == last {
-                if let Some(i) = self.filter_skip {
-                    add_rows(&post[i], rows, self.post[i].stride, scratch, batch);
-                }
-                scatter(scratch, rows, batch, output, rows, 0);
-            } else {
-                scatter(
-                    scratch,
-                    rows,
-                    batch,
-                    &mut post[k + 1],
-                    self.post[k + 1].stride,
-                    0,
-                );
+            (Net::Graph(g), Buffers::Graph(b)) => {
+                g.step(self.kernel, b, batch, input, Some(output))
             }
+            _ => panic!("a state made by another engine"),
         }
     }
 
@@ -367,79 +306,35 @@ impl Engine {
     /// are not needed. Allocates nothing.
     pub fn observe(&self, state: &mut EngineState, input: &[f32]) {
         let batch = state.batch;
+        self.check_input(state, input);
+        match (&self.net, &mut state.buffers) {
+            (Net::Stack(s), Buffers::Stack(b)) => s.observe(self.kernel, b, batch, input),
+            (Net::Graph(g), Buffers::Graph(b)) => g.step(self.kernel, b, batch, input, None),
+            _ => panic!("a state made by another engine"),
+        }
+    }
+
+    fn check_input(&self, state: &EngineState, input: &[f32]) {
         assert_eq!(
             input.len(),
-            batch * self.features,
+            state.batch * self.features(),
             "input is [batch * features]"
         );
-        let EngineState {
-            pre,
-            xh,
-            cell,
-            post,
-            scratch,
-            wide,
-            h_new,
-            ..
-        } = state;
-        let kernel = self.kernel;
-        // The encoder (ERD), its last layer writing the first LSTM layer's input.
-        if self.pre.is_empty() {
-            copy_rows(input, self.features, &mut xh[0], self.lstm[0].stride, 0);
-        } else {
-            copy_rows(input, self.features, &mut pre[0], self.pre[0].stride, 0);
-            for (k, dense) in self.pre.iter().enumerate() {
-                dense.forward(kernel, &pre[k], batch, scratch, wide);
-                let rows = dense.outputs();
-                if k + 1 < self.pre.len() {
-                    scatter(
-                        scratch,
-                        rows,
-                        batch,
-                        &mut pre[k + 1],
-                        self.pre[k + 1].stride,
-                        0,
-                    );
-                } else {
-                    scatter(scratch, rows, batch, &mut xh[0], self.lstm[0].stride, 0);
-                }
-            }
-        }
-        // The stack: each layer's new hidden state is its own recurrent input next step and the
-        // next layer's input now (the read-out's for the top layer).
-        for (l, layer) in self.lstm.iter().enumerate() {
-            let (this, above) = xh.split_at_mut(l + 1);
-            let this = &mut this[l];
-            layer.step(kernel, this, batch, &mut cell[l], h_new, scratch);
-            let h = layer.hidden;
-            scatter(h_new, h, batch, this, layer.stride, layer.inputs);
-            match above.first_mut() {
-                Some(next) => scatter(h_new, h, batch, next, self.lstm[l + 1].stride, 0),
-                None => scatter(h_new, h, batch, &mut post[0], self.post[0].stride, 0),
-            }
-        }
     }
 }
 
-/// Recurrent state (h, c per LSTM layer) plus preallocated scratch for one batch size.
+/// Recurrent state plus preallocated scratch for one batch size, made by [`Engine::state`].
 #[derive(Clone, Debug)]
 pub struct EngineState {
     batch: usize,
-    /// Inputs of the encoder layers, `[batch, stride]` each.
-    pre: Vec<Vec<f32>>,
-    /// Per LSTM layer `[batch, stride]`: this step's input, then the layer's hidden state (its
-    /// output of the previous step), then zero padding.
-    xh: Vec<Vec<f32>>,
-    /// Per LSTM layer, the cell state `[hidden, batch]`.
-    cell: Vec<Vec<f32>>,
-    /// Inputs of the read-out layers, `[batch, stride]` each.
-    post: Vec<Vec<f32>>,
-    /// Layer outputs `[rows, batch]` before they are copied where they are read.
-    scratch: Vec<f32>,
-    /// Dense layers' panel products `[batch, rows]` (empty below [`PANEL_BATCH`]).
-    wide: Vec<f32>,
-    /// A new hidden state `[hidden, batch]`.
-    h_new: Vec<f32>,
+    buffers: Buffers,
+}
+
+/// A state's buffers, as its engine's layers need them.
+#[derive(Clone, Debug)]
+enum Buffers {
+    Stack(stack::Buffers),
+    Graph(graph::Buffers),
 }
 
 impl EngineState {
@@ -450,37 +345,27 @@ impl EngineState {
 
     /// Bytes of every buffer: the recurrent state and a step's scratch space.
     pub fn bytes(&self) -> usize {
-        let floats: usize = (self.pre.iter().chain(&self.xh).chain(&self.cell))
-            .chain(&self.post)
-            .map(Vec::len)
-            .sum::<usize>()
-            + self.scratch.len()
-            + self.wide.len()
-            + self.h_new.len();
+        let floats = match &self.buffers {
+            Buffers::Stack(b) => b.floats(),
+            Buffers::Graph(b) => b.floats(),
+        };
         floats * size_of::<f32>()
     }
 
-    /// Bytes of the recurrent state alone: each LSTM layer's hidden and cell state.
+    /// Bytes of the recurrent state alone: each LSTM's hidden and cell state.
     pub fn recurrent_bytes(&self) -> usize {
-        self.cell
-            .iter()
-            .map(|c| 2 * c.len() * size_of::<f32>())
-            .sum()
+        let floats = match &self.buffers {
+            Buffers::Stack(b) => b.recurrent_floats(),
+            Buffers::Graph(b) => b.recurrent_floats(),
+        };
+        floats * size_of::<f32>()
     }
 
     /// Zeroes the recurrent state (and every buffer): the next step starts fresh sequences.
     pub fn reset(&mut self) {
-        let buffers = self
-            .pre
-            .iter_mut()
-            .chain(&mut self.xh)
-            .chain(&mut self.cell)
-            .chain(&mut self.post);
-        for buffer in buffers {
-            buffer.fill(0.0);
+        match &mut self.buffers {
+            Buffers::Stack(b) => b.all_mut().for_each(|v| v.fill(0.0)),
+            Buffers::Graph(b) => b.all_mut().for_each(|v| v.fill(0.0)),
         }
-        self.scratch.fill(0.0);
-        self.wide.fill(0.0);
-        self.h_new.fill(0.0);
     }
 }

@@ -134,6 +134,52 @@ fn steps_like_burn_forward() {
     }
 }
 
+/// The S-RNN's graph, plain and residual: sixteen LSTM states over shared weights, padded
+/// nodes and the scatter back into the pose give burn's forward pass, for every kernel and from
+/// the batch where panels take over.
+#[test]
+fn steps_an_srnn_like_burn_forward() {
+    use crate::model::srnn::SrnnConfig;
+    let device = Device::flex();
+    device.seed(22);
+    // Seven features; the left arm holds two, the right one: the arm kind pads a node.
+    let nodes = vec![vec![6], vec![0], vec![1, 4], vec![2, 5], vec![3]];
+    assert_eq!(nodes.iter().map(Vec::len).sum::<usize>(), FEATURES);
+    for residual in [false, true] {
+        let config = SrnnConfig::new(FEATURES, nodes.clone())
+            .with_edge_hidden(37)
+            .with_node_hidden(20)
+            .with_encoder(13)
+            .with_residual(Some(residual));
+        // A residual read-out starts at zero: take a plain one's random weights.
+        let model = config.init(&device).load_record(
+            config
+                .clone()
+                .with_residual(Some(false))
+                .init(&device)
+                .into_record(),
+        );
+        let engine = Engine::from_srnn(&model);
+        assert_eq!(engine.features(), FEATURES);
+        for engine in &kernels(&engine) {
+            for batch in [1, 3, 9] {
+                let time = 8;
+                let poses =
+                    Tensor::<3>::random([batch, time, FEATURES], Distribution::Default, &device);
+                let expected = values(model.forward(poses.clone(), None).0);
+                let mut state = engine.state(batch);
+                let got = run(engine, &mut state, &values(poses), time);
+                let diff = max_abs_diff(&got, &expected);
+                let kernel = engine.kernel;
+                assert!(
+                    diff < 1e-5,
+                    "S-RNN (residual {residual}) batch {batch} ({kernel:?}): differ by {diff}"
+                );
+            }
+        }
+    }
+}
+
 /// The engine's kernels: the CPU's best and, where that is another, the portable one.
 fn kernels(engine: &Engine) -> Vec<Engine> {
     let mut kernels = vec![engine.clone()];
