@@ -17,6 +17,11 @@
 //!   with the last 24 inputs fed back (`train --fed-back 24`), by hand (`hand-fed-back-24`,
 //!   `bptt::train_step_fed_back`) and by burn's graph (`graph-fed-back-24`).
 //!
+//! - `train srnn/graph/PRESET`: the S-RNN (edge LSTMs 256 and node LSTMs 128, or the paper's 512
+//!   and 256), batch 16 windows of 75 frames, Human3.6M's five nodes of 8, 8, 18, 10 and 10
+//!   features; burn's graph, as `daelstm train` takes it. `scripts/srnn_torch.py` is the same
+//!   graph in PyTorch.
+//!
 //! Throughput is in training steps. `scripts/bench-train-vs-torch` runs this beside PyTorch.
 
 use std::hint::black_box;
@@ -37,6 +42,7 @@ use daelstm_core::model::dae_lstm::DaeLstmConfig;
 use daelstm_core::model::erd::ErdConfig;
 use daelstm_core::model::lstm::Lstm3Config;
 use daelstm_core::model::next_pose::{NextPose, next_pose_loss};
+use daelstm_core::model::srnn::SrnnConfig;
 use daelstm_core::train::bptt::next_pose_step;
 use daelstm_core::train::finetune::Objective;
 
@@ -202,5 +208,39 @@ fn dae_lstm(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, lstm, erd, dae, dae_lstm);
+/// Human3.6M's S-RNN nodes as `daelstm train` finds them: right and left leg, torso, left and
+/// right arm.
+const SRNN_NODES: [usize; 5] = [8, 8, 18, 10, 10];
+
+fn srnn(c: &mut Criterion) {
+    let device = Device::flex().autodiff();
+    let mut group = slow_group(c, "train srnn");
+    let mut next = 0;
+    let nodes: Vec<Vec<usize>> = SRNN_NODES
+        .iter()
+        .map(|&n| {
+            next += n;
+            (next - n..next).collect()
+        })
+        .collect();
+    for (preset, node) in [("cpu", 128), ("paper", 256)] {
+        device.seed(11);
+        let model = SrnnConfig::new(FEATURES, nodes.clone())
+            .with_node_hidden(node)
+            .with_encoder(node)
+            .with_edge_hidden(2 * node)
+            .init(&device);
+        let windows = Tensor::<3>::random([BATCH, 75, FEATURES], Distribution::Default, &device);
+        group.bench_with_input(BenchmarkId::new("graph", preset), &preset, |b, _| {
+            bench_steps(b, model.clone(), |m| {
+                let loss = next_pose_loss(windows.clone(), |x| m.forward(x, None).0);
+                let grads = GradientsParams::from_grads(loss.backward(), m);
+                (loss, grads)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, lstm, erd, dae, dae_lstm, srnn);
 criterion_main!(benches);

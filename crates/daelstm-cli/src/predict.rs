@@ -15,7 +15,7 @@ use crate::data::{TextFormat, load};
 
 #[derive(Args)]
 pub struct PredictArgs {
-    /// A trained run folder (lstm3lr, erd or dae-lstm); repeat to compare several on one seed.
+    /// A trained run folder (lstm3lr, erd, dae-lstm or srnn); repeat to compare several on one seed.
     #[arg(long, required = true)]
     model: Vec<PathBuf>,
     /// The seed: a motion file (`.bvh`, or Human3.6M exp-map `.txt`), or a dataset window

@@ -26,7 +26,7 @@ pub struct ScoreArgs {
     /// (its `test` split) or `bvh:DIR` (the files the models held out for validation).
     #[arg(long)]
     data: String,
-    /// A trained run folder to score (lstm3lr, erd or dae-lstm); repeat for several.
+    /// A trained run folder to score (lstm3lr, erd, dae-lstm or srnn); repeat for several.
     #[arg(long)]
     model: Vec<PathBuf>,
     /// Also score each DAE-LSTM with its D-AE filter off: the same LSTM, its predictions fed
