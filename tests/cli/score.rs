@@ -122,9 +122,23 @@ fn score_measures_12_seconds_with_a_trained_classifier() {
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let group = &report["groups"][0];
     assert_eq!(group["long_frames"], 300);
-    let (frozen, truth) = (&group["long"][0], &group["long"][1]);
+    let (frozen, truth, other) = (&group["long"][0], &group["long"][1], &group["long"][2]);
     assert_eq!(frozen["method"], "zero-velocity");
     assert_eq!(truth["method"], "ground truth");
+    // Real walking of another take: natural motion, with dependencies, that does not
+    // continue the seed.
+    assert_eq!(other["method"], "another take");
+    let links: Vec<f64> = other["f1"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| h[1].as_f64().unwrap())
+        .collect();
+    assert!(
+        links.len() == 4 && links.iter().all(|&f| f > 0.3),
+        "{links:?}"
+    );
+    assert!(other["npss"].as_f64().unwrap() > 0.0);
     let energy = frozen["energy"].as_array().unwrap();
     assert_eq!(energy.len(), 12);
     assert!(energy.iter().all(|s| s["ratio"] == 0.0));

@@ -387,6 +387,17 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                     Ok(p.rollout(n))
                 })?);
             }
+            if ev.classifier.is_some() {
+                // What the classifier makes of the real continuation: the bar for every model.
+                let truth = Evaluation {
+                    metrics: &[Metric::Classifier],
+                    skeleton: ev.skeleton.clone(),
+                    horizons_ms: Vec::new(),
+                    ..*ev
+                };
+                let targets: Vec<_> = g.cases.iter().map(|c| c.target.clone()).collect();
+                rows.push(truth.score("ground truth", g, |_, _| Ok(targets))?);
+            }
             if ev.classifier.is_some()
                 && let Some(others) = other_takes(g)
             {
@@ -400,17 +411,6 @@ pub fn run(args: ScoreArgs) -> Result<()> {
                     ..*ev
                 };
                 rows.push(pairwise.score("another take", g, |_, _| Ok(others))?);
-            }
-            if ev.classifier.is_some() {
-                // What the classifier makes of the real continuation: the bar for every model.
-                let truth = Evaluation {
-                    metrics: &[Metric::Classifier],
-                    skeleton: ev.skeleton.clone(),
-                    horizons_ms: Vec::new(),
-                    ..*ev
-                };
-                let targets: Vec<_> = g.cases.iter().map(|c| c.target.clone()).collect();
-                rows.push(truth.score("ground truth", g, |_, _| Ok(targets))?);
             }
             Ok(rows)
         };

@@ -55,14 +55,17 @@ fn numbers(v: &[f64]) -> String {
         .join(" ")
 }
 
-/// Every target for every method of `groups` (the ground-truth row is the bar, not judged).
+/// The rows of real motion that are bars, not judged: the continuation, and another take.
+pub const BARS: [&str; 2] = ["ground truth", "another take"];
+
+/// Every target for every method of `groups` (the [`BARS`] rows are not judged).
 pub fn judge(groups: &[GroupReport]) -> Vec<Verdict> {
     let mut out = Vec::new();
     for g in groups {
         let truth = g.long.iter().find(|s| s.method == "ground truth");
         let zero = g.long.iter().find(|s| s.method == "zero-velocity");
         let lstm = g.long.iter().find(|s| s.method.starts_with("lstm3lr"));
-        for s in g.long.iter().filter(|s| s.method != "ground truth") {
+        for s in g.long.iter().filter(|s| !BARS.contains(&s.method.as_str())) {
             let mut push = |target: String, measured: String, pass: bool| {
                 out.push(Verdict {
                     action: g.label.clone(),
