@@ -107,29 +107,40 @@ fn steps_like_burn_forward() {
     let device = Device::flex();
     for (name, model) in models(&device) {
         let model = &*model;
-        let engine = Engine::from_model(model);
-        assert_eq!(engine.features(), FEATURES);
-        // The CPU's best kernel and, where that is another, the portable one.
-        for engine in &kernels(&engine) {
-            // 40: a small crowd, many tile pairs per row block.
-            for batch in [1, 3, 9, 40] {
-                let time = 10;
-                let poses =
-                    Tensor::<3>::random([batch, time, FEATURES], Distribution::Default, &device);
-                let expected = values(model.forward(poses.clone(), None).0);
-                let mut state = engine.state(batch);
-                let got = run(engine, &mut state, &values(poses), time);
-                let diff = max_abs_diff(&got, &expected);
-                let kernel = engine.kernel;
-                eprintln!(
-                    "{name} batch {batch} ({kernel:?}): engine vs burn forward, \
-                     largest difference {diff:e}"
-                );
-                assert!(
-                    diff < 1e-5,
-                    "{name} batch {batch} ({kernel:?}): outputs differ by {diff}"
-                );
-            }
+        let forward = |poses| model.forward(poses, None).0;
+        // 40: a small crowd, many tile pairs per row block.
+        steps_like(name, &Engine::from_model(model), forward, &[1, 3, 9, 40]);
+    }
+}
+
+/// Steps `engine` over random poses at each batch size, with the CPU's best kernel and, where
+/// that is another, the portable one, and checks it against burn's `forward`.
+fn steps_like(
+    name: &str,
+    engine: &Engine,
+    forward: impl Fn(Tensor<3>) -> Tensor<3>,
+    batches: &[usize],
+) {
+    let device = Device::flex();
+    assert_eq!(engine.features(), FEATURES);
+    for engine in &kernels(engine) {
+        for &batch in batches {
+            let time = 10;
+            let poses =
+                Tensor::<3>::random([batch, time, FEATURES], Distribution::Default, &device);
+            let expected = values(forward(poses.clone()));
+            let mut state = engine.state(batch);
+            let got = run(engine, &mut state, &values(poses), time);
+            let diff = max_abs_diff(&got, &expected);
+            let kernel = engine.kernel;
+            eprintln!(
+                "{name} batch {batch} ({kernel:?}): engine vs burn forward, \
+                 largest difference {diff:e}"
+            );
+            assert!(
+                diff < 1e-5,
+                "{name} batch {batch} ({kernel:?}): outputs differ by {diff}"
+            );
         }
     }
 }
@@ -159,24 +170,9 @@ fn steps_an_srnn_like_burn_forward() {
                 .init(&device)
                 .into_record(),
         );
-        let engine = Engine::from_srnn(&model);
-        assert_eq!(engine.features(), FEATURES);
-        for engine in &kernels(&engine) {
-            for batch in [1, 3, 9] {
-                let time = 8;
-                let poses =
-                    Tensor::<3>::random([batch, time, FEATURES], Distribution::Default, &device);
-                let expected = values(model.forward(poses.clone(), None).0);
-                let mut state = engine.state(batch);
-                let got = run(engine, &mut state, &values(poses), time);
-                let diff = max_abs_diff(&got, &expected);
-                let kernel = engine.kernel;
-                assert!(
-                    diff < 1e-5,
-                    "S-RNN (residual {residual}) batch {batch} ({kernel:?}): differ by {diff}"
-                );
-            }
-        }
+        let name = format!("S-RNN, residual {residual}");
+        let forward = |poses| model.forward(poses, None).0;
+        steps_like(&name, &Engine::from_srnn(&model), forward, &[1, 3, 9]);
     }
 }
 
