@@ -32,7 +32,7 @@ const SEED_CLIP: (&str, &[u8]) = (
 /// The shipped model: `daelstm export` of the run `daelstm demo --train` writes (f16 weights).
 const MODEL: &str = "models/cmu-walk-dae-lstm";
 const MODEL_RUN: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/run.json");
-const MODEL_WEIGHTS: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/model-8.bpk");
+const MODEL_WEIGHTS: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/model-12.bpk");
 const MODEL_RANGE: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/range.json");
 
 /// The recipe `--train` trains with, after `--data` and `--out`: the shipped model's.
