@@ -161,7 +161,7 @@ pub fn run(args: DriveArgs) -> Result<()> {
         &[("drive".into(), motion)],
     )?;
     let path = pictures.join("path.png");
-    path_plot(&walked, &steering, &script, fps, &path)?;
+    path_plot(&walked, &seed, &steering, &script, &path)?;
     println!(
         "\nwrote {}, {} and {}",
         bvh.display(),
@@ -197,20 +197,24 @@ fn print_followed(results: &[Followed]) {
 /// The walked path seen from above beside the commanded one, in metres.
 fn path_plot(
     walked: &daelstm_core::predict::drive::Drive,
+    seed: &Motion,
     steering: &Steering,
     script: &Script,
-    fps: f64,
     out: &std::path::Path,
 ) -> Result<()> {
-    let m = steering.units_per_metre;
+    let (m, fps) = (steering.units_per_metre, seed.fps);
     let origin = walked.at[0];
     let points: Vec<(f64, f64)> = walked
         .at
         .iter()
         .map(|p| ((p.x - origin.x) / m, (p.z - origin.z) / m))
         .collect();
-    // Where the commands lead: the walked direction at the start, turned by each heading.
-    let start = walked.at.get(fps as usize).copied().unwrap_or(origin) - origin;
+    // Where the commands lead: the seed's direction over its last second, turned by each
+    // heading. (The walk's own first second already turns to the first command.)
+    let body = seed.skeleton.body_root();
+    let at = |t: usize| daelstm_core::fk::pose(&seed.skeleton, seed.frames.row(t))[body].0;
+    let last = seed.num_frames() - 1;
+    let start = (at(last) - at(last.saturating_sub(fps.round() as usize))).with_y(0.0);
     let ahead = if start.length() > 0.0 {
         start.normalize()
     } else {
@@ -225,6 +229,7 @@ fn path_plot(
     }
     let mut chart = Chart::new("path seen from above", "x (m)", "z (m)");
     chart.from_zero = false;
+    chart.equal_axes = true;
     chart.size = (800, 800);
     chart.draw(
         &[

@@ -43,6 +43,9 @@ pub struct Chart {
     pub size: (u32, u32),
     /// Whether the vertical axis starts at 0 (errors and losses) rather than at the lowest point.
     pub from_zero: bool,
+    /// Whether a unit is as long on both axes, as on a map (a path seen from above): the
+    /// narrower range widens about its middle.
+    pub equal_axes: bool,
 }
 
 impl Chart {
@@ -54,6 +57,7 @@ impl Chart {
             y_label: y_label.into(),
             size: (800, 500),
             from_zero: true,
+            equal_axes: false,
         }
     }
 
@@ -82,9 +86,28 @@ impl Chart {
                 ),
             ));
         }
+        let (x, y) = self.ranges(&finite);
+        let picture = Curves {
+            chart: self.clone(),
+            series: finite,
+            x,
+            y,
+        };
+        save(out, self.size, &picture)
+    }
+    /// The plotting area's width and height in pixels: the picture less its margin, caption
+    /// and axis labels.
+    fn plot_area(&self) -> (f64, f64) {
+        let width = f64::from(self.size.0) - 2.0 * MARGIN - Y_LABELS;
+        let height = f64::from(self.size.1) - 2.0 * MARGIN - X_LABELS - CAPTION;
+        (width.max(1.0), height.max(1.0))
+    }
+
+    /// The horizontal and the vertical axis' ranges for `series`, whose points are finite.
+    fn ranges(&self, series: &[Series]) -> ((f64, f64), (f64, f64)) {
         // Room above the highest point for the legend (a line per series, upper right), so that
         // it does not hide the curves' ends.
-        let legend = 0.08 + 0.07 * finite.len() as f64;
+        let legend = 0.08 + 0.07 * series.len() as f64;
         let span = |values: Vec<f64>, from_zero: bool, top: f64| {
             let mut low = values.iter().copied().fold(f64::INFINITY, f64::min);
             let mut high = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -108,15 +131,24 @@ impl Chart {
                 high + pad.max(top * (high - low)),
             )
         };
-        let x = span(all().map(|p| p.0).collect(), false, 0.0);
-        let y = span(all().map(|p| p.1).collect(), self.from_zero, legend);
-        let picture = Curves {
-            chart: self.clone(),
-            series: finite,
-            x,
-            y,
-        };
-        save(out, self.size, &picture)
+        let all = || series.iter().flat_map(|s| s.points.iter().copied());
+        let mut x = span(all().map(|p| p.0).collect(), false, 0.0);
+        let mut y = span(all().map(|p| p.1).collect(), self.from_zero, legend);
+        if self.equal_axes {
+            let (w, h) = self.plot_area();
+            let aspect = w / h;
+            let widen = |(low, high): (f64, f64), width: f64| {
+                let middle = 0.5 * (low + high);
+                (middle - 0.5 * width, middle + 0.5 * width)
+            };
+            let (wx, wy) = (x.1 - x.0, y.1 - y.0);
+            if wx < wy * aspect {
+                x = widen(x, wy * aspect);
+            } else {
+                y = widen(y, wx / aspect);
+            }
+        }
+        (x, y)
     }
 }
 
@@ -142,6 +174,13 @@ pub fn curves(
     Chart::new(title, x_label, y_label).draw(series, out)
 }
 
+/// Pixels around the plotting area: the margin, the axis labels' areas and the caption's
+/// height (its 20-pixel font and the gap below it).
+const MARGIN: f64 = 14.0;
+const X_LABELS: f64 = 44.0;
+const Y_LABELS: f64 = 64.0;
+const CAPTION: f64 = 30.0;
+
 struct Curves {
     chart: Chart,
     series: Vec<Series>,
@@ -153,9 +192,9 @@ impl Picture for Curves {
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let mut chart = ChartBuilder::on(area)
             .caption(&self.chart.title, text(20.0, BLACK))
-            .margin(14)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
+            .margin(MARGIN as u32)
+            .x_label_area_size(X_LABELS as u32)
+            .y_label_area_size(Y_LABELS as u32)
             .build_cartesian_2d(self.x.0..self.x.1, self.y.0..self.y.1)?;
         chart
             .configure_mesh()
@@ -180,5 +219,26 @@ impl Picture for Curves {
             chart.draw_series(s.points.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
         }
         legend(&mut chart)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A path 60 m long and 4 m wide keeps its shape: a metre spans as many pixels either way.
+    #[test]
+    fn equal_axes_keep_a_unit_as_long_either_way() {
+        let path = Series::new("walked", vec![(0.0, 0.0), (-4.0, -30.0), (-2.0, -60.0)]);
+        let mut chart = Chart::new("path", "x (m)", "z (m)");
+        chart.size = (800, 600);
+        let ((x0, x1), (y0, y1)) = chart.ranges(std::slice::from_ref(&path));
+        assert!(x1 - x0 < 0.2 * (y1 - y0), "unequal by default");
+        chart.equal_axes = true;
+        let ((x0, x1), (y0, y1)) = chart.ranges(&[path]);
+        let (w, h) = chart.plot_area();
+        let per_pixel = ((x1 - x0) / w, (y1 - y0) / h);
+        assert!((per_pixel.0 - per_pixel.1).abs() < 1e-12, "{per_pixel:?}");
+        assert!(x0 < -4.0 && x1 > 0.0 && y0 < -60.0 && y1 > 0.0);
     }
 }
