@@ -95,6 +95,7 @@ impl Chart {
         };
         save(out, self.size, &picture)
     }
+
     /// The plotting area's width and height in pixels: the picture less its margin, caption
     /// and axis labels.
     fn plot_area(&self) -> (f64, f64) {
