@@ -3,6 +3,10 @@
 //! Each key is a `train` flag without its dashes, and each value is what the flag takes: a
 //! number, a string, `true` for a switch, a list for a comma-separated flag. `--recipe FILE`
 //! puts the file's flags first, so that every flag on the command line overrides it.
+//!
+//! `train --model dae-lstm --data h36m:DIR --out RUN`, with no other flag, trains by
+//! [`H36M_DEFAULT`]: the recipe that meets the most of the long-term issue's targets. Any other
+//! flag keeps the plain defaults, so that every command written down trains as it did.
 
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -12,6 +16,9 @@ use clap::CommandFactory;
 
 /// Flags that name one run rather than a recipe: they stay on the command line.
 const NOT_IN_RECIPES: [&str; 4] = ["recipe", "out", "resume", "stop-after"];
+
+/// The recipe of a DAE-LSTM of Human3.6M asked for with no other flag.
+pub const H36M_DEFAULT: &str = include_str!("../../../recipes/h36m-four-actions-dae-lstm.toml");
 
 /// `text`'s flags, as `daelstm train` would read them; `name` names the file in errors.
 pub fn flags(text: &str, name: &str) -> Result<Vec<String>> {
@@ -60,7 +67,8 @@ pub fn flags(text: &str, name: &str) -> Result<Vec<String>> {
 }
 
 /// `argv` with a `train` command's `--recipe FILE` replaced by the file's flags, put right after
-/// `train` so that the command line's own flags win. Other commands pass through unchanged.
+/// `train` so that the command line's own flags win; [`H36M_DEFAULT`]'s flags where the command
+/// asks for a DAE-LSTM of Human3.6M and nothing else. Other commands pass through unchanged.
 pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
     if argv.get(1).and_then(|a| a.to_str()) != Some("train") {
         return Ok(argv);
@@ -84,6 +92,10 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
         }
     }
     let mut out = head.to_vec();
+    if recipes.is_empty() && asks_only_for_h36m_dae_lstm(&own) {
+        let name = "recipes/h36m-four-actions-dae-lstm.toml";
+        out.extend(flags(H36M_DEFAULT, name)?.into_iter().map(OsString::from));
+    }
     for file in &recipes {
         let text = std::fs::read_to_string(file)
             .with_context(|| format!("--recipe: cannot read {}", file.display()))?;
@@ -95,6 +107,37 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
     }
     out.extend(own);
     Ok(out)
+}
+
+/// Whether a `train` command's own flags are `--model dae-lstm`, `--data h36m:DIR` and the
+/// run's own (`--out`, `--resume`, `--stop-after`), and nothing more.
+fn asks_only_for_h36m_dae_lstm(own: &[OsString]) -> bool {
+    let (mut model, mut data) = (false, false);
+    let mut args = own.iter().map(|a| a.to_string_lossy());
+    while let Some(arg) = args.next() {
+        let Some(flag) = arg.strip_prefix("--") else {
+            return false;
+        };
+        let (name, inline) = match flag.split_once('=') {
+            Some((name, value)) => (name, Some(value.to_string())),
+            None => (flag, None),
+        };
+        let mut value = || {
+            inline
+                .clone()
+                .or_else(|| args.next().map(|v| v.into_owned()))
+        };
+        match name {
+            "resume" => {}
+            "out" | "stop-after" => {
+                value();
+            }
+            "model" => model = value().as_deref() == Some("dae-lstm"),
+            "data" => data = value().is_some_and(|v| v.starts_with("h36m:")),
+            _ => return false,
+        }
+    }
+    model && data
 }
 
 #[cfg(test)]
@@ -192,6 +235,46 @@ mod tests {
         assert!(text.contains("epochs: Some(3)"), "{text}");
         assert!(text.contains("noise: Some([0.5])"), "{text}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// `--model dae-lstm --data h36m:DIR` alone trains the default recipe on DIR; one more flag
+    /// and it does not.
+    #[test]
+    fn a_dae_lstm_of_h36m_alone_trains_the_default_recipe() {
+        let expanded = |extra: &[&str]| -> Vec<String> {
+            let argv = [
+                "daelstm",
+                "train",
+                "--model",
+                "dae-lstm",
+                "--data=h36m:d",
+                "--out",
+                "o",
+            ]
+            .iter()
+            .chain(extra)
+            .map(OsString::from)
+            .collect();
+            let out = expand(argv).unwrap();
+            out.into_iter().map(|a| a.into_string().unwrap()).collect()
+        };
+        let mut wanted = flags(H36M_DEFAULT, "default").unwrap();
+        wanted.extend(["--data".into(), "h36m:d".into(), "--out".into(), "o".into()]);
+        let default = expanded(&["--resume", "--stop-after", "3"]);
+        wanted.extend(["--resume".into(), "--stop-after".into(), "3".into()]);
+        assert_eq!(parsed(&default[2..]), parsed(&wanted));
+        assert!(
+            default.contains(&"--action-input".to_string()),
+            "{default:?}"
+        );
+        for extra in [
+            &["--epochs", "3"][..],
+            &["--action-input"],
+            &["--model", "erd"],
+        ] {
+            // Nothing is put in: the command is as typed.
+            assert_eq!(expanded(extra).len(), 7 + extra.len(), "{extra:?}");
+        }
     }
 
     /// A key that is no flag, a run's own flag and a wrong type are refused, naming file and key.

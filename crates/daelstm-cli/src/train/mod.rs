@@ -36,6 +36,9 @@ pub struct TrainArgs {
     #[arg(long, value_name = "FILE")]
     recipe: Option<PathBuf>,
     /// The model to train.
+    ///
+    /// `--model dae-lstm --data h36m:DIR --out RUN` with no other flag trains by the default
+    /// recipe, recipes/h36m-four-actions-dae-lstm.toml: the most long-term targets met.
     #[arg(long, value_enum)]
     model: ModelArg,
     /// The data: `h36m:DIR`, `cmu:DIR` or `bvh:DIR`.
