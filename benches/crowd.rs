@@ -52,7 +52,7 @@ fn crowd(c: &mut Criterion) {
     for characters in [1, 16, 200, 400] {
         let seeds = vec![seed.view(); characters];
         let mut predictor = Predictor::batched(&model, &seeds).expect("seeds fit");
-        let course = course(&predictor);
+        let mut course = course(&predictor);
         eprintln!(
             "{characters} characters: {} bytes of engine state each, {} of it the LSTM's h and c",
             predictor.state_bytes() / characters,
@@ -92,7 +92,7 @@ fn crowd(c: &mut Criterion) {
     group.bench_function(BenchmarkId::new("steered rollout", characters), |b| {
         b.iter(|| {
             let mut predictor = Predictor::batched(&model, &seeds).expect("seeds fit");
-            let course = course(&predictor);
+            let mut course = course(&predictor);
             for t in 0..FRAMES {
                 course
                     .steer(&mut predictor, t as f64 / fps)

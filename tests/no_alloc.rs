@@ -104,7 +104,7 @@ fn steps_allocate_nothing_once_primed() {
     pool.install(|| {
         let mut predictor = Predictor::batched(&steer, &seeds).unwrap();
         let scripts = (0..8).map(|i| Script::in_turn(i, 10.0)).collect();
-        let course = Course::new(&predictor, scripts).unwrap();
+        let mut course = Course::new(&predictor, scripts).unwrap();
         for t in 0..5 {
             course.steer(&mut predictor, t as f64 / 30.0).unwrap();
             predictor.advance();

@@ -156,7 +156,7 @@ impl<'m> Group<'m> {
     /// Steers every character to its script's command, advances them all in one batched step
     /// and copies the poses out: the current ones become the previous ones.
     fn advance(&mut self, fps: f64) -> Result<()> {
-        if let Some(course) = &self.course {
+        if let Some(course) = &mut self.course {
             course.steer(&mut self.predictor, self.model_time)?;
         }
         self.predictor.advance();

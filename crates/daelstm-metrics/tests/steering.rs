@@ -64,12 +64,29 @@ fn headings(d: &Measured) -> (f64, f64) {
     (quantile(&h, 0.5).unwrap(), quantile(&h, 0.9).unwrap())
 }
 
+/// Issue 28's heading targets: median at most 10 degrees, 90th percentile at most 25.
+fn follows_the_headings(d: &Measured, script: &str) {
+    let (median, p90) = headings(d);
+    assert!(
+        median <= 10.0 && p90 <= 25.0,
+        "{script}: heading error median {median}, p90 {p90}"
+    );
+}
+
+/// Issue 28's speed target: the median speed error a second after a command is at most 0.2 m/s.
+fn keeps_the_pace(d: &Measured, script: &str) {
+    let e: Vec<f64> = d.followed.iter().map(|f| f.speed_error()).collect();
+    let median = quantile(&e, 0.5).unwrap();
+    assert!(median <= 0.2, "{script}: speed error median {median} m/s");
+}
+
 #[test]
 fn a_straight_walk_holds_its_heading_for_a_minute_without_skating() {
     let d = drive_for_a_minute("straight");
     keeps_walking(&d, "straight");
     let (median, _) = headings(&d);
     assert!(median <= 10.0, "heading error {median}");
+    keeps_the_pace(&d, "straight");
     skates_at_most_twice(&d.whole, &d.take);
 }
 
@@ -78,11 +95,8 @@ fn a_circle_follows_each_turn_within_the_targets() {
     let d = drive_for_a_minute("circle");
     keeps_walking(&d, "circle");
     assert!(d.followed.len() >= 50);
-    let (median, p90) = headings(&d);
-    assert!(
-        median <= 10.0 && p90 <= 25.0,
-        "heading error median {median}, p90 {p90}"
-    );
+    follows_the_headings(&d, "circle");
+    keeps_the_pace(&d, "circle");
     skates_at_most_twice(&d.whole, &d.take);
 }
 
@@ -139,9 +153,19 @@ fn a_held_out_take_replayed_by_its_own_controls_goes_where_the_take_went() {
     );
 }
 
+/// Each zigzag corner turns 90 degrees; the damped controller of `Course` meets it in a second.
 #[test]
-fn zigzags_and_stops_keep_it_walking_upright() {
-    for script in ["zigzag", "stop-and-go"] {
-        keeps_walking(&drive_for_a_minute(script), script);
-    }
+fn a_zigzag_turns_each_corner_within_the_targets() {
+    let d = drive_for_a_minute("zigzag");
+    keeps_walking(&d, "zigzag");
+    follows_the_headings(&d, "zigzag");
+    keeps_the_pace(&d, "zigzag");
+}
+
+#[test]
+fn stop_and_go_keeps_it_walking_upright_at_the_pace_asked() {
+    let d = drive_for_a_minute("stop-and-go");
+    keeps_walking(&d, "stop-and-go");
+    follows_the_headings(&d, "stop-and-go");
+    keeps_the_pace(&d, "stop-and-go");
 }

@@ -1,7 +1,9 @@
 //! Driving a steerable model by a script of timed commands: what `daelstm drive` and an engine's
 //! game loop do. A command gives a heading in the room, relative to where the seed ends facing,
-//! and a speed; every frame, the character is asked to turn by what it still lacks.
+//! and a speed; every frame, the character is asked to turn by what it still lacks, less the
+//! turn it is already making.
 
+use std::collections::VecDeque;
 use std::path::Path;
 
 use glam::DVec3;
@@ -9,7 +11,18 @@ use ndarray::Array2;
 
 use super::predictor::Predictor;
 use crate::error::{Error, Result};
-use crate::steering::{Control, wrap};
+use crate::steering::{Control, HORIZON_S, wrap};
+
+/// How much more than the heading it lacks a character is asked to turn.
+///
+/// A body answers a control late, so asking for just the lack leaves a 90 degree corner
+/// 20 degrees short a second later (docs/experiments/2026-12-18-steering.md).
+pub const TURN_GAIN: f64 = 1.4;
+/// The share of its own turn that a character is asked to give up: a body already turning
+/// carries on for a while, and asking on top of that swings it past the heading.
+pub const TURN_DAMPING: f64 = 0.5;
+/// The span a character's turning rate is measured over, in seconds.
+pub const TURN_RATE_SPAN_S: f64 = 0.25;
 
 /// One timed command of a [`Script`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -146,6 +159,11 @@ pub struct Drive {
 pub struct Course {
     scripts: Vec<Script>,
     start: Vec<f64>,
+    /// Each character's facings over the last [`TURN_RATE_SPAN_S`], oldest first.
+    past: Vec<VecDeque<f64>>,
+    /// Frames in that span.
+    span: usize,
+    fps: f64,
 }
 
 impl Course {
@@ -170,18 +188,35 @@ impl Course {
                     "the model was trained without controls (train --control heading,speed)",
                 )
             })?;
-        Ok(Course { scripts, start })
+        let fps = predictor.model().fps();
+        let span = ((TURN_RATE_SPAN_S * fps).round() as usize).max(1);
+        Ok(Course {
+            past: vec![VecDeque::with_capacity(span + 1); scripts.len()],
+            scripts,
+            start,
+            span,
+            fps,
+        })
     }
 
-    /// Asks every character for its command at `seconds` after the seed, turning it by what it
-    /// still lacks of the command's heading. Call it before each [`Predictor::advance`].
-    pub fn steer(&self, predictor: &mut Predictor, seconds: f64) -> Result<()> {
-        for (i, (script, start)) in self.scripts.iter().zip(&self.start).enumerate() {
+    /// Asks every character for its command at `seconds` after the seed: [`TURN_GAIN`] times
+    /// the heading it still lacks, less [`TURN_DAMPING`] of the turn it makes by itself over
+    /// the control's horizon. Call it before each [`Predictor::advance`].
+    pub fn steer(&mut self, predictor: &mut Predictor, seconds: f64) -> Result<()> {
+        let scripts = self.scripts.iter().zip(&self.start).zip(&mut self.past);
+        for (i, ((script, start), past)) in scripts.enumerate() {
             let command = script.at(seconds);
             let (now, _) = predictor.facing(i).expect("checked by Course::new");
-            let wanted = start + command.heading_deg.to_radians();
+            if past.len() > self.span {
+                past.pop_front();
+            }
+            past.push_back(now);
+            // Radians a second; facings are not wrapped, so a turn never jumps.
+            let rate = (now - past[0]) * self.fps / (past.len() - 1).max(1) as f64;
+            let lack = wrap(start + command.heading_deg.to_radians() - now);
+            let ask = TURN_GAIN * lack - TURN_DAMPING * rate * HORIZON_S;
             let control = Control {
-                heading: wrap(wanted - now),
+                heading: ask.clamp(-std::f64::consts::PI, std::f64::consts::PI),
                 speed: command.speed,
             };
             predictor.steer(i, control)?;
@@ -199,7 +234,7 @@ impl Course {
 pub fn drive(predictor: &mut Predictor, script: &Script, frames: usize) -> Result<Drive> {
     let fps = predictor.model().fps();
     let channels = predictor.model().skeleton().num_channels();
-    let course = Course::new(predictor, vec![script.clone()])?;
+    let mut course = Course::new(predictor, vec![script.clone()])?;
     let mut out = Array2::zeros((frames, channels));
     let (mut facing, mut at, mut commands) = (Vec::new(), Vec::new(), Vec::new());
     for t in 0..frames {
