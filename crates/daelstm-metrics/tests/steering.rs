@@ -153,19 +153,14 @@ fn a_held_out_take_replayed_by_its_own_controls_goes_where_the_take_went() {
     );
 }
 
-/// Each zigzag corner turns 90 degrees; the damped controller of `Course` meets it in a second.
+/// Each zigzag corner turns 90 degrees, which the damped controller of `Course` meets in a
+/// second; each stop of stop-and-go asks 0 m/s for 4 s.
 #[test]
-fn a_zigzag_turns_each_corner_within_the_targets() {
-    let d = drive_for_a_minute("zigzag");
-    keeps_walking(&d, "zigzag");
-    follows_the_headings(&d, "zigzag");
-    keeps_the_pace(&d, "zigzag");
-}
-
-#[test]
-fn stop_and_go_keeps_it_walking_upright_at_the_pace_asked() {
-    let d = drive_for_a_minute("stop-and-go");
-    keeps_walking(&d, "stop-and-go");
-    follows_the_headings(&d, "stop-and-go");
-    keeps_the_pace(&d, "stop-and-go");
+fn zigzags_and_stops_meet_the_heading_and_speed_targets() {
+    for script in ["zigzag", "stop-and-go"] {
+        let d = drive_for_a_minute(script);
+        keeps_walking(&d, script);
+        follows_the_headings(&d, script);
+        keeps_the_pace(&d, script);
+    }
 }
