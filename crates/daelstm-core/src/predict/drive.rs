@@ -191,7 +191,10 @@ impl Course {
         let fps = predictor.model().fps();
         let span = ((TURN_RATE_SPAN_S * fps).round() as usize).max(1);
         Ok(Course {
-            past: vec![VecDeque::with_capacity(span + 1); scripts.len()],
+            // Built one by one: a cloned VecDeque keeps no spare capacity, and would allocate.
+            past: (0..scripts.len())
+                .map(|_| VecDeque::with_capacity(span + 1))
+                .collect(),
             scripts,
             start,
             span,
