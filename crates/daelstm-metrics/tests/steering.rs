@@ -105,11 +105,12 @@ fn a_speed_ramp_walks_into_a_run() {
     let d = drive_for_a_minute("ramp");
     keeps_walking(&d, "ramp");
     let (first, last) = (&d.spans[0], d.spans.last().unwrap());
+    // A walk in the first 10 s, a run in the last: people break into a run near 2 m/s.
     assert!(
-        last.root_speed_m_s > 2.0 * first.root_speed_m_s,
-        "{} m/s in the last 10 s against {} in the first",
-        last.root_speed_m_s,
-        first.root_speed_m_s
+        first.root_speed_m_s < 1.6 && last.root_speed_m_s > 2.0,
+        "{} m/s in the first 10 s, {} in the last",
+        first.root_speed_m_s,
+        last.root_speed_m_s
     );
     let end = d.followed.last().unwrap();
     assert!(
