@@ -163,7 +163,6 @@ pub struct Course {
     past: Vec<VecDeque<f64>>,
     /// Frames in that span.
     span: usize,
-    fps: f64,
 }
 
 impl Course {
@@ -198,7 +197,6 @@ impl Course {
             scripts,
             start,
             span,
-            fps,
         })
     }
 
@@ -206,6 +204,7 @@ impl Course {
     /// the heading it still lacks, less [`TURN_DAMPING`] of the turn it makes by itself over
     /// the control's horizon. Call it before each [`Predictor::advance`].
     pub fn steer(&mut self, predictor: &mut Predictor, seconds: f64) -> Result<()> {
+        let fps = predictor.model().fps();
         let scripts = self.scripts.iter().zip(&self.start).zip(&mut self.past);
         for (i, ((script, start), past)) in scripts.enumerate() {
             let command = script.at(seconds);
@@ -215,7 +214,7 @@ impl Course {
             }
             past.push_back(now);
             // Radians a second; facings are not wrapped, so a turn never jumps.
-            let rate = (now - past[0]) * self.fps / (past.len() - 1).max(1) as f64;
+            let rate = (now - past[0]) * fps / (past.len() - 1).max(1) as f64;
             let lack = wrap(start + command.heading_deg.to_radians() - now);
             let ask = TURN_GAIN * lack - TURN_DAMPING * rate * HORIZON_S;
             let control = Control {
