@@ -163,6 +163,12 @@ pub struct TrainArgs {
     /// DAE-LSTM: epochs of fine-tuning (the paper: about two).
     #[arg(long, value_name = "N", default_value_t = 2)]
     finetune_epochs: usize,
+    /// DAE-LSTM: frames per fine-tuning window (default: --window's).
+    ///
+    /// Longer windows give `--fed-back` longer rollouts to learn from, while the LSTM
+    /// pre-trains on short ones.
+    #[arg(long, value_name = "FRAMES")]
+    finetune_window: Option<usize>,
     /// DAE-LSTM: learning rate of the fine-tuning (the paper: 1e-4).
     ///
     /// A pre-trained LSTM whose rate was halved far below that on plateaus is knocked off its

@@ -83,6 +83,7 @@ impl TrainPlan {
         };
         let recipe = (kind == ModelKind::DaeLstm).then(|| {
             let paper = DaeLstmRecipe::paper();
+            let finetune = apply(paper.finetune.clone(), Some(args.finetune_epochs));
             DaeLstmRecipe {
                 dae: curricula(apply(paper.dae, args.epochs)),
                 lstm: apply(paper.lstm, args.epochs),
@@ -98,7 +99,8 @@ impl TrainPlan {
                     speed: args.finetune_speed,
                     relative: args.finetune_relative,
                     relative_unit: args.finetune_relative_unit.into(),
-                    ..apply(paper.finetune, Some(args.finetune_epochs))
+                    window: args.finetune_window.unwrap_or(finetune.window),
+                    ..finetune
                 },
                 from_dae: args.from_dae.clone(),
                 from_lstm: args.from_lstm.clone(),
@@ -181,7 +183,7 @@ fn overrides(args: &TrainArgs, mut t: TrainConfig, epochs: Option<usize>) -> Tra
 }
 
 /// The flags only some models read, whether `args` sets each, and the models that read it.
-fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]); 13] {
+fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]); 14] {
     use ModelKind::{Dae, DaeLstm, Erd, Lstm3lr, Srnn};
     const SEQUENCES: &[ModelKind] = &[Lstm3lr, Erd, DaeLstm, Srnn];
     const WITH_DAE: &[ModelKind] = &[Dae, DaeLstm];
@@ -197,6 +199,11 @@ fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]);
         ("--from-lstm", args.from_lstm.is_some(), &[DaeLstm]),
         ("--fed-back", args.fed_back > 0, &[DaeLstm]),
         ("--finetune-lr", args.finetune_lr.is_some(), &[DaeLstm]),
+        (
+            "--finetune-window",
+            args.finetune_window.is_some(),
+            &[DaeLstm],
+        ),
         (
             "--finetune-noise",
             args.finetune_noise.is_some(),
@@ -277,7 +284,7 @@ mod tests {
     }
 
     /// Each model-only flag, as one command line sets it.
-    const SET: [&[&str]; 13] = [
+    const SET: [&[&str]; 14] = [
         &["--residual"],
         &["--dae-residual"],
         &["--joint-dropout", "0.1"],
@@ -288,6 +295,7 @@ mod tests {
         &["--from-lstm", "runs/lstm"],
         &["--fed-back", "10"],
         &["--finetune-lr", "1e-4"],
+        &["--finetune-window", "100"],
         &["--finetune-noise", "0"],
         &["--finetune-speed", "1"],
         &["--finetune-relative", "1"],
@@ -315,11 +323,14 @@ mod tests {
         }
     }
 
-    /// The plan keeps each stage's windows and the command line's sizes.
+    /// The plan keeps each stage's windows, the fine-tuning's own if given, and the command
+    /// line's sizes.
     #[test]
     fn a_dae_lstm_plans_both_windows_and_both_widths() {
         let planned = plan("dae-lstm", &["--window", "40", "--hidden", "64"]).unwrap();
         assert_eq!(planned.windows, vec![40, 40]);
+        let longer = plan("dae-lstm", &["--window", "40", "--finetune-window", "100"]).unwrap();
+        assert_eq!(longer.windows, vec![40, 100]);
         let ModelConfig::DaeLstm(config) = planned.model(54) else {
             panic!("a dae-lstm config")
         };
