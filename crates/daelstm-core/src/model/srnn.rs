@@ -390,6 +390,8 @@ mod tests {
         assert_eq!(sizes.iter().sum::<usize>(), config.features);
         // The arms and legs mirror each other.
         assert_eq!((sizes[0], sizes[3]), (sizes[1], sizes[4]));
-        config.init(&Device::flex());
+        let device = Device::flex();
+        let _rng = seeded(&device, 4);
+        config.init(&device);
     }
 }

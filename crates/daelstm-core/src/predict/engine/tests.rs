@@ -6,15 +6,23 @@ use crate::model::dae::DaeConfig;
 use crate::model::dae_lstm::DaeLstmConfig;
 use crate::model::erd::ErdConfig;
 use crate::model::lstm::{Lstm3, Lstm3Config};
+use crate::model::next_pose::tests::seeded;
 use burn::tensor::Distribution;
 
 // Sizes chosen so that rows need padding (7, 37 and 100 are no multiples of 8), tiles have
 // remainders (7 rows, batch 3) and the larger layers take the parallel path at batch 3.
 const FEATURES: usize = 7;
 
-fn models(device: &Device) -> Vec<(&'static str, Box<dyn NextPose>)> {
-    device.seed(21);
-    vec![
+/// The engine's models with random weights, and the RNG's lock: hold it while drawing poses,
+/// since another test's draw in between would change what a seeded test sees.
+fn models(
+    device: &Device,
+) -> (
+    std::sync::MutexGuard<'static, ()>,
+    Vec<(&'static str, Box<dyn NextPose>)>,
+) {
+    let rng = seeded(device, 21);
+    let models: Vec<(&'static str, Box<dyn NextPose>)> = vec![
         (
             "LSTM-3LR",
             Box::new(Lstm3Config::new(FEATURES).with_hidden(100).init(device)),
@@ -50,7 +58,8 @@ fn models(device: &Device) -> Vec<(&'static str, Box<dyn NextPose>)> {
             ),
         ),
         ("residual DAE-LSTM", Box::new(residual_dae_lstm(device))),
-    ]
+    ];
+    (rng, models)
 }
 
 /// A DAE-LSTM with both residual connections and random weights everywhere: its read-out
@@ -105,7 +114,8 @@ fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
 #[test]
 fn steps_like_burn_forward() {
     let device = Device::flex();
-    for (name, model) in models(&device) {
+    let (_rng, models) = models(&device);
+    for (name, model) in models {
         let model = &*model;
         let forward = |poses| model.forward(poses, None).0;
         // 40: a small crowd, many tile pairs per row block.
@@ -152,7 +162,7 @@ fn steps_like(
 fn steps_an_srnn_like_burn_forward() {
     use crate::model::srnn::SrnnConfig;
     let device = Device::flex();
-    device.seed(22);
+    let _rng = seeded(&device, 22);
     // Seven features; the left arm holds two, the right one: the arm kind pads a node.
     let nodes = vec![vec![6], vec![0], vec![1, 4], vec![2, 5], vec![3]];
     assert_eq!(nodes.iter().map(Vec::len).sum::<usize>(), FEATURES);
@@ -220,7 +230,8 @@ fn int8_steps_close_to_burn_forward() {
 
 fn rounded_steps_close_to_burn_forward(precision: Precision, tolerance: f32) {
     let device = Device::flex();
-    for (name, model) in models(&device) {
+    let (_rng, models) = models(&device);
+    for (name, model) in models {
         let model = &*model;
         let f32_engine = Engine::from_model(model);
         let engine = Engine::from_model_with(model, precision);
@@ -293,7 +304,8 @@ fn bf16_rounds_to_nearest_even() {
 #[test]
 fn a_state_without_panel_scratch_steps_an_engine_with_panels() {
     let device = Device::flex();
-    for (name, model) in models(&device) {
+    let (_rng, models) = models(&device);
+    for (name, model) in models {
         let model = &*model;
         let engine = Engine::from_model(model);
         let (batch, time) = (5, 4);
@@ -313,7 +325,8 @@ fn a_state_without_panel_scratch_steps_an_engine_with_panels() {
 #[test]
 fn state_carries_across_calls_and_reset_restarts() {
     let device = Device::flex();
-    for (name, model) in models(&device) {
+    let (_rng, models) = models(&device);
+    for (name, model) in models {
         let model = &*model;
         let engine = Engine::from_model(model);
         let (batch, time) = (3, 12);
@@ -363,7 +376,7 @@ fn state_carries_across_calls_and_reset_restarts() {
 /// A two-layer LSTM-3LR of 10 units, the model of the weight-byte tests.
 fn two_layer_lstm() -> Lstm3 {
     let device = Device::flex();
-    device.seed(1);
+    let _rng = seeded(&device, 1);
     Lstm3Config::new(FEATURES)
         .with_hidden(10)
         .with_layers(2)
@@ -529,7 +542,8 @@ fn step_allocates_nothing() {
     use allocations::{ALLOCATIONS, COUNTED};
     use std::sync::atomic::Ordering;
     let device = Device::flex();
-    let (_, model) = models(&device).pop().expect("the DAE-LSTM");
+    let (_rng, mut models) = models(&device);
+    let (_, model) = models.pop().expect("the DAE-LSTM");
     let model = &*model;
     let engine = Engine::from_model(model);
     let bf16 = Engine::from_model_with(model, Precision::Bf16);
