@@ -13,16 +13,14 @@ use burn::tensor::Distribution;
 // remainders (7 rows, batch 3) and the larger layers take the parallel path at batch 3.
 const FEATURES: usize = 7;
 
+/// A model and its name in the tests' messages.
+type Named = (&'static str, Box<dyn NextPose>);
+
 /// The engine's models with random weights, and the RNG's lock: hold it while drawing poses,
 /// since another test's draw in between would change what a seeded test sees.
-fn models(
-    device: &Device,
-) -> (
-    std::sync::MutexGuard<'static, ()>,
-    Vec<(&'static str, Box<dyn NextPose>)>,
-) {
+fn models(device: &Device) -> (std::sync::MutexGuard<'static, ()>, Vec<Named>) {
     let rng = seeded(device, 21);
-    let models: Vec<(&'static str, Box<dyn NextPose>)> = vec![
+    let models: Vec<Named> = vec![
         (
             "LSTM-3LR",
             Box::new(Lstm3Config::new(FEATURES).with_hidden(100).init(device)),
