@@ -148,6 +148,9 @@ fn dataset_info(spec: &DataSpec) -> Result<()> {
             index.missing.join(" ")
         );
     }
+    if let Some(note) = index.copies_note(&[]) {
+        println!("  {note}");
+    }
     // One skeleton per dataset for exp-map data; BVH folders may mix skeletons, so summarise the
     // clips that share the first one's.
     let motions = index

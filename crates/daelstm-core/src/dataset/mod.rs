@@ -78,6 +78,11 @@ pub struct DatasetIndex {
     pub clips: Vec<Clip>,
     /// Expected files that are absent, relative to `root`.
     pub missing: Vec<String>,
+    /// Other subjects' files that are byte-for-byte copies of a test file (Human3.6M's S5, CMU's
+    /// `test` split), as `(copy, test file)` relative to `root`. The shared Human3.6M release has
+    /// five: S8's two smoking takes, S6's two posing takes and S11's sittingdown_2 are S5's, so
+    /// the standard protocol trains on those test windows.
+    pub copies: Vec<(String, String)>,
 }
 
 impl DatasetIndex {
@@ -106,11 +111,13 @@ impl DatasetIndex {
                 }
             }
         }
+        let copies = test_copies(&root, &clips, &format!("S{H36M_TEST_SUBJECT}"))?;
         Ok(DatasetIndex {
             kind: DatasetKind::H36m,
             root,
             clips,
             missing,
+            copies,
         })
     }
 
@@ -163,11 +170,13 @@ impl DatasetIndex {
                 }
             }
         }
+        let copies = test_copies(&root, &clips, "test")?;
         Ok(DatasetIndex {
             kind: DatasetKind::CmuExpmap,
             root,
             clips,
             missing,
+            copies,
         })
     }
 
@@ -205,6 +214,7 @@ impl DatasetIndex {
             root,
             clips,
             missing: Vec::new(),
+            copies: Vec::new(),
         })
     }
 
@@ -231,6 +241,25 @@ impl DatasetIndex {
         }
     }
 
+    /// A note on the [`Self::copies`] of `actions` (every action if empty), or `None`.
+    pub fn copies_note(&self, actions: &[String]) -> Option<String> {
+        let listed: Vec<String> = self
+            .copies
+            .iter()
+            .filter(|(copy, _)| {
+                actions.is_empty() || actions.iter().any(|a| copy.contains(&format!("/{a}_")))
+            })
+            .map(|(copy, test)| format!("{copy} = {test}"))
+            .collect();
+        (!listed.is_empty()).then(|| {
+            format!(
+                "{} training files are copies of test files, so their test windows are trained on: {}",
+                listed.len(),
+                listed.join(", ")
+            )
+        })
+    }
+
     /// The distinct subjects present, sorted.
     pub fn subjects(&self) -> Vec<String> {
         let mut s: Vec<String> = self.clips.iter().map(|c| c.subject.clone()).collect();
@@ -238,6 +267,35 @@ impl DatasetIndex {
         s.dedup();
         s
     }
+}
+
+/// Pairs of another subject's file and the file of `test` it copies byte for byte. Only
+/// files of equal length are read.
+fn test_copies(root: &Path, clips: &[Clip], test: &str) -> Result<Vec<(String, String)>> {
+    let len = |c: &Clip| {
+        std::fs::metadata(&c.path)
+            .map(|m| m.len())
+            .map_err(|e| Error::io(&c.path, e))
+    };
+    let read = |c: &Clip| std::fs::read(&c.path).map_err(|e| Error::io(&c.path, e));
+    let rel = |c: &Clip| {
+        c.path
+            .strip_prefix(root)
+            .unwrap_or(&c.path)
+            .display()
+            .to_string()
+    };
+    let mut copies = Vec::new();
+    for t in clips.iter().filter(|c| c.subject == test) {
+        let size = len(t)?;
+        for c in clips.iter().filter(|c| c.subject != test) {
+            if len(c)? == size && read(c)? == read(t)? {
+                copies.push((rel(c), rel(t)));
+            }
+        }
+    }
+    copies.sort();
+    Ok(copies)
 }
 
 /// `root` itself if it contains `marker`, else the first of `root/<sub>` that does.
@@ -422,5 +480,34 @@ mod tests {
                 .all(|&(s, t)| t >= 16 && t < if s == 1 { 1350 } else { 1111 })
         );
         assert!(martinez_window_starts(160, 1000, WindowCount::Eight).is_err());
+    }
+
+    /// A training file with the test file's bytes is a copy; one of the same length with
+    /// other bytes, or the same bytes under the test subject, is not.
+    #[test]
+    fn copies_of_test_files_are_named() {
+        let dir = std::env::temp_dir().join(format!("daelstm-copies-{}", std::process::id()));
+        let write = |rel: &str, text: &str| {
+            let path = dir.join(rel);
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(path, text).unwrap();
+        };
+        write("S5/smoking_1.txt", "0.1,0.2\n");
+        write("S5/smoking_2.txt", "0.3,0.4\n");
+        write("S8/smoking_1.txt", "0.1,0.2\n");
+        write("S1/smoking_1.txt", "0.1,0.3\n");
+        let index = DatasetIndex::h36m(&dir).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let pair = (
+            "S8/smoking_1.txt".to_string(),
+            "S5/smoking_1.txt".to_string(),
+        );
+        assert_eq!(index.copies, [pair]);
+        let note = index.copies_note(&["smoking".into()]).unwrap();
+        assert!(
+            note.contains("S8/smoking_1.txt = S5/smoking_1.txt"),
+            "{note}"
+        );
+        assert_eq!(index.copies_note(&["walking".into()]), None);
     }
 }

@@ -226,7 +226,7 @@ impl TrainData {
         };
         let (train, valid) = (features(&train_frames)?, features(&valid_frames)?);
         let description = format!(
-            "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}",
+            "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}{}",
             spec.dir.display(),
             spec.kind,
             match spec.actions.as_slice() {
@@ -250,7 +250,10 @@ impl TrainData {
                     "; {n} clips of another skeleton or rate than the first skipped (first {first})"
                 ),
                 _ => String::new(),
-            }
+            },
+            index
+                .copies_note(&spec.actions)
+                .map_or(String::new(), |n| format!("; {n}"))
         );
         Ok(TrainData {
             skeleton,

@@ -241,12 +241,15 @@ impl LabelledData {
             }
         }
         let description = format!(
-            "{} ({:?}), {} classes, {} training and {} held-out clips at {fps} fps",
+            "{} ({:?}), {} classes, {} training and {} held-out clips at {fps} fps{}",
             spec.dir.display(),
             spec.kind,
             classes.len(),
             train.len(),
-            held_out.len()
+            held_out.len(),
+            index
+                .copies_note(&[])
+                .map_or(String::new(), |n| format!("; {n}"))
         );
         let views: Vec<_> = train
             .iter()
