@@ -269,14 +269,9 @@ impl DatasetIndex {
     }
 }
 
-/// Pairs of another subject's file and the file of `test` it copies byte for byte. Only
-/// files of equal length are read.
+/// Pairs of another subject's file and the file of `test` it copies byte for byte. Each file
+/// is measured once; only files of a test file's length are read.
 fn test_copies(root: &Path, clips: &[Clip], test: &str) -> Result<Vec<(String, String)>> {
-    let len = |c: &Clip| {
-        std::fs::metadata(&c.path)
-            .map(|m| m.len())
-            .map_err(|e| Error::io(&c.path, e))
-    };
     let read = |c: &Clip| std::fs::read(&c.path).map_err(|e| Error::io(&c.path, e));
     let rel = |c: &Clip| {
         c.path
@@ -285,11 +280,27 @@ fn test_copies(root: &Path, clips: &[Clip], test: &str) -> Result<Vec<(String, S
             .display()
             .to_string()
     };
+    let sizes = clips
+        .iter()
+        .map(|c| {
+            std::fs::metadata(&c.path)
+                .map(|m| m.len())
+                .map_err(|e| Error::io(&c.path, e))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let mut copies = Vec::new();
-    for t in clips.iter().filter(|c| c.subject == test) {
-        let size = len(t)?;
-        for c in clips.iter().filter(|c| c.subject != test) {
-            if len(c)? == size && read(c)? == read(t)? {
+    for (t, &size) in clips.iter().zip(&sizes).filter(|(c, _)| c.subject == test) {
+        let mut bytes = None;
+        for (c, _) in clips
+            .iter()
+            .zip(&sizes)
+            .filter(|&(c, &s)| c.subject != test && s == size)
+        {
+            let test_bytes = match &bytes {
+                Some(b) => b,
+                None => bytes.insert(read(t)?),
+            };
+            if read(c)? == *test_bytes {
                 copies.push((rel(c), rel(t)));
             }
         }
