@@ -134,6 +134,28 @@ fn without_the_foot_plant_the_root_is_the_models_own() {
     );
 }
 
+/// `--without-filter` also rolls the DAE-LSTM's own LSTM out unfiltered, into a second file:
+/// the same seed, other frames.
+#[test]
+fn without_the_filter_a_second_rollout_is_written() {
+    let tmp = scratch("no-filter");
+    let model = common::root().join("models/cmu-walk-dae-lstm");
+    let seed = common::fixture("cmu-walk/35_33.bvh");
+    let out = tmp.join("walk.bvh");
+    let o = predict(&[&model], arg(&seed), &out, "--frames 60 --without-filter");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("without filter"), "{}", stdout(&o));
+    let skeleton = load_bvh(&seed).unwrap().skeleton;
+    check_bvh(&out, 60, &skeleton);
+    let unfiltered = tmp.join("walk.without-filter.bvh");
+    check_bvh(&unfiltered, 60, &skeleton);
+    let (a, b) = (load_bvh(&out).unwrap(), load_bvh(&unfiltered).unwrap());
+    let largest = (&a.frames - &b.frames)
+        .iter()
+        .fold(0.0f64, |m, d| m.max(d.abs()));
+    assert!(largest > 1e-3, "the filter changed nothing: {largest}");
+}
+
 /// A model of `train --action-input` reads its seed's action: a dataset window names it, a file
 /// needs `--action`, and an action it never learnt is refused. Held at the seed's, the one-hot
 /// steers the rollout: the same seed told another action moves otherwise.

@@ -40,6 +40,8 @@ fn score_prints_the_published_zero_velocity_table_and_json() {
         out.contains("### discussion (on S11: S5 lacks it)"),
         "{out}"
     );
+    // The shared release's S8 smoking files are S5's: the report says so beside the files.
+    assert!(out.contains("S8/smoking_1.txt = S5/smoking_1.txt"), "{out}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let groups = report["groups"].as_array().unwrap();

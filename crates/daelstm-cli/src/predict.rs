@@ -10,6 +10,7 @@ use daelstm_core::Motion;
 use daelstm_core::dataset::{DataSpec, DatasetKind, SEED_FRAMES};
 use daelstm_core::io::save;
 use daelstm_core::predict::predictor::{Model, Precision, Predictor};
+use daelstm_core::predict::{SequenceModel, Trained};
 
 use crate::data::{TextFormat, load};
 
@@ -54,6 +55,10 @@ pub struct PredictArgs {
     /// `score` scores it.
     #[arg(long)]
     without_foot_plant: bool,
+    /// Also roll each DAE-LSTM out with its D-AE filter off, as `score --without-filter`: the
+    /// same LSTM fed back its own unfiltered poses. Written as `NAME.without-filter.EXT`.
+    #[arg(long)]
+    without_filter: bool,
     /// Also draw the prediction(s), and the ground truth with `--with-ground-truth`, into this
     /// folder: a pose strip (`strip.png`), an animation (`motion.gif`) and a 3D viewer
     /// (`viewer.html`).
@@ -65,27 +70,31 @@ pub fn run(args: PredictArgs) -> Result<()> {
     if args.frames == 0 || args.seed_frames == 0 {
         bail!("--frames and --seed-frames must be at least 1");
     }
-    let models = args
-        .model
-        .iter()
-        .map(|path| {
-            Model::load(path)
-                .map(|m| m.with_precision(args.precision))
-                .with_context(|| format!("loading {}", path.display()))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let fps = models[0].fps();
-    if let Some(other) = models.iter().position(|m| m.fps() != fps) {
+    // Each rollout: its run folder, whether its filter is off, and its model.
+    let mut models = Vec::new();
+    for path in &args.model {
+        let trained = Trained::load(path).with_context(|| format!("loading {}", path.display()))?;
+        models.push((path, false, Model::from_trained(&trained)));
+        if let (true, SequenceModel::DaeLstm(m)) = (args.without_filter, &trained.model) {
+            models.push((path, true, Model::new(trained.state.clone(), &m.lstm)));
+        }
+    }
+    let models: Vec<_> = models
+        .into_iter()
+        .map(|(path, unfiltered, m)| (path, unfiltered, m.with_precision(args.precision)))
+        .collect();
+    let fps = models[0].2.fps();
+    if let Some((path, _, other)) = models.iter().find(|(_, _, m)| m.fps() != fps) {
         bail!(
             "{} was trained at {} fps, {} at {fps} fps: compare models of one frame rate",
-            args.model[other].display(),
-            models[other].fps(),
+            path.display(),
+            other.fps(),
             args.model[0].display()
         );
     }
     let (raw, window) = load_seed(&args.seed)?;
     let window_start = window.as_ref().map(|(start, _)| *start);
-    for (model, path) in models.iter().zip(&args.model) {
+    for (path, _, model) in &models {
         if let Some(difference) = model.skeleton().layout_difference(&raw.skeleton) {
             bail!(
                 "{} was trained on another skeleton than the seed's ({difference}): seed it with \
@@ -104,7 +113,7 @@ pub fn run(args: PredictArgs) -> Result<()> {
         args.seed
     );
     let mut drawn = Vec::new();
-    for (model, path) in models.iter().zip(&args.model) {
+    for (path, unfiltered, model) in &models {
         let mut predictor = match model.run().action_input.as_slice() {
             [] => Predictor::new(model, seed.frames.view())?,
             classes => {
@@ -130,16 +139,22 @@ pub fn run(args: PredictArgs) -> Result<()> {
         if args.include_seed {
             predicted = seed.concat(&predicted)?;
         }
-        let out = output_path(&args.out, path, models.len() > 1, None);
+        let tag = unfiltered.then_some("without-filter");
+        let out = output_path(&args.out, path, args.model.len() > 1, tag);
         save(&predicted, &out, None)?;
+        let name = crate::render::run_name(path);
+        let name = if *unfiltered {
+            format!("{name} without filter")
+        } else {
+            name
+        };
         println!(
-            "{} ({}): wrote {} ({} frames)",
-            path.display(),
+            "{name} ({}): wrote {} ({} frames)",
             model.run().model,
             out.display(),
             predicted.num_frames()
         );
-        drawn.push((crate::render::run_name(path), predicted));
+        drawn.push((name, predicted));
     }
     let mut drawn_truth = None;
     if args.with_ground_truth {
@@ -245,23 +260,26 @@ fn dataset_window(seed: &str) -> Result<(Motion, usize, String)> {
     Ok((index.load(clip)?, start, action.to_string()))
 }
 
-/// `out` itself, or with the run folder's name (several models) or a tag before its extension.
+/// `out` itself, or with the run folder's name (several models) and a tag before its extension.
 fn output_path(out: &Path, model: &Path, by_model: bool, tag: Option<&str>) -> PathBuf {
+    if !by_model && tag.is_none() {
+        return out.to_path_buf();
+    }
     let stem = out
         .file_stem()
         .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
     let ext = out
         .extension()
         .map_or_else(String::new, |e| e.to_string_lossy().into_owned());
-    let name = match (by_model, tag) {
-        (_, Some(tag)) => format!("{stem}.{tag}.{ext}"),
-        (true, None) => {
-            let run = model
-                .file_name()
-                .map_or_else(|| "model".into(), |n| n.to_string_lossy());
-            format!("{stem}.{run}.{ext}")
-        }
-        (false, None) => return out.to_path_buf(),
-    };
-    out.with_file_name(name)
+    let mut name = stem;
+    if by_model {
+        let run = model
+            .file_name()
+            .map_or_else(|| "model".into(), |n| n.to_string_lossy());
+        name = format!("{name}.{run}");
+    }
+    if let Some(tag) = tag {
+        name = format!("{name}.{tag}");
+    }
+    out.with_file_name(format!("{name}.{ext}"))
 }

@@ -439,6 +439,7 @@ pub fn run(args: ScoreArgs) -> Result<()> {
         files_used: set.files_used,
         files_missing: set.files_missing,
         files_short: set.files_short,
+        copies: set.copies,
         models: infos,
         classifier: classifier.as_ref().map(|c| ClassifierInfo {
             path: args

@@ -78,6 +78,8 @@ pub struct ScoreReport {
     pub files_missing: Vec<String>,
     /// Files too short for one window of the horizon, with their lengths: not scored.
     pub files_short: Vec<String>,
+    /// Which training files of the scored actions copy a test file, if any.
+    pub copies: Option<String>,
     /// The models scored.
     pub models: Vec<ModelInfo>,
     /// The classifier behind the class-probability rows.
@@ -335,6 +337,9 @@ impl ScoreReport {
                 "- too short for a window, not scored: {}\n",
                 self.files_short.join(", ")
             ));
+        }
+        if let Some(copies) = &self.copies {
+            out.push_str(&format!("- {copies}\n"));
         }
         for m in &self.models {
             let plural = if m.epochs == 1 { "" } else { "s" };

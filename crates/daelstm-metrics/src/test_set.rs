@@ -74,6 +74,8 @@ pub struct TestSet {
     pub files_missing: Vec<String>,
     /// Files too short for one window, each with its length in frames.
     pub files_short: Vec<String>,
+    /// Which training files of the scored actions copy a test file, if any.
+    pub copies: Option<String>,
     /// The training data's bounds, when the plausible metric is asked.
     pub range: Option<MotionRange>,
 }
@@ -179,6 +181,7 @@ pub fn h36m(spec: &DataSpec, options: &TestSetOptions, long: Option<usize>) -> R
         files_used: protocol.index.clips.len(),
         files_missing: protocol.index.missing.clone(),
         files_short: Vec::new(),
+        copies: protocol.index.copies_note(&actions),
         range: options
             .metrics
             .contains(&Metric::Plausible)
@@ -440,6 +443,7 @@ pub fn files(
             .into_iter()
             .map(|(_, p, m)| format!("{p} ({} frames)", m.num_frames()))
             .collect(),
+        copies: None,
         range,
     })
 }
