@@ -395,6 +395,36 @@ fn an_undertrained_model_warns_that_it_jumps_from_the_seed() {
     assert!(!stdout(&o).contains("warning:"), "{}", stdout(&o));
 }
 
+/// The shared release's S8 smoking takes are S5's: `train` says it trains on them, and
+/// `--without-test-copies` leaves them out and says so.
+#[test]
+fn training_without_test_copies_leaves_them_out() {
+    let Some(dir) = common::data("h3.6m/dataset") else {
+        return;
+    };
+    let tmp = scratch("test-copies");
+    let data = format!("h36m:{}", dir.display());
+    let options = "--actions smoking --epochs 1 --batches-per-epoch 1 --hidden 8";
+    let o = train("lstm3lr", &data, &tmp.join("with"), options);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = stdout(&o);
+    assert!(said.contains("8 training and 8 validation clips"), "{said}");
+    assert!(
+        said.contains("so their test windows are trained on"),
+        "{said}"
+    );
+    let options = format!("{options} --without-test-copies");
+    let o = train("lstm3lr", &data, &tmp.join("without"), &options);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = stdout(&o);
+    assert!(said.contains("6 training and 6 validation clips"), "{said}");
+    assert!(
+        said.contains("S8/smoking_1.txt = S5/smoking_1.txt"),
+        "{said}"
+    );
+    assert!(said.contains("left out by --without-test-copies"), "{said}");
+}
+
 /// `train --recipe FILE` trains exactly what the file's flags given by hand train, and the run
 /// records those flags, with the command line's own winning.
 #[test]

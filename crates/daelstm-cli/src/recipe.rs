@@ -5,7 +5,8 @@
 //! puts the file's flags first, so that every flag on the command line overrides it.
 //!
 //! `train --model dae-lstm --data h36m:DIR --out RUN`, with no other flag, trains by
-//! [`H36M_DEFAULT`]: the recipe that meets the most of the long-term issue's targets. Any other
+//! [`H36M_DEFAULT`]: the recipe that meets the most of the long-term issue's targets.
+//! `--without-test-copies` picks data, not a recipe, so it keeps the recipe too. Any other
 //! flag keeps the plain defaults, so that every command written down trains as it did.
 
 use std::ffi::OsString;
@@ -109,8 +110,8 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
     Ok(out)
 }
 
-/// Whether a `train` command's own flags are `--model dae-lstm`, `--data h36m:DIR` and the
-/// run's own (`--out`, `--resume`, `--stop-after`), and nothing more.
+/// Whether a `train` command's own flags are `--model dae-lstm`, `--data h36m:DIR`, perhaps
+/// `--without-test-copies`, and the run's own (`--out`, `--resume`, `--stop-after`).
 fn asks_only_for_h36m_dae_lstm(own: &[OsString]) -> bool {
     let (mut model, mut data) = (false, false);
     let mut args = own.iter().map(|a| a.to_string_lossy());
@@ -128,7 +129,7 @@ fn asks_only_for_h36m_dae_lstm(own: &[OsString]) -> bool {
                 .or_else(|| args.next().map(|v| v.into_owned()))
         };
         match name {
-            "resume" => {}
+            "resume" | "without-test-copies" => {}
             "out" | "stop-after" => {
                 value();
             }
@@ -266,6 +267,12 @@ mod tests {
         assert!(
             default.contains(&"--action-input".to_string()),
             "{default:?}"
+        );
+        // Leaving out the test copies picks the data, and keeps the recipe.
+        let without = expanded(&["--without-test-copies"]);
+        assert!(
+            without.contains(&"--action-input".to_string()),
+            "{without:?}"
         );
         for extra in [
             &["--epochs", "3"][..],

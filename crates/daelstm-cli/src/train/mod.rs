@@ -56,6 +56,12 @@ pub struct TrainArgs {
     /// then name their seed's action: `predict --action`, and `score` gives each window's.
     #[arg(long)]
     action_input: bool,
+    /// Leave out the training files that are copies of test files.
+    ///
+    /// The shared Human3.6M release has five: S8's smoking, S6's posing and S11's sittingdown_2
+    /// are S5's. The standard protocol trains on them; `train` names them either way.
+    #[arg(long)]
+    without_test_copies: bool,
     /// The run folder: weights, configs, log.
     #[arg(long)]
     pub(crate) out: PathBuf,

@@ -241,7 +241,19 @@ impl DatasetIndex {
         }
     }
 
-    /// A note on the [`Self::copies`] of `actions` (every action if empty), or `None`.
+    /// Drops the [`Self::copies`] from the clips, so that no test window is trained on; they
+    /// stay listed in `copies`.
+    pub fn leave_out_copies(&mut self) {
+        let root = self.root.clone();
+        let copies = &self.copies;
+        self.clips.retain(|c| {
+            let rel = c.path.strip_prefix(&root).unwrap_or(&c.path);
+            !copies.iter().any(|(copy, _)| Path::new(copy) == rel)
+        });
+    }
+
+    /// A note on the [`Self::copies`] of `actions` (every action if empty), or `None`: whether
+    /// training reads them or they were left out.
     pub fn copies_note(&self, actions: &[String]) -> Option<String> {
         let listed: Vec<String> = self
             .copies
@@ -251,9 +263,19 @@ impl DatasetIndex {
             })
             .map(|(copy, test)| format!("{copy} = {test}"))
             .collect();
+        let kept = self.copies.iter().any(|(copy, _)| {
+            self.clips
+                .iter()
+                .any(|c| c.path.strip_prefix(&self.root).unwrap_or(&c.path) == Path::new(copy))
+        });
+        let what = if kept {
+            "so their test windows are trained on"
+        } else {
+            "left out by --without-test-copies"
+        };
         (!listed.is_empty()).then(|| {
             format!(
-                "{} training files are copies of test files, so their test windows are trained on: {}",
+                "{} training files are copies of test files, {what}: {}",
                 listed.len(),
                 listed.join(", ")
             )
@@ -361,6 +383,8 @@ pub struct DataSpec {
     pub actions: Vec<String>,
     /// Whether each frame carries its clip's action as a one-hot ([`crate::action`]).
     pub action_input: bool,
+    /// Whether training leaves out the files that copy a test file ([`DatasetIndex::copies`]).
+    pub without_test_copies: bool,
 }
 
 impl std::str::FromStr for DataSpec {
@@ -385,6 +409,7 @@ impl std::str::FromStr for DataSpec {
             dir: PathBuf::from(dir),
             actions: Vec::new(),
             action_input: false,
+            without_test_copies: false,
         })
     }
 }
@@ -392,11 +417,15 @@ impl std::str::FromStr for DataSpec {
 impl DataSpec {
     /// Indexes the folder.
     pub fn index(&self) -> Result<DatasetIndex> {
-        match self.kind {
+        let mut index = match self.kind {
             DatasetKind::H36m => DatasetIndex::h36m(&self.dir),
             DatasetKind::CmuExpmap => DatasetIndex::cmu(&self.dir),
             DatasetKind::Bvh => DatasetIndex::bvh(&self.dir),
+        }?;
+        if self.without_test_copies {
+            index.leave_out_copies();
         }
+        Ok(index)
     }
 }
 
@@ -520,5 +549,11 @@ mod tests {
             "{note}"
         );
         assert_eq!(index.copies_note(&["walking".into()]), None);
+        let mut without = index.clone();
+        without.leave_out_copies();
+        assert_eq!(without.clips.len(), index.clips.len() - 1);
+        assert!(!without.clips.iter().any(|c| c.subject == "S8"));
+        let note = without.copies_note(&[]).unwrap();
+        assert!(note.contains("left out"), "{note}");
     }
 }
