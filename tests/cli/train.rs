@@ -404,25 +404,27 @@ fn training_without_test_copies_leaves_them_out() {
     };
     let tmp = scratch("test-copies");
     let data = format!("h36m:{}", dir.display());
-    let options = "--actions smoking --epochs 1 --batches-per-epoch 1 --hidden 8";
-    let o = train("lstm3lr", &data, &tmp.join("with"), options);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let said = stdout(&o);
-    assert!(said.contains("8 training and 8 validation clips"), "{said}");
-    assert!(
-        said.contains("so their test windows are trained on"),
-        "{said}"
+    let trains = |name: &str, flag: &str, clips: usize, says: &str| {
+        let options =
+            format!("--actions smoking --epochs 1 --batches-per-epoch 1 --hidden 8 {flag}");
+        let o = train("lstm3lr", &data, &tmp.join(name), &options);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let said = stdout(&o);
+        let wanted = format!("{clips} training and {clips} validation clips");
+        assert!(said.contains(&wanted), "{said}");
+        assert!(
+            said.contains("S8/smoking_1.txt = S5/smoking_1.txt"),
+            "{said}"
+        );
+        assert!(said.contains(says), "{said}");
+    };
+    trains("with", "", 8, "so their test windows are trained on");
+    trains(
+        "without",
+        "--without-test-copies",
+        6,
+        "left out by --without-test-copies",
     );
-    let options = format!("{options} --without-test-copies");
-    let o = train("lstm3lr", &data, &tmp.join("without"), &options);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let said = stdout(&o);
-    assert!(said.contains("6 training and 6 validation clips"), "{said}");
-    assert!(
-        said.contains("S8/smoking_1.txt = S5/smoking_1.txt"),
-        "{said}"
-    );
-    assert!(said.contains("left out by --without-test-copies"), "{said}");
 }
 
 /// `train --recipe FILE` trains exactly what the file's flags given by hand train, and the run
