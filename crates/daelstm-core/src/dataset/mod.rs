@@ -244,12 +244,8 @@ impl DatasetIndex {
     /// Drops the [`Self::copies`] from the clips, so that no test window is trained on; they
     /// stay listed in `copies`.
     pub fn leave_out_copies(&mut self) {
-        let root = self.root.clone();
-        let copies = &self.copies;
-        self.clips.retain(|c| {
-            let rel = c.path.strip_prefix(&root).unwrap_or(&c.path);
-            !copies.iter().any(|(copy, _)| Path::new(copy) == rel)
-        });
+        let (root, copies) = (&self.root, &self.copies);
+        self.clips.retain(|c| !is_copy(root, copies, c));
     }
 
     /// A note on the [`Self::copies`] of `actions` (every action if empty), or `None`: whether
@@ -263,11 +259,10 @@ impl DatasetIndex {
             })
             .map(|(copy, test)| format!("{copy} = {test}"))
             .collect();
-        let kept = self.copies.iter().any(|(copy, _)| {
-            self.clips
-                .iter()
-                .any(|c| c.path.strip_prefix(&self.root).unwrap_or(&c.path) == Path::new(copy))
-        });
+        let kept = self
+            .clips
+            .iter()
+            .any(|c| is_copy(&self.root, &self.copies, c));
         let what = if kept {
             "so their test windows are trained on"
         } else {
@@ -289,6 +284,12 @@ impl DatasetIndex {
         s.dedup();
         s
     }
+}
+
+/// Whether `clip` is one of the `copies` of a test file found under `root`.
+fn is_copy(root: &Path, copies: &[(String, String)], clip: &Clip) -> bool {
+    let rel = clip.path.strip_prefix(root).unwrap_or(&clip.path);
+    copies.iter().any(|(copy, _)| Path::new(copy) == rel)
 }
 
 /// Pairs of another subject's file and the file of `test` it copies byte for byte. Each file
