@@ -74,15 +74,16 @@ pub fn run(args: PredictArgs) -> Result<()> {
     let mut models = Vec::new();
     for path in &args.model {
         let trained = Trained::load(path).with_context(|| format!("loading {}", path.display()))?;
-        models.push((path, false, Model::from_trained(&trained)));
+        let model = |m: Model| m.with_precision(args.precision);
+        models.push((path, false, model(Model::from_trained(&trained))));
         if let (true, SequenceModel::DaeLstm(m)) = (args.without_filter, &trained.model) {
-            models.push((path, true, Model::new(trained.state.clone(), &m.lstm)));
+            models.push((
+                path,
+                true,
+                model(Model::new(trained.state.clone(), &m.lstm)),
+            ));
         }
     }
-    let models: Vec<_> = models
-        .into_iter()
-        .map(|(path, unfiltered, m)| (path, unfiltered, m.with_precision(args.precision)))
-        .collect();
     let fps = models[0].2.fps();
     if let Some((path, _, other)) = models.iter().find(|(_, _, m)| m.fps() != fps) {
         bail!(
