@@ -95,6 +95,9 @@ pub struct Checks {
     pub skating_cm_s: Option<f64>,
     /// Mean horizontal speed of the root, in m/s (figure scaled to 1.7 m).
     pub root_speed_m_s: f64,
+    /// Mean height of the root above the lower foot, in cm (figure scaled to 1.7 m): about a
+    /// leg's length standing, less seated or crouching. It tells a seated figure that stands up.
+    pub stance_cm: f64,
     /// Mean joint speed relative to the root, over the training data's.
     pub energy: f64,
 }
@@ -300,6 +303,13 @@ impl MotionRange {
             .windows(2)
             .map(|w| horizontal(w[1][self.root].0 - w[0][self.root].0) * fps)
             .collect();
+        let stances: Vec<f64> = poses
+            .iter()
+            .filter_map(|p| {
+                let lowest = self.feet.iter().map(|&f| p[f].0.dot(self.up)).reduce(f64::min)?;
+                Some((p[self.root].0.dot(self.up) - lowest) * self.cm_per_unit)
+            })
+            .collect();
         let body = Body::new(skeleton);
         let rel = relative_positions(skeleton, frames, body.root, body.relative)?;
         let speed = mean(&step_speeds(rel.view(), &body.joints, fps));
@@ -312,6 +322,7 @@ impl MotionRange {
             tilted,
             skating_cm_s: (!slides.is_empty()).then(|| mean(&slides)),
             root_speed_m_s: mean(&root_steps) * self.cm_per_unit / 100.0,
+            stance_cm: mean(&stances),
             energy: if self.speed > 0.0 {
                 speed / self.speed
             } else {
@@ -504,6 +515,23 @@ mod tests {
         assert!(c.energy > 2.5 * normal.energy, "{c:?} against {normal:?}");
         let ratio = c.root_speed_m_s / normal.root_speed_m_s;
         assert!((2.7..3.3).contains(&ratio), "{ratio}");
+    }
+
+    /// Both knees turned a right angle about x, which swings each shin level with its knee: the
+    /// root stands about a thigh above the feet, half a leg.
+    #[test]
+    fn bent_knees_lower_the_stance() {
+        let (test, range, mut frames) = walks();
+        let normal = check(&range, &test, frames.view());
+        // About a leg's length: CMU's figure stands about 110 cm above its toes at 1.7 m.
+        assert!((80.0..120.0).contains(&normal.stance_cm), "{normal:?}");
+        for knee in ["LeftLeg", "RightLeg"] {
+            let col = test.skeleton.channel_range(test.skeleton.find(knee).unwrap()).start + 2;
+            frames.column_mut(col).fill(-90.0);
+        }
+        let c = check(&range, &test, frames.view());
+        let ratio = c.stance_cm / normal.stance_cm;
+        assert!((0.4..0.7).contains(&ratio), "{ratio}: {c:?}");
     }
 
     #[test]

@@ -303,6 +303,12 @@ fn checks_tables(scores: &[GroupScore], about: &str) -> String {
         &columns,
         &rows(&upright, None),
     ));
+    let cm = |v: f64| format!("{v:.0}");
+    out.push_str(&table(
+        &format!("Root above the lower foot per second (cm, figure at 1.7 m: lower seated, higher standing), {about}"),
+        &columns,
+        &rows(&|c| cm(c.stance_cm), Some(&|c| cm(c.truth_stance_cm))),
+    ));
     if first.iter().any(|c| c.truth_skating_cm_s.is_some()) {
         let cm = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1}"));
         out.push_str(&table(

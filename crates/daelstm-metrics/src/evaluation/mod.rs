@@ -392,6 +392,8 @@ impl Evaluation<'_> {
                         .fold(0.0, f64::max),
                     skating_cm_s: skate(false),
                     truth_skating_cm_s: skate(true),
+                    stance_cm: mean(&|c| c.stance_cm, false),
+                    truth_stance_cm: mean(&|c| c.stance_cm, true),
                 }
             })
             .collect())

@@ -61,6 +61,10 @@ pub struct CheckSecond {
     pub skating_cm_s: Option<f64>,
     /// The truth's own skating.
     pub truth_skating_cm_s: Option<f64>,
+    /// Mean height of the root above the lower foot, in cm.
+    pub stance_cm: f64,
+    /// The truth's own.
+    pub truth_stance_cm: f64,
 }
 
 impl CheckSecond {
