@@ -306,7 +306,11 @@ impl MotionRange {
         let stances: Vec<f64> = poses
             .iter()
             .filter_map(|p| {
-                let lowest = self.feet.iter().map(|&f| p[f].0.dot(self.up)).reduce(f64::min)?;
+                let lowest = self
+                    .feet
+                    .iter()
+                    .map(|&f| p[f].0.dot(self.up))
+                    .reduce(f64::min)?;
                 Some((p[self.root].0.dot(self.up) - lowest) * self.cm_per_unit)
             })
             .collect();
@@ -526,7 +530,11 @@ mod tests {
         // About a leg's length: CMU's figure stands about 110 cm above its toes at 1.7 m.
         assert!((80.0..120.0).contains(&normal.stance_cm), "{normal:?}");
         for knee in ["LeftLeg", "RightLeg"] {
-            let col = test.skeleton.channel_range(test.skeleton.find(knee).unwrap()).start + 2;
+            let col = test
+                .skeleton
+                .channel_range(test.skeleton.find(knee).unwrap())
+                .start
+                + 2;
             frames.column_mut(col).fill(-90.0);
         }
         let c = check(&range, &test, frames.view());
