@@ -201,16 +201,6 @@ pub struct TrainArgs {
     /// the direction; this charges the lost speed. Not in the paper.
     #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
     finetune_speed: f64,
-    /// DAE-LSTM on rollouts: weight of the posture term.
-    ///
-    /// Adds to eq. 2 WEIGHT times the squared difference between the fed-back frames' mean pose
-    /// and the truth's. It charges a slow drift of the whole body, such as a seated eater
-    /// straightening its legs, and not a step out of phase. Not in the paper.
-    #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
-    finetune_posture: f64,
-    /// DAE-LSTM on rollouts: weight of the spread term (each feature's spread over the rollout).
-    #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
-    finetune_spread: f64,
     /// DAE-LSTM on rollouts: weigh errors against zero-velocity's.
     ///
     /// Each predicted frame's squared error is weighed by zero-velocity's there, to the power

@@ -112,17 +112,6 @@ pub struct Objective {
     /// mean pose (the energy ratio of `docs/results.md`); this term charges the lost speed
     /// whatever the direction. Not in the paper (0).
     pub speed: f64,
-    /// Weight of the posture term on the fed-back frames: the squared difference between the
-    /// rollout's mean pose and the truth's over those frames. Eq. 2 pays as much for a step
-    /// out of phase as for a slow drift of the whole body, so a rollout that cannot know its
-    /// phase is pushed towards the mean; this term charges the drift alone, as when a seated
-    /// eater slowly straightens its legs. Not in the paper (0).
-    pub posture: f64,
-    /// Weight of the spread term on the fed-back frames: the squared difference between each
-    /// feature's standard deviation over those frames and the truth's. With the posture term
-    /// it matches each feature's mean and spread over the rollout, not its path: a frozen
-    /// rollout pays the truth's whole spread. Not in the paper (0).
-    pub spread: f64,
     /// Exponent of each predicted frame's weight against zero-velocity's error at that frame
     /// over the batch, or of each feature's of each window's frame ([`Self::relative_unit`];
     /// the last clean pose held: a seed frame's own input, or on the rollout the seed's last
@@ -136,8 +125,6 @@ pub struct Objective {
     pub relative_unit: RelativeUnit,
     /// Features that the data gives on fed-back frames too: a steerable model's controls.
     pub given: Vec<usize>,
-    /// Features of the joints' rotations, which the posture term reads; empty reads all.
-    pub pose: Vec<usize>,
 }
 
 /// What one weight of [`Objective::relative`] covers: per feature, a joint that zero-velocity
@@ -183,43 +170,8 @@ impl Objective {
                 RelativeUnit::Feature => (squared * units).sum_dim(2).mean(),
             }
         };
-        if time - from < 2 {
+        if self.speed == 0.0 || time - from < 2 {
             return eq2;
-        }
-        let mut loss = eq2;
-        if self.posture != 0.0 {
-            let mean = |x: Tensor<3>| {
-                let x = x.slice(s![.., from..time, ..]);
-                let x = match self.pose.as_slice() {
-                    [] => x,
-                    pose => {
-                        let at: Vec<i32> = pose.iter().map(|&k| k as i32).collect();
-                        let device = x.device();
-                        x.select(2, Tensor::<1, Int>::from_ints(at.as_slice(), &device))
-                    }
-                };
-                x.mean_dim(1)
-            };
-            let drift = (mean(predicted.clone()) - mean(target.clone()))
-                .powi_scalar(2)
-                .sum_dim(2)
-                .mean();
-            loss = loss + drift.mul_scalar(self.posture);
-        }
-        if self.spread != 0.0 {
-            let std = |x: Tensor<3>| {
-                let x = x.slice(s![.., from..time, ..]);
-                let centred = x.clone() - x.mean_dim(1);
-                centred.powi_scalar(2).mean_dim(1).add_scalar(1e-8).sqrt()
-            };
-            let gap = (std(predicted.clone()) - std(target.clone()))
-                .powi_scalar(2)
-                .sum_dim(2)
-                .mean();
-            loss = loss + gap.mul_scalar(self.spread);
-        }
-        if self.speed == 0.0 {
-            return loss;
         }
         let step_lengths = |x: Tensor<3>| {
             let x = x.slice(s![.., from..time, ..]);
@@ -231,7 +183,7 @@ impl Objective {
         let speed = (step_lengths(predicted.clone()) - step_lengths(target.clone()))
             .powi_scalar(2)
             .mean();
-        loss + speed.mul_scalar(self.speed)
+        eq2 + speed.mul_scalar(self.speed)
     }
 
     /// Each predicted unit's weight under [`Self::relative`] (`[1, time, 1]` or
@@ -358,7 +310,7 @@ mod tests {
     /// Through fed-back frames too: the hand-written rollout (every layer frame by frame, the
     /// read-out and the D-AE, with the gradient of each fed-back pose passed to the frame before)
     /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts, with
-    /// and without the speed, posture and spread terms, the frames' weights and features the data
+    /// and without the speed term, the frames' weights and features the data
     /// gives (a steerable model's controls).
     #[test]
     fn fed_back_gradients_equal_burns_autodiff_graph() {
@@ -367,19 +319,19 @@ mod tests {
         let (batch, time, features) = (3, 10, 6);
         use RelativeUnit::{Feature, Frame};
         let cases = [
-            (true, 4, 0.0, 0.0, Frame, 0.0, vec![]),
-            (false, 6, 0.0, 0.0, Frame, 1.5, vec![]),
-            (true, 1, 0.0, 0.0, Frame, 0.0, vec![]),
-            (true, 5, 3.0, 0.0, Frame, 2.0, vec![]),
-            (true, 4, 2.0, 0.0, Frame, 0.0, vec![]),
-            (true, 4, 0.0, 1.0, Frame, 0.0, vec![]),
-            (false, 3, 2.0, 0.5, Frame, 2.0, vec![]),
-            (true, 4, 0.0, 1.0, Feature, 0.0, vec![]),
-            (false, 5, 1.0, 0.5, Feature, 0.0, vec![]),
-            (true, 4, 1.0, 0.0, Frame, 2.0, vec![1, 5]),
-            (false, 5, 0.0, 0.5, Feature, 0.0, vec![0]),
+            (true, 4, 0.0, 0.0, Frame, vec![]),
+            (false, 6, 0.0, 0.0, Frame, vec![]),
+            (true, 1, 0.0, 0.0, Frame, vec![]),
+            (true, 5, 3.0, 0.0, Frame, vec![]),
+            (true, 4, 2.0, 0.0, Frame, vec![]),
+            (true, 4, 0.0, 1.0, Frame, vec![]),
+            (false, 3, 2.0, 0.5, Frame, vec![]),
+            (true, 4, 0.0, 1.0, Feature, vec![]),
+            (false, 5, 1.0, 0.5, Feature, vec![]),
+            (true, 4, 1.0, 0.0, Frame, vec![1, 5]),
+            (false, 5, 0.0, 0.5, Feature, vec![0]),
         ];
-        for (residual, fed_back, speed, relative, relative_unit, posture, given) in cases {
+        for (residual, fed_back, speed, relative, relative_unit, given) in cases {
             let config = DaeLstmConfig::new(
                 Lstm3Config::new(features)
                     .with_hidden(9)
@@ -402,17 +354,12 @@ mod tests {
                 Distribution::Bernoulli(0.8),
                 &device,
             );
-            // Where the posture term weighs, the spread term weighs too, and the posture
-            // term reads some features only.
             let objective = Objective {
                 fed_back,
                 speed,
-                posture,
-                spread: posture / 2.0,
                 relative,
                 relative_unit,
                 given: given.clone(),
-                pose: if posture > 1.0 { vec![0, 2, 3] } else { vec![] },
                 ..Objective::default()
             };
             let reference = model.loss(clean.clone(), objective.clone(), mask.clone());
@@ -421,7 +368,7 @@ mod tests {
             let step = model.loss_and_grads(clean, objective, mask);
             let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
-                "residual {residual}, {fed_back} fed back, speed {speed}, posture and spread {posture}, relative {relative} per {relative_unit:?}, given {given:?}: worst relative gradient difference {worst:e}"
+                "residual {residual}, {fed_back} fed back, speed {speed}, relative {relative} per {relative_unit:?}, given {given:?}: worst relative gradient difference {worst:e}"
             );
         }
     }
@@ -463,84 +410,6 @@ mod tests {
         }
         let charged = loss(frozen);
         assert!((charged - 2.0 * 25.0).abs() < 1e-2, "{charged}");
-    }
-
-    /// The posture term charges the rollout's mean pose against the truth's, on its frames
-    /// only: nothing for the truth or for its rollout frames played backwards (out of phase,
-    /// same mean), the squared offset of a rollout moved off by a constant.
-    #[test]
-    fn posture_term_charges_drift_not_phase() {
-        let device = Device::flex();
-        let truth: Vec<f32> = vec![9., 9., 0., 0., 0., 0., 3., 4., 6., 8., 9., 12.];
-        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, 2]), &device);
-        let objective = Objective {
-            fed_back: 3,
-            posture: 2.0,
-            ..Objective::default()
-        };
-        let charged = |predicted: Vec<f32>| -> f32 {
-            let target = frames(truth.clone());
-            let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
-            let total: f32 = objective
-                .prediction_loss(frames(predicted), target.clone(), target)
-                .into_scalar();
-            total - eq2
-        };
-        assert!(charged(truth.clone()).abs() < 1e-4);
-        // The rollout's frames 2 to 5, backwards.
-        let mut backwards = truth.clone();
-        for f in 2..6 {
-            backwards[2 * f..2 * f + 2].copy_from_slice(&truth[2 * (7 - f)..2 * (7 - f) + 2]);
-        }
-        assert!(charged(backwards).abs() < 1e-4);
-        // Off by 1 and 2 from frame 2 on: the mean is off by (1, 2), squared 5, weighed 2.
-        let mut drifted = truth.clone();
-        for f in 2..6 {
-            drifted[2 * f] += 1.0;
-            drifted[2 * f + 1] += 2.0;
-        }
-        let drift = charged(drifted);
-        assert!((drift - 10.0).abs() < 1e-3, "{drift}");
-    }
-
-    /// The spread term charges each feature's spread over the rollout against the truth's:
-    /// nothing for a copy moved off by a constant or played backwards, the truth's whole
-    /// spread for a rollout frozen at its mean.
-    #[test]
-    fn spread_term_charges_a_frozen_rollout() {
-        let device = Device::flex();
-        // Frames 2 to 5 of feature 0 are 0, 2, 0, 2 (spread 1); of feature 1, 1, 1, 3, 3 (1).
-        let truth: Vec<f32> = vec![9., 9., 5., 5., 0., 1., 2., 1., 0., 3., 2., 3.];
-        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, 2]), &device);
-        let objective = Objective {
-            fed_back: 3,
-            spread: 2.0,
-            ..Objective::default()
-        };
-        let charged = |predicted: Vec<f32>| -> f32 {
-            let target = frames(truth.clone());
-            let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
-            let total: f32 = objective
-                .prediction_loss(frames(predicted), target.clone(), target)
-                .into_scalar();
-            total - eq2
-        };
-        assert!(charged(truth.clone()).abs() < 1e-3);
-        let shifted: Vec<f32> = truth.iter().map(|x| x + 4.0).collect();
-        assert!(charged(shifted).abs() < 1e-3);
-        let mut backwards = truth.clone();
-        for f in 2..6 {
-            backwards[2 * f..2 * f + 2].copy_from_slice(&truth[2 * (7 - f)..2 * (7 - f) + 2]);
-        }
-        assert!(charged(backwards).abs() < 1e-3);
-        // Frozen at the means (1, 2): each feature's spread of 1 lost, squared, summed, weighed 2.
-        let mut frozen = truth.clone();
-        for f in 2..6 {
-            frozen[2 * f] = 1.0;
-            frozen[2 * f + 1] = 2.0;
-        }
-        let lost = charged(frozen);
-        assert!((lost - 4.0).abs() < 1e-3, "{lost}");
     }
 
     /// `relative` charges each frame by its ratio to zero-velocity's error there: the clean
