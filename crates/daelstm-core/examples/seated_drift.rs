@@ -1,5 +1,6 @@
-//! Where a seated figure's legs go: how far the knees hang below the hips, in the data's
-//! units (mm on Human3.6M), about 440 standing and 300 or less seated.
+//! Where a seated figure's legs go: how far the knees hang below the hips along y, the up axis
+//! of Human3.6M and BVH, in the data's units (mm on Human3.6M): about 440 standing, 300 or
+//! less seated.
 //!
 //! ```text
 //! cargo run --release -p daelstm-core --example seated_drift -- takes FILE...
@@ -140,7 +141,7 @@ fn filter(run: &str, take: &str, action_name: &str, start: usize) -> Result<()> 
             poses.column_mut(k).assign(&truth.column(k));
         }
         if [1, 10, 50].contains(&pass) {
-            report(&format!("through the D-AE {pass} times"), &poses)?;
+            report(&format!("D-AE passes: {pass}"), &poses)?;
         }
     }
     let seen = tensor(&truth).unsqueeze_dim::<3>(0);
