@@ -201,6 +201,14 @@ pub struct TrainArgs {
     /// the direction; this charges the lost speed. Not in the paper.
     #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
     finetune_speed: f64,
+    /// DAE-LSTM on rollouts: weight of the posture term.
+    ///
+    /// Adds to eq. 2 WEIGHT times the squared amount by which each joint's mean over the
+    /// fed-back frames leaves the truth's by more than three of the truth's standard deviations.
+    /// It charges a slow drift of a held posture, such as a seated eater straightening its
+    /// legs, and not a moving joint's motion. Not in the paper.
+    #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
+    finetune_posture: f64,
     /// DAE-LSTM on rollouts: weigh errors against zero-velocity's.
     ///
     /// Each predicted frame's squared error is weighed by zero-velocity's there, to the power

@@ -98,6 +98,7 @@ impl TrainPlan {
                         .map_or(paper.finetune.noise.clone(), |n| vec![n]),
                     fed_back: args.fed_back,
                     speed: args.finetune_speed,
+                    posture: args.finetune_posture,
                     relative: args.finetune_relative,
                     relative_unit: args.finetune_relative_unit.into(),
                     window: args.finetune_window.unwrap_or(finetune.window),
@@ -184,7 +185,7 @@ fn overrides(args: &TrainArgs, mut t: TrainConfig, epochs: Option<usize>) -> Tra
 }
 
 /// The flags only some models read, whether `args` sets each, and the models that read it.
-fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]); 14] {
+fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]); 15] {
     use ModelKind::{Dae, DaeLstm, Erd, Lstm3lr, Srnn};
     const SEQUENCES: &[ModelKind] = &[Lstm3lr, Erd, DaeLstm, Srnn];
     const WITH_DAE: &[ModelKind] = &[Dae, DaeLstm];
@@ -212,6 +213,11 @@ fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]);
         ),
         ("--finetune-speed", args.finetune_speed != 0.0, &[DaeLstm]),
         (
+            "--finetune-posture",
+            args.finetune_posture != 0.0,
+            &[DaeLstm],
+        ),
+        (
             "--finetune-relative[-unit]",
             args.finetune_relative != 0.0 || args.finetune_relative_unit != RelativeUnit::Frame,
             &[DaeLstm],
@@ -238,11 +244,13 @@ fn check_ranges(args: &TrainArgs) -> Result<()> {
             args.finetune_relative
         );
     }
-    if !(args.finetune_speed >= 0.0 && args.finetune_speed.is_finite()) {
-        bail!(
-            "--finetune-speed: {} is not a weight (use 0 or more)",
-            args.finetune_speed
-        );
+    for (flag, weight) in [
+        ("--finetune-speed", args.finetune_speed),
+        ("--finetune-posture", args.finetune_posture),
+    ] {
+        if !(weight >= 0.0 && weight.is_finite()) {
+            bail!("{flag}: {weight} is not a weight (use 0 or more)");
+        }
     }
     let noises = args.noise.iter().flatten().chain(&args.finetune_noise);
     if let Some(bad) = noises.into_iter().find(|n| !(**n >= 0.0 && n.is_finite())) {
@@ -285,7 +293,7 @@ mod tests {
     }
 
     /// Each model-only flag, as one command line sets it.
-    const SET: [&[&str]; 14] = [
+    const SET: [&[&str]; 15] = [
         &["--residual"],
         &["--dae-residual"],
         &["--joint-dropout", "0.1"],
@@ -299,6 +307,7 @@ mod tests {
         &["--finetune-window", "100"],
         &["--finetune-noise", "0"],
         &["--finetune-speed", "1"],
+        &["--finetune-posture", "1"],
         &["--finetune-relative", "1"],
     ];
 

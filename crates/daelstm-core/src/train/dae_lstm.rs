@@ -76,6 +76,12 @@ pub fn train_dae_lstm(
             "weighs the speed of fed-back frames: add --fed-back",
         ));
     }
+    if recipe.finetune.posture != 0.0 && fed_back == 0 {
+        return Err(crate::Error::invalid(
+            "--finetune-posture",
+            "weighs the poses of fed-back frames: add --fed-back",
+        ));
+    }
     if recipe.finetune.relative != 0.0 && fed_back == 0 {
         return Err(crate::Error::invalid(
             "--finetune-relative",
@@ -157,6 +163,7 @@ pub fn train_dae_lstm(
         ..*job
     };
     let given = job.data.control_features();
+    let pose = job.data.pose_features();
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);
@@ -164,9 +171,11 @@ pub fn train_dae_lstm(
             input_noise: s.noise,
             fed_back,
             speed: recipe.finetune.speed,
+            posture: recipe.finetune.posture,
             relative: recipe.finetune.relative,
             relative_unit: recipe.finetune.relative_unit,
             given: given.clone(),
+            pose: pose.clone(),
         };
         if bptt::is_worthwhile(device) && model.hand_written_backward(time, fed_back) {
             model.loss_and_grads(clean, objective, mask).into()

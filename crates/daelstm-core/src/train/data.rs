@@ -277,6 +277,18 @@ impl TrainData {
             .collect()
     }
 
+    /// The model features of the joints' rotations: neither the root's channels, where it
+    /// goes and turns, nor controls or an action input.
+    pub fn pose_features(&self) -> Vec<usize> {
+        let (root, channels) = (self.skeleton.channel_range(0), self.skeleton.num_channels());
+        (0..self.normalizer.feature_dim())
+            .filter(|&k| {
+                let d = self.normalizer.kept[k];
+                d < channels && !root.contains(&d)
+            })
+            .collect()
+    }
+
     /// Every training frame as one `[frames, features]` matrix (the D-AE ignores time).
     pub fn train_poses(&self) -> Array2<f32> {
         stack(&self.train)

@@ -112,6 +112,13 @@ pub struct Objective {
     /// mean pose (the energy ratio of `docs/results.md`); this term charges the lost speed
     /// whatever the direction. Not in the paper (0).
     pub speed: f64,
+    /// Weight of the posture term on the fed-back frames: per joint feature, the squared
+    /// amount by which the rollout's mean over those frames leaves the truth's mean by more
+    /// than [`POSTURE_MARGIN`] of the truth's standard deviations there. A seated eater whose
+    /// legs slowly straighten pays it, as its still legs have almost no spread; a speaker's
+    /// gesturing arms leave their mean freely, so the term does not pay them to stop. Not in
+    /// the paper (0).
+    pub posture: f64,
     /// Exponent of each predicted frame's weight against zero-velocity's error at that frame
     /// over the batch, or of each feature's of each window's frame ([`Self::relative_unit`];
     /// the last clean pose held: a seed frame's own input, or on the rollout the seed's last
@@ -125,7 +132,15 @@ pub struct Objective {
     pub relative_unit: RelativeUnit,
     /// Features that the data gives on fed-back frames too: a steerable model's controls.
     pub given: Vec<usize>,
+    /// Features of the joints' rotations, which the posture term reads; empty reads all.
+    pub pose: Vec<usize>,
 }
+
+/// How far, in the truth's standard deviations over the fed-back frames, the rollout's mean
+/// may leave the truth's before [`Objective::posture`] charges it. With no margin the term
+/// froze the speaker, and with 2 the walker lost its class; with 3 the eater stays seated
+/// and every action moves (`docs/experiments/2026-12-24-posture-term.md`).
+pub const POSTURE_MARGIN: f64 = 3.0;
 
 /// What one weight of [`Objective::relative`] covers: per feature, a joint that zero-velocity
 /// predicts well in one window pays more for each unit of error there.
@@ -170,8 +185,38 @@ impl Objective {
                 RelativeUnit::Feature => (squared * units).sum_dim(2).mean(),
             }
         };
-        if self.speed == 0.0 || time - from < 2 {
+        if time - from < 2 {
             return eq2;
+        }
+        let mut loss = eq2;
+        if self.posture != 0.0 {
+            let pick = |x: Tensor<3>| {
+                let x = x.slice(s![.., from..time, ..]);
+                match self.pose.as_slice() {
+                    [] => x,
+                    pose => {
+                        let at: Vec<i32> = pose.iter().map(|&k| k as i32).collect();
+                        let device = x.device();
+                        x.select(2, Tensor::<1, Int>::from_ints(at.as_slice(), &device))
+                    }
+                }
+            };
+            let truth = pick(target.clone());
+            let truth_mean = truth.clone().mean_dim(1);
+            let truth_std = (truth - truth_mean.clone())
+                .powi_scalar(2)
+                .mean_dim(1)
+                .sqrt();
+            let gap = (pick(predicted.clone()).mean_dim(1) - truth_mean).abs()
+                - truth_std.mul_scalar(POSTURE_MARGIN);
+            let drift = burn::tensor::activation::relu(gap)
+                .powi_scalar(2)
+                .sum_dim(2)
+                .mean();
+            loss = loss + drift.mul_scalar(self.posture);
+        }
+        if self.speed == 0.0 {
+            return loss;
         }
         let step_lengths = |x: Tensor<3>| {
             let x = x.slice(s![.., from..time, ..]);
@@ -183,7 +228,7 @@ impl Objective {
         let speed = (step_lengths(predicted.clone()) - step_lengths(target.clone()))
             .powi_scalar(2)
             .mean();
-        eq2 + speed.mul_scalar(self.speed)
+        loss + speed.mul_scalar(self.speed)
     }
 
     /// Each predicted unit's weight under [`Self::relative`] (`[1, time, 1]` or
@@ -310,7 +355,7 @@ mod tests {
     /// Through fed-back frames too: the hand-written rollout (every layer frame by frame, the
     /// read-out and the D-AE, with the gradient of each fed-back pose passed to the frame before)
     /// gives burn's autodiff gradients of [`DaeLstm::loss`], for residual and plain parts, with
-    /// and without the speed term, the frames' weights and features the data
+    /// and without the speed and posture terms, the frames' weights and features the data
     /// gives (a steerable model's controls).
     #[test]
     fn fed_back_gradients_equal_burns_autodiff_graph() {
@@ -319,19 +364,19 @@ mod tests {
         let (batch, time, features) = (3, 10, 6);
         use RelativeUnit::{Feature, Frame};
         let cases = [
-            (true, 4, 0.0, 0.0, Frame, vec![]),
-            (false, 6, 0.0, 0.0, Frame, vec![]),
-            (true, 1, 0.0, 0.0, Frame, vec![]),
-            (true, 5, 3.0, 0.0, Frame, vec![]),
-            (true, 4, 2.0, 0.0, Frame, vec![]),
-            (true, 4, 0.0, 1.0, Frame, vec![]),
-            (false, 3, 2.0, 0.5, Frame, vec![]),
-            (true, 4, 0.0, 1.0, Feature, vec![]),
-            (false, 5, 1.0, 0.5, Feature, vec![]),
-            (true, 4, 1.0, 0.0, Frame, vec![1, 5]),
-            (false, 5, 0.0, 0.5, Feature, vec![0]),
+            (true, 4, 0.0, 0.0, Frame, 0.0, vec![]),
+            (false, 6, 0.0, 0.0, Frame, 1.5, vec![]),
+            (true, 1, 0.0, 0.0, Frame, 0.0, vec![]),
+            (true, 5, 3.0, 0.0, Frame, 2.0, vec![]),
+            (true, 4, 2.0, 0.0, Frame, 0.0, vec![]),
+            (true, 4, 0.0, 1.0, Frame, 0.0, vec![]),
+            (false, 3, 2.0, 0.5, Frame, 2.0, vec![]),
+            (true, 4, 0.0, 1.0, Feature, 0.0, vec![]),
+            (false, 5, 1.0, 0.5, Feature, 0.0, vec![]),
+            (true, 4, 1.0, 0.0, Frame, 2.0, vec![1, 5]),
+            (false, 5, 0.0, 0.5, Feature, 0.0, vec![0]),
         ];
-        for (residual, fed_back, speed, relative, relative_unit, given) in cases {
+        for (residual, fed_back, speed, relative, relative_unit, posture, given) in cases {
             let config = DaeLstmConfig::new(
                 Lstm3Config::new(features)
                     .with_hidden(9)
@@ -354,12 +399,15 @@ mod tests {
                 Distribution::Bernoulli(0.8),
                 &device,
             );
+            // Where the posture term weighs, it reads some features only.
             let objective = Objective {
                 fed_back,
                 speed,
+                posture,
                 relative,
                 relative_unit,
                 given: given.clone(),
+                pose: if posture > 1.0 { vec![0, 2, 3] } else { vec![] },
                 ..Objective::default()
             };
             let reference = model.loss(clean.clone(), objective.clone(), mask.clone());
@@ -368,7 +416,7 @@ mod tests {
             let step = model.loss_and_grads(clean, objective, mask);
             let worst = assert_same_step(&model, step, reference_value, &reference);
             eprintln!(
-                "residual {residual}, {fed_back} fed back, speed {speed}, relative {relative} per {relative_unit:?}, given {given:?}: worst relative gradient difference {worst:e}"
+                "residual {residual}, {fed_back} fed back, speed {speed}, posture {posture}, relative {relative} per {relative_unit:?}, given {given:?}: worst relative gradient difference {worst:e}"
             );
         }
     }
@@ -410,6 +458,54 @@ mod tests {
         }
         let charged = loss(frozen);
         assert!((charged - 2.0 * 25.0).abs() < 1e-2, "{charged}");
+    }
+
+    /// The posture term charges the rollout's mean pose where it leaves the truth's by more
+    /// than three of the truth's standard deviations, on the rollout's frames only: nothing for
+    /// the truth or for its rollout frames played backwards (out of phase, same mean); a shift
+    /// of a held feature from the first unit on, of a moving one only beyond its margin.
+    #[test]
+    fn posture_term_charges_drift_beyond_the_truths_spread() {
+        assert_eq!(
+            POSTURE_MARGIN, 3.0,
+            "the numbers below assume a margin of 3"
+        );
+        let device = Device::flex();
+        // Frames 2 to 5: feature 0 held at 0 (spread 0); feature 1 at 0, 2, 0, 2 (mean 1, spread 1).
+        let truth: Vec<f32> = vec![9., 9., 5., 5., 0., 0., 0., 2., 0., 0., 0., 2.];
+        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, 2]), &device);
+        let objective = Objective {
+            fed_back: 3,
+            posture: 2.0,
+            ..Objective::default()
+        };
+        let charged = |predicted: Vec<f32>| -> f32 {
+            let target = frames(truth.clone());
+            let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
+            let total: f32 = objective
+                .prediction_loss(frames(predicted), target.clone(), target)
+                .into_scalar();
+            total - eq2
+        };
+        assert!(charged(truth.clone()).abs() < 1e-4);
+        let mut backwards = truth.clone();
+        for f in 2..6 {
+            backwards[2 * f..2 * f + 2].copy_from_slice(&truth[2 * (7 - f)..2 * (7 - f) + 2]);
+        }
+        assert!(charged(backwards).abs() < 1e-4);
+        let shifted = |by: f32| -> Vec<f32> {
+            let mut v = truth.clone();
+            for x in &mut v[4..] {
+                *x += by;
+            }
+            v
+        };
+        // Off by 1: the held feature pays 1, the moving one is within its margin of 3; weighed 2.
+        let small = charged(shifted(1.0));
+        assert!((small - 2.0).abs() < 1e-3, "{small}");
+        // Off by 4: the held feature pays 16, the moving one (4 - 3) squared; weighed 2.
+        let large = charged(shifted(4.0));
+        assert!((large - 34.0).abs() < 1e-3, "{large}");
     }
 
     /// `relative` charges each frame by its ratio to zero-velocity's error there: the clean

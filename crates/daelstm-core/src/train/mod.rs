@@ -54,6 +54,11 @@ pub struct TrainConfig {
     /// it existed read as 0, and keep reading back as they were written.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub speed: f64,
+    /// DAE-LSTM fine-tuning: weight of the posture term on the fed-back frames
+    /// ([`crate::train::finetune::Objective::posture`]; not in the paper: 0). Runs saved before
+    /// it existed read as 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub posture: f64,
     /// DAE-LSTM fine-tuning: exponent of each predicted frame's (or feature's) weight against
     /// zero-velocity's error there ([`crate::train::finetune::Objective::relative`]; not in the
     /// paper: 0). Runs saved before it existed read as 0.
@@ -96,6 +101,7 @@ impl TrainConfig {
             layer_dropout: 0.5,
             fed_back: 0,
             speed: 0.0,
+            posture: 0.0,
             relative: 0.0,
             relative_unit: RelativeUnit::Frame,
         }
@@ -120,6 +126,7 @@ impl TrainConfig {
             layer_dropout: 0.5,
             fed_back: 0,
             speed: 0.0,
+            posture: 0.0,
             relative: 0.0,
             relative_unit: RelativeUnit::Frame,
         }

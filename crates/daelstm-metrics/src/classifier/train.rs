@@ -38,6 +38,7 @@ pub fn recipe() -> TrainConfig {
         layer_dropout: 0.3,
         fed_back: 0,
         speed: 0.0,
+        posture: 0.0,
         relative: 0.0,
         relative_unit: Default::default(),
     }
