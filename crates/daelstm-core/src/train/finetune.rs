@@ -424,28 +424,32 @@ mod tests {
     /// Fed-back predictions are the rollout the inference engine makes from the seed: an
     /// independent implementation, which never sees the frames the fed-back ones replace but
     /// for the features given (here feature 2, as a steerable model's control).
+    /// What `objective` charges beyond eq. 2 for `predicted` against `truth`, one sequence of
+    /// 6 frames in 2 features, the truth also the inputs seen.
+    fn beyond_eq2(objective: &Objective, truth: &[f32], predicted: Vec<f32>) -> f32 {
+        let device = Device::flex();
+        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, 2]), &device);
+        let target = frames(truth.to_vec());
+        let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
+        let total: f32 = objective
+            .prediction_loss(frames(predicted), target.clone(), target)
+            .into_scalar();
+        total - eq2
+    }
+
     /// The speed term charges the step lengths the rollout loses or adds, on its frames only:
     /// nothing for the truth itself or a copy of it moved off by a constant, the mean squared
     /// step length for a frozen rollout.
     #[test]
     fn speed_term_charges_lost_speed_on_the_rollout() {
-        let device = Device::flex();
         // One sequence of 6 frames in 2 features; its steps from frame 2 on are 3-4-5 triangles.
         let truth: Vec<f32> = vec![9., 9., 0., 0., 0., 0., 3., 4., 6., 8., 9., 12.];
-        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, 2]), &device);
         let objective = Objective {
             fed_back: 3,
             speed: 2.0,
             ..Objective::default()
         };
-        let loss = |predicted: Vec<f32>| -> f32 {
-            let target = frames(truth.clone());
-            let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
-            let total: f32 = objective
-                .prediction_loss(frames(predicted), target.clone(), target)
-                .into_scalar();
-            total - eq2
-        };
+        let loss = |predicted: Vec<f32>| beyond_eq2(&objective, &truth, predicted);
         assert!(loss(truth.clone()).abs() < 1e-3);
         let shifted = truth.iter().map(|x| x + 1.0).collect();
         assert!(loss(shifted).abs() < 1e-3);
@@ -470,23 +474,14 @@ mod tests {
             POSTURE_MARGIN, 3.0,
             "the numbers below assume a margin of 3"
         );
-        let device = Device::flex();
         // Frames 2 to 5: feature 0 held at 0 (spread 0); feature 1 at 0, 2, 0, 2 (mean 1, spread 1).
         let truth: Vec<f32> = vec![9., 9., 5., 5., 0., 0., 0., 2., 0., 0., 0., 2.];
-        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, 2]), &device);
         let objective = Objective {
             fed_back: 3,
             posture: 2.0,
             ..Objective::default()
         };
-        let charged = |predicted: Vec<f32>| -> f32 {
-            let target = frames(truth.clone());
-            let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
-            let total: f32 = objective
-                .prediction_loss(frames(predicted), target.clone(), target)
-                .into_scalar();
-            total - eq2
-        };
+        let charged = |predicted: Vec<f32>| beyond_eq2(&objective, &truth, predicted);
         assert!(charged(truth.clone()).abs() < 1e-4);
         let mut backwards = truth.clone();
         for f in 2..6 {
