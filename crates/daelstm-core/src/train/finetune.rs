@@ -421,9 +421,6 @@ mod tests {
         }
     }
 
-    /// Fed-back predictions are the rollout the inference engine makes from the seed: an
-    /// independent implementation, which never sees the frames the fed-back ones replace but
-    /// for the features given (here feature 2, as a steerable model's control).
     /// What `objective` charges beyond eq. 2 for `predicted` against `truth`, one sequence of
     /// 6 frames in 2 features, the truth also the inputs seen.
     fn beyond_eq2(objective: &Objective, truth: &[f32], predicted: Vec<f32>) -> f32 {
