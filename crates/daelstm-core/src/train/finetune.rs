@@ -190,15 +190,15 @@ impl Objective {
         }
         let mut loss = eq2;
         if self.posture != 0.0 {
+            // The joint features' column indices, built once for both tensors.
+            let at: Vec<i32> = self.pose.iter().map(|&k| k as i32).collect();
+            let at = (!at.is_empty())
+                .then(|| Tensor::<1, Int>::from_ints(at.as_slice(), &target.device()));
             let pick = |x: Tensor<3>| {
                 let x = x.slice(s![.., from..time, ..]);
-                match self.pose.as_slice() {
-                    [] => x,
-                    pose => {
-                        let at: Vec<i32> = pose.iter().map(|&k| k as i32).collect();
-                        let device = x.device();
-                        x.select(2, Tensor::<1, Int>::from_ints(at.as_slice(), &device))
-                    }
+                match &at {
+                    None => x,
+                    Some(at) => x.select(2, at.clone()),
                 }
             };
             let truth = pick(target.clone());
