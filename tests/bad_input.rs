@@ -595,8 +595,7 @@ fn bad_models_seeds_and_outputs_are_refused_by_name() {
 
 /// The fine-tuning options are refused, before any training, for a model without fine-tuning,
 /// `--fed-back` for windows it would leave without a seed frame, a speed term or frame weights
-/// without fed-back frames to weigh, noise, weights or exponents below zero, and joined takes
-/// for a model without controls.
+/// without fed-back frames to weigh, and noise, weights or exponents below zero.
 #[test]
 fn finetuning_options_are_checked_before_training() {
     let tmp = scratch("bad-finetuning");
@@ -662,18 +661,6 @@ fn finetuning_options_are_checked_before_training() {
             "--noise",
             "0.01,NaN",
             "NaN is not a standard deviation",
-        ),
-        (
-            "dae-lstm",
-            "--join-takes",
-            "1.5",
-            "--join-takes: 1.5 is not a share",
-        ),
-        (
-            "dae-lstm",
-            "--join-takes",
-            "0.3",
-            "--join-takes joins takes for a steerable model: add --control heading,speed",
         ),
     ] {
         let mut args = vec![

@@ -324,7 +324,6 @@ fn dropout(args: &DropoutArgs) -> Result<()> {
             state.normalizer.scaling,
             state.train.seed,
             matches!(state.root, daelstm_core::features::RootMotion::Facing(_)),
-            0.0,
         )?;
         let config: DaeConfig = serde_json::from_value(state.model_config.clone())
             .with_context(|| format!("{}: model_config", run.display()))?;

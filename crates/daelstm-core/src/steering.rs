@@ -209,34 +209,6 @@ impl Steering {
             let row = out.row_mut(t);
             root.set_model(step, world[t].0.y, back * world[now].1, row);
         }
-        self.write_controls(&facing, &at, &mut out);
-        out
-    }
-
-    /// Rewrites the controls of encoded `frames` from their own root columns: what a clip made
-    /// by joining two encoded clips reads, since its future after the join is the second's.
-    pub fn recontrol(&self, skeleton: &Skeleton, frames: &mut Array2<f64>) {
-        let (facing, at) = Self::path(skeleton, frames.view());
-        self.write_controls(&facing, &at, frames);
-    }
-
-    /// The facing and the place on the floor of each of encoded `frames`, from its first.
-    pub fn path(skeleton: &Skeleton, frames: ArrayView2<f64>) -> (Vec<f64>, Vec<DVec3>) {
-        let root = Root::of(skeleton).expect("a steered skeleton was checked by Steering::new");
-        let (mut facing, mut at) = (vec![0.0], vec![DVec3::ZERO]);
-        for row in frames.outer_iter().skip(1) {
-            let (f, p) = (*facing.last().unwrap(), *at.last().unwrap());
-            let step = DVec3::new(row[root.x], 0.0, row[root.z]);
-            at.push(p + DQuat::from_rotation_y(f) * step);
-            facing.push(f + wrap(yaw(root.rotation(row))));
-        }
-        (facing, at)
-    }
-
-    /// Each frame's control from the root's facings and places on the floor, into the columns
-    /// after the skeleton's.
-    fn write_controls(&self, facing: &[f64], at: &[DVec3], out: &mut Array2<f64>) {
-        let (n, width) = (facing.len(), out.ncols() - CONTROL_WIDTH);
         for t in 0..n {
             let end = (t + self.horizon).min(n - 1);
             let control = if end > t {
@@ -256,6 +228,7 @@ impl Steering {
                 out[[t, width + k]] = v;
             }
         }
+        out
     }
 
     /// The track of a rollout that continues from the last of the recorded `frames`.
@@ -428,26 +401,6 @@ mod tests {
             assert!((0.5..2.5).contains(&speed), "{name}: {speed} m/s");
             let unit = c[width].hypot(c[width + 1]);
             assert!((unit - 1.0).abs() < 1e-9);
-        }
-    }
-
-    /// Controls read back from the encoded root alone are those read from the room.
-    #[test]
-    fn controls_come_back_from_the_encoded_root() {
-        for name in ["bandai/dataset-1_walk_normal_002.bvh", "cmu/131_01.bvh"] {
-            let m = fixture(name);
-            let (sk, frames) = (&*m.skeleton, m.frames.view());
-            let steering = Steering::new(sk, m.fps, frames).unwrap();
-            let encoded = steering.encode(sk, frames);
-            let mut again = encoded.clone();
-            again
-                .slice_mut(ndarray::s![.., sk.num_channels()..])
-                .fill(0.0);
-            steering.recontrol(sk, &mut again);
-            let gap = (&again - &encoded)
-                .iter()
-                .fold(0.0f64, |a, d| a.max(d.abs()));
-            assert!(gap < 1e-9, "{name}: controls differ by {gap}");
         }
     }
 

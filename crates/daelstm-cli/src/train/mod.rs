@@ -96,14 +96,6 @@ pub struct TrainArgs {
     /// The one layout is `heading,speed`, of BVH takes only. The facing is the one 0.5 s ahead, relative to the current one.
     #[arg(long, value_name = "LAYOUT", value_parser = ["heading,speed"], hide_possible_values = true)]
     control: Option<String>,
-    /// A steerable model: the share of training takes also joined to another.
-    ///
-    /// Such a take's last 2 s before a frame fade over 0.5 s into another take, drawn with
-    /// --seed, from the frame whose pose and motion match best. A take keeps one pace, so a
-    /// model of whole takes reads its pace from the seed's style and barely answers the speed
-    /// asked. Not in the paper.
-    #[arg(long, value_name = "SHARE", default_value_t = 0.0)]
-    join_takes: f64,
     /// Epochs (default: the paper's 20).
     #[arg(long, value_name = "N")]
     epochs: Option<usize>,
@@ -416,7 +408,6 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
             Scaling::MinMax,
             args.seed,
             args.control.is_some(),
-            args.join_takes,
         )?,
     };
     println!("data: {}", data.description);

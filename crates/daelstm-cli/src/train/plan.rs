@@ -252,15 +252,6 @@ fn check_ranges(args: &TrainArgs) -> Result<()> {
             bail!("{flag}: {weight} is not a weight (use 0 or more)");
         }
     }
-    if !(0.0..=1.0).contains(&args.join_takes) {
-        bail!(
-            "--join-takes: {} is not a share (use 0 to 1)",
-            args.join_takes
-        );
-    }
-    if args.join_takes > 0.0 && args.control.is_none() {
-        bail!("--join-takes joins takes for a steerable model: add --control heading,speed");
-    }
     let noises = args.noise.iter().flatten().chain(&args.finetune_noise);
     if let Some(bad) = noises.into_iter().find(|n| !(**n >= 0.0 && n.is_finite())) {
         bail!("--noise / --finetune-noise: {bad} is not a standard deviation (use 0 or more)");

@@ -62,8 +62,7 @@ impl TrainData {
     /// to `fps` when given, a tenth of the files (at least one) drawn with `seed` for validation;
     /// a single file validates on its last tenth. With `steer` (BVH only), a steerable model's
     /// data: the root in its facing, a control per frame, and each clip's last
-    /// [`Steering::horizon`] frames left out, for they have no future to read a control from;
-    /// `joined` of the training takes are also joined to another ([`crate::train::splice`]).
+    /// [`Steering::horizon`] frames left out, for they have no future to read a control from.
     /// [`DataSpec::actions`] keeps those actions' clips; [`DataSpec::action_input`] appends each
     /// clip's action as a one-hot after the channels ([`crate::action`]).
     pub fn load(
@@ -72,7 +71,6 @@ impl TrainData {
         scaling: Scaling,
         seed: u32,
         steer: bool,
-        joined: f64,
     ) -> Result<Self> {
         let index = spec.index()?;
         let clips: Vec<_> = index
@@ -183,30 +181,20 @@ impl TrainData {
             RootMotion::Facing(s) => s.horizon,
             _ => 0,
         };
-        let mut joins = 0;
         let (train_frames, valid_frames): (Vec<Array2<f64>>, Vec<Array2<f64>>) = match spec.kind {
             DatasetKind::Bvh => {
                 let valid = bvh_validation(motions.len(), seed);
                 let (mut t, mut v) = (Vec::new(), Vec::new());
-                let cut = |frames: Array2<f64>| {
-                    let keep = frames.nrows().saturating_sub(future);
-                    frames.slice(s![..keep, ..]).to_owned()
-                };
                 for (i, m) in motions.into_iter().enumerate() {
                     let frames = root.encode(&m.skeleton, m.frames.view());
+                    let keep = frames.nrows().saturating_sub(future);
+                    let frames = frames.slice(s![..keep, ..]).to_owned();
                     if valid.contains(&i) {
-                        v.push(cut(frames))
+                        v.push(frames)
                     } else {
                         t.push(frames)
                     }
                 }
-                if let RootMotion::Facing(steering) = root {
-                    let takes =
-                        crate::train::splice::joined(&steering, &skeleton, &t, joined, seed);
-                    joins = takes.len();
-                    t.extend(takes);
-                }
-                let t: Vec<Array2<f64>> = t.into_iter().map(cut).collect();
                 if v.is_empty() {
                     // One file has none to spare: its last tenth validates, as on Human3.6M.
                     t.into_iter().map(|f| split_tail(&f)).unzip()
@@ -238,7 +226,7 @@ impl TrainData {
         };
         let (train, valid) = (features(&train_frames)?, features(&valid_frames)?);
         let description = format!(
-            "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}{}{}",
+            "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}{}",
             spec.dir.display(),
             spec.kind,
             match spec.actions.as_slice() {
@@ -254,10 +242,6 @@ impl TrainData {
                 (RootMotion::Facing(_), _) => ", the root in its facing, with controls",
                 (_, false) => ", the action's one-hot beside each frame",
                 _ => "",
-            },
-            match joins {
-                0 => String::new(),
-                n => format!("; {n} of the training clips join two takes"),
             },
             match (skipped, first_skipped) {
                 (1, Some(first)) =>

@@ -8,7 +8,6 @@ pub mod finetune;
 pub mod fit;
 pub mod schedule;
 pub mod sequence;
-pub mod splice;
 
 use crate::train::finetune::RelativeUnit;
 use serde::{Deserialize, Serialize};
