@@ -163,21 +163,7 @@ pub fn train_dae_lstm(
         ..*job
     };
     let given = job.data.control_features();
-    let mut pose = job.data.pose_features();
-    if std::env::var("DAELSTM_POSTURE_ROOT").is_ok() {
-        let cols: Vec<usize> = match job.data.skeleton.rotation(0) {
-            crate::skeleton::JointRotation::ExpMap(c) => c.to_vec(),
-            crate::skeleton::JointRotation::Euler(_, c) => c.to_vec(),
-            _ => vec![],
-        };
-        for (k, &d) in job.data.normalizer.kept.iter().enumerate() {
-            if cols.contains(&d) {
-                pose.push(k);
-            }
-        }
-        pose.sort();
-        eprintln!("posture features with the root's rotation: {pose:?}");
-    }
+    let pose = job.data.pose_features();
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);
