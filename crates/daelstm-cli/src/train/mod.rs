@@ -205,8 +205,9 @@ pub struct TrainArgs {
     ///
     /// Adds to eq. 2 WEIGHT times the squared amount by which each joint's mean over the
     /// fed-back frames leaves the truth's by more than three of the truth's standard deviations.
-    /// It charges a slow drift of a held posture, such as a seated eater straightening its
-    /// legs, and not a moving joint's motion. Not in the paper.
+    /// Every joint's rotation counts, the root's too. It charges a slow drift of a held
+    /// posture, such as a seated eater straightening its legs or a leaning body, and not a
+    /// moving joint's motion. Not in the paper.
     #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
     finetune_posture: f64,
     /// DAE-LSTM on rollouts: weigh errors against zero-velocity's.

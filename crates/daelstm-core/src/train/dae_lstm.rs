@@ -163,7 +163,7 @@ pub fn train_dae_lstm(
         ..*job
     };
     let given = job.data.control_features();
-    let pose = job.data.pose_features();
+    let pose = job.data.posture_features();
     let loss = |model: &DaeLstm, clean: Tensor<3>, rng: &mut RandomState, s: Settings| {
         let [batch, time, _] = clean.dims();
         let mask = tensor2(groups.mask(batch * time, s.dropout, rng), dim, device);

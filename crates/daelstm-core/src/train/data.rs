@@ -277,14 +277,18 @@ impl TrainData {
             .collect()
     }
 
-    /// The model features of the joints' rotations: neither the root's channels, where it
-    /// goes and turns, nor controls or an action input.
-    pub fn pose_features(&self) -> Vec<usize> {
-        let (root, channels) = (self.skeleton.channel_range(0), self.skeleton.num_channels());
+    /// The model features the posture term reads: every joint's rotation, the root's included,
+    /// so that a leaning body pays as a straightening leg does. No position, where the body goes,
+    /// and no control or action input.
+    pub fn posture_features(&self) -> Vec<usize> {
+        let skeleton = &self.skeleton;
+        let positions: Vec<usize> = (0..skeleton.len())
+            .flat_map(|j| skeleton.position_columns(j).into_iter().flatten())
+            .collect();
         (0..self.normalizer.feature_dim())
             .filter(|&k| {
                 let d = self.normalizer.kept[k];
-                d < channels && !root.contains(&d)
+                d < skeleton.num_channels() && !positions.contains(&d)
             })
             .collect()
     }
@@ -331,4 +335,45 @@ fn split_tail(frames: &Array2<f64>) -> (Array2<f64>, Array2<f64>) {
 fn stack(clips: &[Array2<f32>]) -> Array2<f32> {
     let views: Vec<_> = clips.iter().map(|c| c.view()).collect();
     ndarray::concatenate(ndarray::Axis(0), &views).expect("clips share the feature width")
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// Human3.6M's layout over `frames` frames in which every channel moves, normalised as
+    /// training does: what tests of the posture term read.
+    pub(crate) fn h36m_layout(frames: usize) -> TrainData {
+        let skeleton = Skeleton::h36m();
+        let channels = skeleton.num_channels();
+        let clip = Array2::from_shape_fn((frames, channels), |(t, c)| ((t * 7 + c * 3) % 11) as f64);
+        let normalizer = Normalizer::fit(Scaling::MeanStd, &[clip.view()]).unwrap();
+        let train = vec![normalizer.normalize(clip.view()).unwrap()];
+        TrainData {
+            skeleton: Arc::new(skeleton),
+            fps: 25.0,
+            root: RootMotion::Absolute,
+            normalizer,
+            train,
+            valid: Vec::new(),
+            description: "moving frames".into(),
+            actions: Vec::new(),
+            action_input: Vec::new(),
+        }
+    }
+
+    /// The posture term reads the root's rotation, exp-map columns 3 to 5 of Human3.6M's
+    /// frames, beside the other joints', and none of its position columns 0 to 2.
+    #[test]
+    fn posture_features_hold_the_roots_rotation_and_no_position() {
+        let data = h36m_layout(12);
+        let read: Vec<usize> = data
+            .posture_features()
+            .iter()
+            .map(|&k| data.normalizer.kept[k])
+            .collect();
+        assert_eq!(read[..3], [3, 4, 5]);
+        assert_eq!(read.len(), data.normalizer.feature_dim() - 3);
+        assert!(read.iter().all(|d| *d >= 3));
+    }
 }

@@ -132,7 +132,9 @@ pub struct Objective {
     pub relative_unit: RelativeUnit,
     /// Features that the data gives on fed-back frames too: a steerable model's controls.
     pub given: Vec<usize>,
-    /// Features of the joints' rotations, which the posture term reads; empty reads all.
+    /// Features the posture term reads ([`TrainData::posture_features`]); empty reads all.
+    ///
+    /// [`TrainData::posture_features`]: crate::train::data::TrainData::posture_features
     pub pose: Vec<usize>,
 }
 
@@ -425,7 +427,7 @@ mod tests {
     /// 6 frames in 2 features, the truth also the inputs seen.
     fn beyond_eq2(objective: &Objective, truth: &[f32], predicted: Vec<f32>) -> f32 {
         let device = Device::flex();
-        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, 2]), &device);
+        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, truth.len() / 6]), &device);
         let target = frames(truth.to_vec());
         let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
         let total: f32 = objective
@@ -498,6 +500,34 @@ mod tests {
         // Off by 4: the held feature pays 16, the moving one (4 - 3) squared; weighed 2.
         let large = charged(shifted(4.0));
         assert!((large - 34.0).abs() < 1e-3, "{large}");
+    }
+
+    /// With Human3.6M's posture features a rollout whose root leans, one exp-map channel of its
+    /// rotation off the truth's held value, pays the posture term; one whose root only stands
+    /// elsewhere, a position channel off as much, does not.
+    #[test]
+    fn a_leaning_root_pays_the_posture_term() {
+        let data = crate::train::data::tests::h36m_layout(12);
+        let dim = data.normalizer.feature_dim();
+        let objective = Objective {
+            fed_back: 3,
+            posture: 1.0,
+            pose: data.posture_features(),
+            ..Objective::default()
+        };
+        // Six frames of one held pose: no spread, so any shift of the rollout's mean pays.
+        let truth = vec![0.5f32; 6 * dim];
+        let moved = |column: usize| {
+            let k = data.normalizer.kept.iter().position(|&d| d == column);
+            let mut v = truth.clone();
+            for t in 2..6 {
+                v[t * dim + k.expect("every channel moves, so each is kept")] += 0.5;
+            }
+            beyond_eq2(&objective, &truth, v)
+        };
+        let (leaning, elsewhere) = (moved(4), moved(0));
+        assert!((leaning - 0.25).abs() < 1e-4, "{leaning}");
+        assert!(elsewhere.abs() < 1e-5, "{elsewhere}");
     }
 
     /// `relative` charges each frame by its ratio to zero-velocity's error there: the clean
