@@ -3,12 +3,13 @@
 
 use std::sync::Arc;
 
-use ndarray::{Array2, s};
+use ndarray::{Array2, ArrayView2, s};
 
 use crate::dataset::numpy_random::RandomState;
 use crate::dataset::{DataSpec, DatasetKind, H36M_ACTIONS, H36M_TRAIN_SUBJECTS};
 use crate::error::{Error, Result};
 use crate::features::{Normalizer, RootMotion, RootTrack, Scaling};
+use crate::mirror::Mirror;
 use crate::skeleton::Skeleton;
 use crate::steering::Steering;
 
@@ -146,6 +147,12 @@ impl TrainData {
             .filter(|(_, k)| **k)
             .map(|(c, _)| c.action.as_str())
             .collect();
+        if spec.mirror && spec.kind != DatasetKind::Bvh {
+            return Err(Error::invalid(
+                "--mirror",
+                "mirroring reads BVH takes (bvh:DIR); the exp-map protocols train as recorded",
+            ));
+        }
         let action_input: Vec<String> = match (spec.action_input, spec.kind) {
             (false, _) => Vec::new(),
             (true, DatasetKind::Bvh) => {
@@ -184,15 +191,24 @@ impl TrainData {
         let (train_frames, valid_frames): (Vec<Array2<f64>>, Vec<Array2<f64>>) = match spec.kind {
             DatasetKind::Bvh => {
                 let valid = bvh_validation(motions.len(), seed);
-                let (mut t, mut v) = (Vec::new(), Vec::new());
-                for (i, m) in motions.into_iter().enumerate() {
-                    let frames = root.encode(&m.skeleton, m.frames.view());
+                let mirror = match spec.mirror {
+                    true => Some(Mirror::new(&skeleton, motions[0].frames.view())?),
+                    false => None,
+                };
+                let encode = |m: &crate::motion::Motion, frames: ArrayView2<f64>| {
+                    let frames = root.encode(&m.skeleton, frames);
                     let keep = frames.nrows().saturating_sub(future);
-                    let frames = frames.slice(s![..keep, ..]).to_owned();
+                    frames.slice(s![..keep, ..]).to_owned()
+                };
+                let (mut t, mut v) = (Vec::new(), Vec::new());
+                for (i, m) in motions.iter().enumerate() {
                     if valid.contains(&i) {
-                        v.push(frames)
-                    } else {
-                        t.push(frames)
+                        v.push(encode(m, m.frames.view()));
+                        continue;
+                    }
+                    t.push(encode(m, m.frames.view()));
+                    if let Some(mirror) = &mirror {
+                        t.push(encode(m, mirror.apply(&m.skeleton, m.frames.view()).view()));
                     }
                 }
                 if v.is_empty() {
@@ -226,7 +242,7 @@ impl TrainData {
         };
         let (train, valid) = (features(&train_frames)?, features(&valid_frames)?);
         let description = format!(
-            "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}{}",
+            "{} ({:?}{}), {} training{} and {} validation clips at {rate} fps, {} features of {}{}{}{}",
             spec.dir.display(),
             spec.kind,
             match spec.actions.as_slice() {
@@ -234,6 +250,11 @@ impl TrainData {
                 a => format!(": {}", a.join(", ")),
             },
             train.len(),
+            if spec.mirror {
+                ", half of them mirrored,"
+            } else {
+                ""
+            },
             valid.len(),
             normalizer.feature_dim(),
             normalizer.frame_dim(),
@@ -346,7 +367,8 @@ pub(crate) mod tests {
     pub(crate) fn h36m_layout(frames: usize) -> TrainData {
         let skeleton = Skeleton::h36m();
         let channels = skeleton.num_channels();
-        let clip = Array2::from_shape_fn((frames, channels), |(t, c)| ((t * 7 + c * 3) % 11) as f64);
+        let clip =
+            Array2::from_shape_fn((frames, channels), |(t, c)| ((t * 7 + c * 3) % 11) as f64);
         let normalizer = Normalizer::fit(Scaling::MeanStd, &[clip.view()]).unwrap();
         let train = vec![normalizer.normalize(clip.view()).unwrap()];
         TrainData {

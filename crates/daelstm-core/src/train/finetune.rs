@@ -427,7 +427,9 @@ mod tests {
     /// 6 frames in 2 features, the truth also the inputs seen.
     fn beyond_eq2(objective: &Objective, truth: &[f32], predicted: Vec<f32>) -> f32 {
         let device = Device::flex();
-        let frames = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 6, truth.len() / 6]), &device);
+        let frames = |v: Vec<f32>| {
+            Tensor::<3>::from_data(TensorData::new(v, [1, 6, truth.len() / 6]), &device)
+        };
         let target = frames(truth.to_vec());
         let eq2: f32 = squared_error(frames(predicted.clone()), target.clone()).into_scalar();
         let total: f32 = objective
