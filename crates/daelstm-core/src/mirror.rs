@@ -39,6 +39,8 @@ const SYMMETRY_TOLERANCE: f64 = 0.25;
 pub struct Mirror {
     partner: Vec<usize>,
     flip: Vec<DVec3>,
+    /// The joints down to the body's root, whose translations carry its travel.
+    travels: Vec<bool>,
 }
 
 /// The names `name`'s left-right partner may have: `_L` / `_R`, `.L` / `.R`, `Left` / `Right`,
@@ -138,6 +140,9 @@ impl Mirror {
         }
         let first = frames.row(0);
         let mut flip = vec![WORLD; joints.len()];
+        // Other joints keep their own translations: Bandai-Namco's repeat each offset, which
+        // differs left to right by up to 0.4 mm, and a mirrored copy of the partner's would make
+        // those channels tell mirrored takes apart.
         for k in 0..joints.len() {
             let above = joints[k].parent.map_or(WORLD, |p| flip[p]);
             // Each candidate's worst miss over k's children and end site.
@@ -190,7 +195,11 @@ impl Mirror {
                 .expect("the least miss fits")
                 .1;
         }
-        Ok(Mirror { partner, flip })
+        Ok(Mirror {
+            partner,
+            flip,
+            travels,
+        })
     }
 
     /// The mirror image of `frames` (all of this skeleton), channel for channel.
@@ -202,10 +211,12 @@ impl Mirror {
             for k in 0..joints.len() {
                 let theirs = self.partner[k];
                 let above = joints[k].parent.map_or(WORLD, |p| self.flip[p]);
-                let moved = above * local_translation(skeleton, theirs, frame);
-                for (axis, col) in skeleton.position_columns(k).into_iter().enumerate() {
-                    if let Some(c) = col {
-                        out[[t, c]] = moved[axis];
+                if self.travels[k] {
+                    let moved = above * local_translation(skeleton, theirs, frame);
+                    for (axis, col) in skeleton.position_columns(k).into_iter().enumerate() {
+                        if let Some(c) = col {
+                            out[[t, c]] = moved[axis];
+                        }
                     }
                 }
                 if let JointRotation::Euler(order, cols) = skeleton.rotation(k) {
@@ -253,7 +264,8 @@ mod tests {
     }
 
     /// Mirrored, every joint of a real take stands where its partner's reflection stood, to
-    /// within `tolerance` (the rig's own asymmetry), and mirroring twice gives the take again.
+    /// within `tolerance` (the rig's own asymmetry); a held channel stays held; and mirroring
+    /// twice gives the take again.
     fn mirrors_a_take(rel: &str, tolerance: f64) {
         let m = fixture(rel);
         let s = &m.skeleton;
@@ -270,7 +282,20 @@ mod tests {
                 worst_twice = worst_twice.max((again[k].0 - own[k].0).length());
             }
         }
-        eprintln!("{rel}: worst miss {worst}, twice {worst_twice}");
+        // A channel the take holds still stays as it was, so no channel tells mirrored takes
+        // apart from recorded ones.
+        for c in 0..m.frames.ncols() {
+            let column = m.frames.column(c);
+            let held = column.iter().all(|v| (v - column[0]).abs() < 1e-9);
+            let moved = mirrored
+                .column(c)
+                .iter()
+                .any(|v| (v - column[0]).abs() > 1e-6);
+            assert!(
+                !(held && moved),
+                "{rel}: channel {c} is held, and mirrored it moves"
+            );
+        }
         assert!(
             worst < tolerance,
             "{rel}: a joint misses its partner's image by {worst}"
@@ -288,7 +313,8 @@ mod tests {
         mirrors_a_take("bandai2/dataset-2_walk_normal_008.bvh", 0.1);
     }
 
-    /// CMU's rig, whose left and right legs' offsets differ by a few millimetres.
+    /// CMU's rig, whose partners' offsets differ more: 0.6 of its units at worst, against legs
+    /// about 16 long.
     #[test]
     fn mirrors_a_cmu_walk() {
         mirrors_a_take("cmu/131_01.bvh", 1.0);
