@@ -16,7 +16,6 @@ pub mod error;
 pub mod features;
 pub mod fk;
 pub mod io;
-pub mod mirror;
 pub mod model;
 pub mod motion;
 mod panels;

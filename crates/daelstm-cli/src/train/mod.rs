@@ -62,11 +62,6 @@ pub struct TrainArgs {
     /// are S5's. The standard protocol trains on them; `train` names them either way.
     #[arg(long)]
     without_test_copies: bool,
-    /// Also train on each BVH training take mirrored left to right.
-    ///
-    /// A take that turns left then teaches a right turn too. Held-out takes stay as recorded.
-    #[arg(long)]
-    mirror: bool,
     /// The run folder: weights, configs, log.
     #[arg(long)]
     pub(crate) out: PathBuf,

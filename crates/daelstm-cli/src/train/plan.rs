@@ -66,7 +66,6 @@ impl TrainPlan {
         spec.actions = args.actions.clone();
         spec.action_input = args.action_input;
         spec.without_test_copies = args.without_test_copies;
-        spec.mirror = args.mirror;
         let apply = |t, epochs| overrides(args, t, epochs);
         // A D-AE's curricula, a DAE-LSTM's pre-trained D-AE's too, or an LSTM-3LR / ERD's
         // input noise.

@@ -386,8 +386,6 @@ pub struct DataSpec {
     pub action_input: bool,
     /// Whether training leaves out the files that copy a test file ([`DatasetIndex::copies`]).
     pub without_test_copies: bool,
-    /// Whether each BVH training take also trains mirrored left to right ([`crate::mirror`]).
-    pub mirror: bool,
 }
 
 impl std::str::FromStr for DataSpec {
@@ -413,7 +411,6 @@ impl std::str::FromStr for DataSpec {
             actions: Vec::new(),
             action_input: false,
             without_test_copies: false,
-            mirror: false,
         })
     }
 }

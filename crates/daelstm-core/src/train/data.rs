@@ -3,13 +3,12 @@
 
 use std::sync::Arc;
 
-use ndarray::{Array2, ArrayView2, s};
+use ndarray::{Array2, s};
 
 use crate::dataset::numpy_random::RandomState;
 use crate::dataset::{DataSpec, DatasetKind, H36M_ACTIONS, H36M_TRAIN_SUBJECTS};
 use crate::error::{Error, Result};
 use crate::features::{Normalizer, RootMotion, RootTrack, Scaling};
-use crate::mirror::Mirror;
 use crate::skeleton::Skeleton;
 use crate::steering::Steering;
 
@@ -147,12 +146,6 @@ impl TrainData {
             .filter(|(_, k)| **k)
             .map(|(c, _)| c.action.as_str())
             .collect();
-        if spec.mirror && spec.kind != DatasetKind::Bvh {
-            return Err(Error::invalid(
-                "--mirror",
-                "mirroring reads BVH takes (bvh:DIR); the exp-map protocols train as recorded",
-            ));
-        }
         let action_input: Vec<String> = match (spec.action_input, spec.kind) {
             (false, _) => Vec::new(),
             (true, DatasetKind::Bvh) => {
@@ -191,24 +184,15 @@ impl TrainData {
         let (train_frames, valid_frames): (Vec<Array2<f64>>, Vec<Array2<f64>>) = match spec.kind {
             DatasetKind::Bvh => {
                 let valid = bvh_validation(motions.len(), seed);
-                let mirror = match spec.mirror {
-                    true => Some(Mirror::new(&skeleton, motions[0].frames.view())?),
-                    false => None,
-                };
-                let encode = |m: &crate::motion::Motion, frames: ArrayView2<f64>| {
-                    let frames = root.encode(&m.skeleton, frames);
-                    let keep = frames.nrows().saturating_sub(future);
-                    frames.slice(s![..keep, ..]).to_owned()
-                };
                 let (mut t, mut v) = (Vec::new(), Vec::new());
-                for (i, m) in motions.iter().enumerate() {
+                for (i, m) in motions.into_iter().enumerate() {
+                    let frames = root.encode(&m.skeleton, m.frames.view());
+                    let keep = frames.nrows().saturating_sub(future);
+                    let frames = frames.slice(s![..keep, ..]).to_owned();
                     if valid.contains(&i) {
-                        v.push(encode(m, m.frames.view()));
-                        continue;
-                    }
-                    t.push(encode(m, m.frames.view()));
-                    if let Some(mirror) = &mirror {
-                        t.push(encode(m, mirror.apply(&m.skeleton, m.frames.view()).view()));
+                        v.push(frames)
+                    } else {
+                        t.push(frames)
                     }
                 }
                 if v.is_empty() {
@@ -242,7 +226,7 @@ impl TrainData {
         };
         let (train, valid) = (features(&train_frames)?, features(&valid_frames)?);
         let description = format!(
-            "{} ({:?}{}), {} training{} and {} validation clips at {rate} fps, {} features of {}{}{}{}",
+            "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}{}",
             spec.dir.display(),
             spec.kind,
             match spec.actions.as_slice() {
@@ -250,11 +234,6 @@ impl TrainData {
                 a => format!(": {}", a.join(", ")),
             },
             train.len(),
-            if spec.mirror {
-                ", half of them mirrored,"
-            } else {
-                ""
-            },
             valid.len(),
             normalizer.feature_dim(),
             normalizer.frame_dim(),

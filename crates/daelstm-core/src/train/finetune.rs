@@ -424,7 +424,7 @@ mod tests {
     }
 
     /// What `objective` charges beyond eq. 2 for `predicted` against `truth`, one sequence of
-    /// 6 frames in 2 features, the truth also the inputs seen.
+    /// 6 frames of any width, the truth also the inputs seen.
     fn beyond_eq2(objective: &Objective, truth: &[f32], predicted: Vec<f32>) -> f32 {
         let device = Device::flex();
         let frames = |v: Vec<f32>| {
