@@ -210,24 +210,12 @@ impl Objective {
                 .mean_dim(1)
                 .sqrt();
             let gap = (pick(predicted.clone()).mean_dim(1) - truth_mean).abs()
-                - truth_std.clone().mul_scalar(POSTURE_MARGIN);
+                - truth_std.mul_scalar(POSTURE_MARGIN);
             let drift = burn::tensor::activation::relu(gap)
                 .powi_scalar(2)
                 .sum_dim(2)
                 .mean();
             loss = loss + drift.mul_scalar(self.posture);
-            // Experiment: a floor under each feature's spread over the rollout, at half the
-            // truth's, weighed by DAELSTM_SPREAD_FLOOR.
-            if let Some(w) = std::env::var("DAELSTM_SPREAD_FLOOR")
-                .ok()
-                .and_then(|v| v.parse::<f64>().ok())
-            {
-                let x = pick(predicted.clone());
-                let x_mean = x.clone().mean_dim(1);
-                let spread = ((x - x_mean).powi_scalar(2).mean_dim(1) + 1e-6).sqrt();
-                let lack = burn::tensor::activation::relu(truth_std.mul_scalar(0.5) - spread);
-                loss = loss + lack.powi_scalar(2).sum_dim(2).mean().mul_scalar(w);
-            }
         }
         if self.speed == 0.0 {
             return loss;
