@@ -230,7 +230,21 @@ impl Objective {
         let speed = (step_lengths(predicted.clone()) - step_lengths(target.clone()))
             .powi_scalar(2)
             .mean();
-        loss + speed.mul_scalar(self.speed)
+        let mut loss = loss + speed.mul_scalar(self.speed);
+        // Experiment: each window's energy ratio over the rollout, its mean step length against
+        // the truth's, charged by its squared distance from 1, weighed by DAELSTM_ENERGY_TERM.
+        if let Some(w) = std::env::var("DAELSTM_ENERGY_TERM")
+            .ok()
+            .and_then(|v| v.parse::<f64>().ok())
+        {
+            let truth = step_lengths(target.clone()).mean_dim(1);
+            let floor = 0.25 * truth.clone().mean().into_scalar::<f32>() as f64;
+            let own = step_lengths(predicted.clone()).mean_dim(1);
+            let ratio = own / truth.clamp_min(floor.max(1e-6));
+            let energy = ratio.sub_scalar(1.0).powi_scalar(2).mean();
+            loss = loss + energy.mul_scalar(w);
+        }
+        loss
     }
 
     /// Each predicted unit's weight under [`Self::relative`] (`[1, time, 1]` or
