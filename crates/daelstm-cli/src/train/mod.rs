@@ -210,6 +210,14 @@ pub struct TrainArgs {
     /// moving joint's motion. Not in the paper.
     #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
     finetune_posture: f64,
+    /// DAE-LSTM on rollouts: weight of the energy term.
+    ///
+    /// Adds to eq. 2 WEIGHT times the squared distance from 1 of each window's energy ratio:
+    /// its mean step length over the fed-back frames against the truth's. The speed term
+    /// charges step lengths in absolute terms, so slow actions such as discussion pay little
+    /// for fading; this charges every action's lost share alike. Not in the paper.
+    #[arg(long, value_name = "WEIGHT", default_value_t = 0.0)]
+    finetune_energy: f64,
     /// DAE-LSTM on rollouts: weigh errors against zero-velocity's.
     ///
     /// Each predicted frame's squared error is weighed by zero-velocity's there, to the power

@@ -99,6 +99,7 @@ impl TrainPlan {
                     fed_back: args.fed_back,
                     speed: args.finetune_speed,
                     posture: args.finetune_posture,
+                    energy: args.finetune_energy,
                     relative: args.finetune_relative,
                     relative_unit: args.finetune_relative_unit.into(),
                     window: args.finetune_window.unwrap_or(finetune.window),
@@ -185,7 +186,7 @@ fn overrides(args: &TrainArgs, mut t: TrainConfig, epochs: Option<usize>) -> Tra
 }
 
 /// The flags only some models read, whether `args` sets each, and the models that read it.
-fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]); 15] {
+fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]); 16] {
     use ModelKind::{Dae, DaeLstm, Erd, Lstm3lr, Srnn};
     const SEQUENCES: &[ModelKind] = &[Lstm3lr, Erd, DaeLstm, Srnn];
     const WITH_DAE: &[ModelKind] = &[Dae, DaeLstm];
@@ -217,6 +218,7 @@ fn model_flags(args: &TrainArgs) -> [(&'static str, bool, &'static [ModelKind]);
             args.finetune_posture != 0.0,
             &[DaeLstm],
         ),
+        ("--finetune-energy", args.finetune_energy != 0.0, &[DaeLstm]),
         (
             "--finetune-relative[-unit]",
             args.finetune_relative != 0.0 || args.finetune_relative_unit != RelativeUnit::Frame,
@@ -247,6 +249,7 @@ fn check_ranges(args: &TrainArgs) -> Result<()> {
     for (flag, weight) in [
         ("--finetune-speed", args.finetune_speed),
         ("--finetune-posture", args.finetune_posture),
+        ("--finetune-energy", args.finetune_energy),
     ] {
         if !(weight >= 0.0 && weight.is_finite()) {
             bail!("{flag}: {weight} is not a weight (use 0 or more)");
@@ -293,7 +296,7 @@ mod tests {
     }
 
     /// Each model-only flag, as one command line sets it.
-    const SET: [&[&str]; 15] = [
+    const SET: [&[&str]; 16] = [
         &["--residual"],
         &["--dae-residual"],
         &["--joint-dropout", "0.1"],
@@ -308,6 +311,7 @@ mod tests {
         &["--finetune-noise", "0"],
         &["--finetune-speed", "1"],
         &["--finetune-posture", "1"],
+        &["--finetune-energy", "1"],
         &["--finetune-relative", "1"],
     ];
 

@@ -82,6 +82,12 @@ pub fn train_dae_lstm(
             "weighs the poses of fed-back frames: add --fed-back",
         ));
     }
+    if recipe.finetune.energy != 0.0 && fed_back == 0 {
+        return Err(crate::Error::invalid(
+            "--finetune-energy",
+            "weighs the motion of fed-back frames: add --fed-back",
+        ));
+    }
     if recipe.finetune.relative != 0.0 && fed_back == 0 {
         return Err(crate::Error::invalid(
             "--finetune-relative",
@@ -172,6 +178,7 @@ pub fn train_dae_lstm(
             fed_back,
             speed: recipe.finetune.speed,
             posture: recipe.finetune.posture,
+            energy: recipe.finetune.energy,
             relative: recipe.finetune.relative,
             relative_unit: recipe.finetune.relative_unit,
             given: given.clone(),

@@ -119,6 +119,12 @@ pub struct Objective {
     /// gesturing arms leave their mean freely, so the term does not pay them to stop. Not in
     /// the paper (0).
     pub posture: f64,
+    /// Weight of the energy term on the fed-back frames: each window's energy ratio, its mean
+    /// step length over those frames against the truth's, charged by its squared distance
+    /// from one. The speed term charges absolute lengths, so an action whose steps are a third as
+    /// long pays a ninth as much for the same share lost; this charges every action's share
+    /// alike. Not in the paper (0).
+    pub energy: f64,
     /// Exponent of each predicted frame's weight against zero-velocity's error at that frame
     /// over the batch, or of each feature's of each window's frame ([`Self::relative_unit`];
     /// the last clean pose held: a seed frame's own input, or on the rollout the seed's last
@@ -144,6 +150,10 @@ pub struct Objective {
 /// and every action moves (`docs/experiments/2026-12-24-posture-term.md`).
 pub const POSTURE_MARGIN: f64 = 3.0;
 
+/// The least truth step length [`Objective::energy`] divides by, as a share of the batch's mean:
+/// a window held still would otherwise charge any motion without bound.
+pub const ENERGY_FLOOR: f64 = 0.25;
+
 /// What one weight of [`Objective::relative`] covers: per feature, a joint that zero-velocity
 /// predicts well in one window pays more for each unit of error there.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -167,7 +177,8 @@ impl RelativeUnit {
 
 impl Objective {
     /// Eq. 2 on `predicted` against `target` (`[batch, time, features]`; frames or features
-    /// weighed by [`Self::relative`] against the clean inputs `seen`), plus the speed term.
+    /// weighed by [`Self::relative`] against the clean inputs `seen`), plus the speed, posture and
+    /// energy terms.
     fn prediction_loss(
         &self,
         predicted: Tensor<3>,
@@ -217,7 +228,7 @@ impl Objective {
                 .mean();
             loss = loss + drift.mul_scalar(self.posture);
         }
-        if self.speed == 0.0 {
+        if self.speed == 0.0 && self.energy == 0.0 {
             return loss;
         }
         let step_lengths = |x: Tensor<3>| {
@@ -227,22 +238,20 @@ impl Objective {
             // Shifted off zero, where a length's gradient is undefined.
             steps.powi_scalar(2).sum_dim(2).add_scalar(1e-8).sqrt()
         };
-        let speed = (step_lengths(predicted.clone()) - step_lengths(target.clone()))
-            .powi_scalar(2)
-            .mean();
-        let mut loss = loss + speed.mul_scalar(self.speed);
-        // Experiment: each window's energy ratio over the rollout, its mean step length against
-        // the truth's, charged by its squared distance from 1, weighed by DAELSTM_ENERGY_TERM.
-        if let Some(w) = std::env::var("DAELSTM_ENERGY_TERM")
-            .ok()
-            .and_then(|v| v.parse::<f64>().ok())
-        {
+        if self.speed != 0.0 {
+            let speed = (step_lengths(predicted.clone()) - step_lengths(target.clone()))
+                .powi_scalar(2)
+                .mean();
+            loss = loss + speed.mul_scalar(self.speed);
+        }
+        if self.energy != 0.0 {
             let truth = step_lengths(target.clone()).mean_dim(1);
-            let floor = 0.25 * truth.clone().mean().into_scalar::<f32>() as f64;
-            let own = step_lengths(predicted.clone()).mean_dim(1);
-            let ratio = own / truth.clamp_min(floor.max(1e-6));
+            // Floored, so that a window the actor holds still cannot take the whole term.
+            let floor = ENERGY_FLOOR * truth.clone().mean().into_scalar::<f32>() as f64;
+            let ratio =
+                step_lengths(predicted.clone()).mean_dim(1) / truth.clamp_min(floor.max(1e-6));
             let energy = ratio.sub_scalar(1.0).powi_scalar(2).mean();
-            loss = loss + energy.mul_scalar(w);
+            loss = loss + energy.mul_scalar(self.energy);
         }
         loss
     }
@@ -477,6 +486,35 @@ mod tests {
         }
         let charged = loss(frozen);
         assert!((charged - 2.0 * 25.0).abs() < 1e-2, "{charged}");
+    }
+
+    /// The energy term charges the share of motion a rollout loses or adds, whatever the
+    /// action's scale: nothing for the truth, its weight for a frozen rollout, a quarter of it
+    /// for one at half the truth's pace, small steps or large.
+    #[test]
+    fn energy_term_charges_the_share_of_motion_lost() {
+        let objective = Objective {
+            fed_back: 3,
+            energy: 2.0,
+            ..Objective::default()
+        };
+        for scale in [1.0f32, 0.1] {
+            // Frames 2 to 5 step by 3-4-5 triangles; frames 0 and 1 are the seed's.
+            let paced = |pace: f32| -> Vec<f32> {
+                let mut v = vec![9., 9., 0., 0.];
+                for k in 1..5 {
+                    v.extend([3. * pace * (k - 1) as f32, 4. * pace * (k - 1) as f32]);
+                }
+                v.iter().map(|x| x * scale).collect()
+            };
+            let truth = paced(1.0);
+            let charged = |predicted: Vec<f32>| beyond_eq2(&objective, &truth, predicted);
+            assert!(charged(truth.clone()).abs() < 1e-4, "{scale}");
+            let frozen = charged(paced(0.0));
+            assert!((frozen - 2.0).abs() < 1e-3, "{scale}: {frozen}");
+            let half = charged(paced(0.5));
+            assert!((half - 0.5).abs() < 1e-3, "{scale}: {half}");
+        }
     }
 
     /// The posture term charges the rollout's mean pose where it leaves the truth's by more

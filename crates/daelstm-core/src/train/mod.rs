@@ -59,6 +59,11 @@ pub struct TrainConfig {
     /// it existed read as 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub posture: f64,
+    /// DAE-LSTM fine-tuning: weight of the energy term on the fed-back frames
+    /// ([`crate::train::finetune::Objective::energy`]; not in the paper: 0). Runs saved before
+    /// it existed read as 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub energy: f64,
     /// DAE-LSTM fine-tuning: exponent of each predicted frame's (or feature's) weight against
     /// zero-velocity's error there ([`crate::train::finetune::Objective::relative`]; not in the
     /// paper: 0). Runs saved before it existed read as 0.
@@ -102,6 +107,7 @@ impl TrainConfig {
             fed_back: 0,
             speed: 0.0,
             posture: 0.0,
+            energy: 0.0,
             relative: 0.0,
             relative_unit: RelativeUnit::Frame,
         }
@@ -127,6 +133,7 @@ impl TrainConfig {
             fed_back: 0,
             speed: 0.0,
             posture: 0.0,
+            energy: 0.0,
             relative: 0.0,
             relative_unit: RelativeUnit::Frame,
         }

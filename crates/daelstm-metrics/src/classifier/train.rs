@@ -39,6 +39,7 @@ pub fn recipe() -> TrainConfig {
         fed_back: 0,
         speed: 0.0,
         posture: 0.0,
+        energy: 0.0,
         relative: 0.0,
         relative_unit: Default::default(),
     }
