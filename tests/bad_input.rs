@@ -594,8 +594,8 @@ fn bad_models_seeds_and_outputs_are_refused_by_name() {
 }
 
 /// The fine-tuning options are refused, before any training, for a model without fine-tuning,
-/// `--fed-back` for windows it would leave without a seed frame, a speed term or frame weights
-/// without fed-back frames to weigh, and noise, weights or exponents below zero.
+/// `--fed-back` for windows it would leave without a seed frame, a speed or energy term or frame
+/// weights without fed-back frames to weigh, and noise, weights or exponents below zero.
 #[test]
 fn finetuning_options_are_checked_before_training() {
     let tmp = scratch("bad-finetuning");
@@ -612,6 +612,18 @@ fn finetuning_options_are_checked_before_training() {
             "--finetune-speed",
             "1",
             "--finetune-speed: weighs the speed of fed-back frames: add --fed-back",
+        ),
+        (
+            "dae-lstm",
+            "--finetune-energy",
+            "1",
+            "--finetune-energy: weighs the motion of fed-back frames: add --fed-back",
+        ),
+        (
+            "dae-lstm",
+            "--finetune-energy=-1",
+            "",
+            "--finetune-energy: -1 is not a weight",
         ),
         ("erd", "--finetune-relative", "1", not_dae_lstm),
         (
