@@ -238,6 +238,8 @@ impl Objective {
             // Shifted off zero, where a length's gradient is undefined.
             steps.powi_scalar(2).sum_dim(2).add_scalar(1e-8).sqrt()
         };
+        // Each term takes its own step lengths: shared, their gradients add in another order,
+        // and the documented runs would no longer train to the same weights.
         if self.speed != 0.0 {
             let speed = (step_lengths(predicted.clone()) - step_lengths(target.clone()))
                 .powi_scalar(2)
