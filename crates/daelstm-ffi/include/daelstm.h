@@ -135,6 +135,13 @@ enum DaelstmStatus daelstm_predictor_steer(DaelstmPredictor predictor_handle,
                                            double heading,
                                            double speed);
 
+// Plays `character` at `rate` model frames per `daelstm_predictor_step`, from 0.25 to 2: an
+// engine matches a walk to the speed it asks by playing it faster or slower, its poses read
+// between model frames. The S-RNN, and a rate out of range, give `DAELSTM_INVALID_ARGUMENT`.
+enum DaelstmStatus daelstm_predictor_pace(DaelstmPredictor predictor_handle,
+                                          size_t character,
+                                          double rate);
+
 // Where `character` of a steerable model faces after its last step, in radians about the
 // vertical (not wrapped), into `*facing`, and its body root's x and z on the floor into
 // `xz` (2 values).

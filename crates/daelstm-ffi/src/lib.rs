@@ -494,6 +494,24 @@ pub extern "C" fn daelstm_predictor_steer(
     })
 }
 
+/// Plays `character` at `rate` model frames per `daelstm_predictor_step`, from 0.25 to 2: an
+/// engine matches a walk to the speed it asks by playing it faster or slower, its poses read
+/// between model frames. The S-RNN, and a rate out of range, give `DAELSTM_INVALID_ARGUMENT`.
+#[unsafe(no_mangle)]
+pub extern "C" fn daelstm_predictor_pace(
+    predictor_handle: DaelstmPredictor,
+    character: usize,
+    rate: f64,
+) -> DaelstmStatus {
+    guarded(|| {
+        let p = predictor(predictor_handle)?;
+        let mut p = lock(&p);
+        one_of(character, p.batch())?;
+        p.pace(character, rate)
+            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))
+    })
+}
+
 /// Where `character` of a steerable model faces after its last step, in radians about the
 /// vertical (not wrapped), into `*facing`, and its body root's x and z on the floor into
 /// `xz` (2 values).

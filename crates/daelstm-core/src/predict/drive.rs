@@ -1,7 +1,8 @@
 //! Driving a steerable model by a script of timed commands: what `daelstm drive` and an engine's
 //! game loop do. A command gives a heading in the room, relative to where the seed ends facing,
 //! and a speed; every frame, the character is asked to turn by what it still lacks, less the
-//! turn it is already making.
+//! turn it is already making. Its pace makes up the speed its model's walk does not answer
+//! ([`super::pace`]).
 
 use std::collections::VecDeque;
 use std::path::Path;
@@ -11,6 +12,7 @@ use ndarray::Array2;
 
 use super::predictor::Predictor;
 use crate::error::{Error, Result};
+use crate::features::RootMotion;
 use crate::steering::{Control, HORIZON_S, wrap};
 
 /// How much more than the heading it lacks a character is asked to turn.
@@ -23,6 +25,19 @@ pub const TURN_GAIN: f64 = 1.4;
 pub const TURN_DAMPING: f64 = 0.5;
 /// The span a character's turning rate is measured over, in seconds.
 pub const TURN_RATE_SPAN_S: f64 = 0.25;
+/// A character walking within this of the speed asked, in m/s, keeps its model's own pace.
+pub const PACE_BAND: f64 = 0.15;
+/// The slowest and the fastest a [`Course`] plays a character: past them a walk cycle looks
+/// played back, not walked.
+pub const PACE_RANGE: (f64, f64) = (0.7, 1.4);
+/// The span a character's speed is measured over, in seconds: about a step.
+pub const PACE_SPAN_S: f64 = 0.5;
+/// How fast a pace moves to the one wanted: the time constant, in seconds.
+pub const PACE_EASE_S: f64 = 0.3;
+/// A character still this far from its heading, in degrees, or turning this fast, in degrees
+/// a second, keeps its model's own pace: people slow in sharp turns, and a turn played faster
+/// swings past its heading.
+pub const PACE_TURN: (f64, f64) = (20.0, 40.0);
 
 /// One timed command of a [`Script`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -163,6 +178,12 @@ pub struct Course {
     past: Vec<VecDeque<f64>>,
     /// Frames in that span.
     span: usize,
+    /// Each character's places and paces over the last [`PACE_SPAN_S`], oldest first.
+    walked: Vec<VecDeque<(DVec3, f64)>>,
+    /// Frames in that span.
+    pace_span: usize,
+    /// Skeleton units in a metre.
+    units_per_metre: f64,
 }
 
 impl Course {
@@ -189,26 +210,43 @@ impl Course {
             })?;
         let fps = predictor.model().fps();
         let span = ((TURN_RATE_SPAN_S * fps).round() as usize).max(1);
+        let pace_span = ((PACE_SPAN_S * fps).round() as usize).max(1);
+        let units_per_metre = match predictor.model().run().root {
+            RootMotion::Facing(s) => s.units_per_metre,
+            _ => unreachable!("a model with a facing is steerable"),
+        };
+        // Built one by one: a cloned VecDeque keeps no spare capacity, and would allocate.
+        let n = scripts.len();
         Ok(Course {
-            // Built one by one: a cloned VecDeque keeps no spare capacity, and would allocate.
-            past: (0..scripts.len())
-                .map(|_| VecDeque::with_capacity(span + 1))
+            past: (0..n).map(|_| VecDeque::with_capacity(span + 1)).collect(),
+            walked: (0..n)
+                .map(|_| VecDeque::with_capacity(pace_span + 1))
                 .collect(),
             scripts,
             start,
             span,
+            pace_span,
+            units_per_metre,
         })
     }
 
     /// Asks every character for its command at `seconds` after the seed: [`TURN_GAIN`] times
     /// the heading it still lacks, less [`TURN_DAMPING`] of the turn it makes by itself over
-    /// the control's horizon. Call it before each [`Predictor::advance`].
+    /// the control's horizon. A character off the speed asked by more than [`PACE_BAND`] is
+    /// paced to come within it. Call it before each [`Predictor::advance`].
     pub fn steer(&mut self, predictor: &mut Predictor, seconds: f64) -> Result<()> {
         let fps = predictor.model().fps();
+        let ease = 1.0 - (-1.0 / (PACE_EASE_S * fps)).exp();
         let scripts = self.scripts.iter().zip(&self.start).zip(&mut self.past);
         for (i, ((script, start), past)) in scripts.enumerate() {
             let command = script.at(seconds);
-            let (now, _) = predictor.facing(i).expect("checked by Course::new");
+            let (now, at) = predictor.facing(i).expect("checked by Course::new");
+            let walked = &mut self.walked[i];
+            if walked.len() > self.pace_span {
+                walked.pop_front();
+            }
+            walked.push_back((at, predictor.rate(i)));
+            let pace_now = pace(walked, command.speed, fps, self.units_per_metre);
             if past.len() > self.span {
                 past.pop_front();
             }
@@ -222,6 +260,13 @@ impl Course {
                 speed: command.speed,
             };
             predictor.steer(i, control)?;
+            if let Some(mut pace) = pace_now {
+                if lack.abs() > PACE_TURN.0.to_radians() || rate.abs() > PACE_TURN.1.to_radians() {
+                    pace = 1.0;
+                }
+                let r = predictor.rate(i);
+                predictor.pace(i, r + ease * (pace - r))?;
+            }
         }
         Ok(())
     }
@@ -230,6 +275,36 @@ impl Course {
     pub fn facing(&self, predictor: &Predictor, i: usize) -> f64 {
         predictor.facing(i).expect("checked by Course::new").0 - self.start[i]
     }
+}
+
+/// The pace that brings a character within [`PACE_BAND`] of `speed` m/s, from its places and
+/// paces `walked` at `fps`; `None` before it has walked a frame. Its model's own speed is the
+/// distance over the model frames those paces stepped.
+fn pace(
+    walked: &VecDeque<(DVec3, f64)>,
+    speed: f64,
+    fps: f64,
+    units_per_metre: f64,
+) -> Option<f64> {
+    let (first, last) = (walked.front()?.0, walked.back()?.0);
+    let model_seconds: f64 = walked.iter().skip(1).map(|(_, r)| r).sum::<f64>() / fps;
+    if model_seconds <= 0.0 {
+        return None;
+    }
+    let own = (last - first).length() / units_per_metre / model_seconds;
+    let (lo, hi) = PACE_RANGE;
+    let want = if own < speed - PACE_BAND {
+        if own > 1e-3 {
+            (speed - PACE_BAND) / own
+        } else {
+            hi
+        }
+    } else if own > speed + PACE_BAND {
+        (speed + PACE_BAND) / own
+    } else {
+        1.0
+    };
+    Some(want.clamp(lo, hi))
 }
 
 /// Drives the first character of `predictor` by `script` for `frames` frames, at its model's rate.

@@ -5,6 +5,7 @@
 pub mod drive;
 pub mod engine;
 pub mod foot_plant;
+pub mod pace;
 pub mod predictor;
 
 use std::path::Path;

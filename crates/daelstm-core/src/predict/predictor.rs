@@ -17,6 +17,7 @@ use super::Trained;
 pub use super::engine::Precision;
 use super::engine::{Engine, EngineState};
 use super::foot_plant::FootPlant;
+use super::pace::{MAX_PACE, MIN_PACE, Paced};
 use crate::error::{Error, Result};
 use crate::features::{RootMotion, RootTrack};
 use crate::fk::{local_rotation, local_translation};
@@ -83,6 +84,19 @@ impl Model {
     pub fn engine(&self) -> &Engine {
         &self.engine
     }
+
+    /// Writes `control` into sequence `i`'s pose of `input`, held within the range the model
+    /// was trained on.
+    fn set_control(&self, i: usize, control: Control, input: &mut [f32]) {
+        let n = &self.run.normalizer;
+        let dim = n.feature_dim();
+        let channels = self.run.skeleton.num_channels();
+        let features = &mut input[i * dim..(i + 1) * dim];
+        for (k, v) in control.columns().into_iter().enumerate() {
+            let d = channels + k;
+            n.set_feature(d, v.clamp(n.min[d], n.max[d]), features);
+        }
+    }
 }
 
 /// One predicted pose of one sequence, borrowed from the predictor until its next step.
@@ -139,6 +153,11 @@ pub struct Predictor<'m> {
     translations: Vec<Vec3>,
     roots: Vec<Vec3>,
     started: bool,
+    /// Each character's pace, once one is set ([`Self::pace`]).
+    paced: Option<Box<Paced>>,
+    /// Each sequence's last control ([`Self::steer`]), fed again to a second step of one
+    /// advance: the model's own prediction of its control columns is no command.
+    controls: Vec<Option<Control>>,
 }
 
 impl<'m> Predictor<'m> {
@@ -264,6 +283,8 @@ impl<'m> Predictor<'m> {
             translations: vec![Vec3::ZERO; batch * joints],
             roots: vec![Vec3::ZERO; batch],
             started: false,
+            paced: None,
+            controls: vec![None; batch],
         })
     }
 
@@ -314,8 +335,81 @@ impl<'m> Predictor<'m> {
     }
 
     /// Advances every sequence by one frame; read the poses with [`Self::pose`]. The first call
-    /// gives the frame right after the seed. Allocates nothing.
+    /// gives the frame right after the seed. A paced sequence ([`Self::pace`]) advances by its
+    /// rate. Allocates nothing.
     pub fn advance(&mut self) {
+        if self.paced.is_none() || !self.started {
+            self.step_all();
+            if let Some(mut paced) = self.paced.take() {
+                // Pacing set before the first frame starts from it.
+                for b in 0..self.batch() {
+                    self.keep(&mut paced, b);
+                    paced.clock[b] = paced.done[b];
+                }
+                self.paced = Some(paced);
+            }
+            return;
+        }
+        let mut paced = self.paced.take().expect("checked above");
+        paced.tick();
+        let frame_dim = self.model.run.normalizer.frame_dim();
+        let dim = self.model.run.normalizer.feature_dim();
+        while !paced.behind().is_empty() {
+            for &b in &paced.rows {
+                if let Some(control) = self.controls[b] {
+                    self.model.set_control(b, control, &mut self.next);
+                }
+            }
+            if paced.rows.len() == self.batch() {
+                self.step_network();
+            } else {
+                let k = paced.rows.len();
+                for (q, &b) in paced.rows.iter().enumerate() {
+                    paced.input[q * dim..][..dim].copy_from_slice(&self.next[b * dim..][..dim]);
+                }
+                let stepped = self.model.engine.step_rows(
+                    &mut self.state,
+                    &mut paced.spare,
+                    &paced.rows,
+                    &paced.input[..k * dim],
+                    &mut paced.output[..k * dim],
+                );
+                assert!(stepped, "Self::pace refuses engines that cannot step rows");
+                for (q, &b) in paced.rows.iter().enumerate() {
+                    self.next[b * dim..][..dim].copy_from_slice(&paced.output[q * dim..][..dim]);
+                }
+            }
+            for q in 0..paced.rows.len() {
+                let b = paced.rows[q];
+                self.finish(b);
+                self.keep(&mut paced, b);
+            }
+        }
+        for b in 0..self.batch() {
+            paced.show(b, &mut self.frames[b * frame_dim..][..frame_dim]);
+            self.read_joints(b);
+        }
+        self.paced = Some(paced);
+    }
+
+    /// Hands sequence `b`'s new model frame to its pace.
+    fn keep(&self, paced: &mut Paced, b: usize) {
+        let frame_dim = self.model.run.normalizer.frame_dim();
+        let at = self.tracks[b].facing().map(|f| (f.facing(), f.position()));
+        paced.stepped(b, &self.frames[b * frame_dim..][..frame_dim], at);
+    }
+
+    /// Steps every sequence's network by one frame and finishes its pose.
+    fn step_all(&mut self) {
+        self.step_network();
+        for b in 0..self.batch() {
+            self.finish(b);
+            self.read_joints(b);
+        }
+    }
+
+    /// One network step of the whole batch, its predictions in `next`.
+    fn step_network(&mut self) {
         if self.started {
             // The prediction becomes the next input: the model rolls out on its own output.
             std::mem::swap(&mut self.next, &mut self.fed);
@@ -324,69 +418,119 @@ impl<'m> Predictor<'m> {
             .engine
             .step(&mut self.state, &self.fed, &mut self.next);
         self.started = true;
+    }
+
+    /// Turns sequence `b`'s prediction in `next` into its full frame: the action held, the
+    /// root integrated, the standing foot planted.
+    fn finish(&mut self, b: usize) {
         let run = &self.model.run;
         let (dim, frame_dim) = (run.normalizer.feature_dim(), run.normalizer.frame_dim());
-        let joints = run.skeleton.len();
-        for b in 0..self.batch() {
-            let frame = &mut self.frames[b * frame_dim..(b + 1) * frame_dim];
-            let next = &mut self.next[b * dim..(b + 1) * dim];
-            for &(k, v) in &self.acting[b] {
-                next[k] = v;
-            }
-            run.normalizer.denormalize_into(next, frame);
-            let steps = self.plants[b]
-                .as_ref()
-                .map(|p| p.columns().map(|c| frame[c]));
-            self.tracks[b].decode(frame);
-            if let (Some(plant), Some(steps)) = (&mut self.plants[b], steps) {
-                // The corrected step is what the model sees next, as if it had predicted it.
-                let shift = plant.apply(&run.skeleton, frame);
-                let by = self.tracks[b].slide(plant.columns(), shift);
-                for ((c, step), by) in plant.columns().into_iter().zip(steps).zip(by) {
-                    run.normalizer.set_feature(c, step - by, next);
-                }
-            }
-            let view = ArrayView1::from(&*frame);
-            for j in 0..joints {
-                self.rotations[b * joints + j] = local_rotation(&run.skeleton, j, view).as_quat();
-                self.translations[b * joints + j] =
-                    local_translation(&run.skeleton, j, view).as_vec3();
-            }
-            self.roots[b] = self.translations[b * joints];
+        let frame = &mut self.frames[b * frame_dim..(b + 1) * frame_dim];
+        let next = &mut self.next[b * dim..(b + 1) * dim];
+        for &(k, v) in &self.acting[b] {
+            next[k] = v;
         }
+        run.normalizer.denormalize_into(next, frame);
+        let steps = self.plants[b]
+            .as_ref()
+            .map(|p| p.columns().map(|c| frame[c]));
+        self.tracks[b].decode(frame);
+        if let (Some(plant), Some(steps)) = (&mut self.plants[b], steps) {
+            // The corrected step is what the model sees next, as if it had predicted it.
+            let shift = plant.apply(&run.skeleton, frame);
+            let by = self.tracks[b].slide(plant.columns(), shift);
+            for ((c, step), by) in plant.columns().into_iter().zip(steps).zip(by) {
+                run.normalizer.set_feature(c, step - by, next);
+            }
+        }
+    }
+
+    /// Reads sequence `b`'s joint rotations and translations off its full frame.
+    fn read_joints(&mut self, b: usize) {
+        let run = &self.model.run;
+        let frame_dim = run.normalizer.frame_dim();
+        let joints = run.skeleton.len();
+        let view = ArrayView1::from(&self.frames[b * frame_dim..(b + 1) * frame_dim]);
+        for j in 0..joints {
+            self.rotations[b * joints + j] = local_rotation(&run.skeleton, j, view).as_quat();
+            self.translations[b * joints + j] = local_translation(&run.skeleton, j, view).as_vec3();
+        }
+        self.roots[b] = self.translations[b * joints];
+    }
+
+    /// Plays sequence `i` at `rate` model frames per [`Self::advance`] from the next one on:
+    /// below 1 slower, above 1 faster, between [`MIN_PACE`] and [`MAX_PACE`]. Its poses are
+    /// read between model frames. Steps of a batch whose sequences keep different paces cost
+    /// the sequences stepped. The first call allocates scratch for the batch; the S-RNN's
+    /// engine cannot step some sequences alone, and refuses. See [`super::pace`].
+    pub fn pace(&mut self, i: usize, rate: f64) -> Result<()> {
+        if !(MIN_PACE..=MAX_PACE).contains(&rate) {
+            return Err(Error::invalid(
+                "pace",
+                format!("{rate} model frames a step: give {MIN_PACE} to {MAX_PACE}"),
+            ));
+        }
+        if i >= self.batch() {
+            return Err(Error::invalid(
+                "pace",
+                format!("sequence {i} of {}", self.batch()),
+            ));
+        }
+        if self.paced.is_none() {
+            let (engine, batch) = (&self.model.engine, self.batch());
+            if !engine.steps_rows() {
+                return Err(Error::invalid(
+                    "pace",
+                    "the S-RNN's engine steps its whole batch together: it cannot be paced",
+                ));
+            }
+            let spare = engine.state(batch);
+            let at = (0..batch).map(|b| self.facing(b)).collect();
+            let run = &self.model.run;
+            self.paced = Some(Box::new(Paced::new(
+                &run.skeleton,
+                &self.frames,
+                at,
+                spare,
+                run.normalizer.feature_dim(),
+            )));
+        }
+        self.paced.as_mut().expect("made above").rate[i] = rate;
+        Ok(())
+    }
+
+    /// Sequence `i`'s pace: model frames per advance, 1 unless [`Self::pace`] set another.
+    pub fn rate(&self, i: usize) -> f64 {
+        self.paced.as_ref().map_or(1.0, |p| p.rate[i])
     }
 
     /// Asks sequence `i` of a steerable model for `control` from its next step on; without a
     /// call the model goes on as it predicts itself. The control is held within the range the
     /// model was trained on. Fails for a model trained without `--control`.
     pub fn steer(&mut self, i: usize, control: Control) -> Result<()> {
-        let run = &self.model.run;
-        if !matches!(run.root, RootMotion::Facing(_)) {
+        if !matches!(self.model.run.root, RootMotion::Facing(_)) {
             return Err(Error::invalid(
                 "steer",
                 "this model was trained without controls (train --control heading,speed)",
             ));
         }
-        let n = &run.normalizer;
-        let dim = n.feature_dim();
-        let channels = run.skeleton.num_channels();
+        self.controls[i] = Some(control);
         let input = if self.started {
             &mut self.next
         } else {
             &mut self.fed
         };
-        let features = &mut input[i * dim..(i + 1) * dim];
-        for (k, v) in control.columns().into_iter().enumerate() {
-            let d = channels + k;
-            n.set_feature(d, v.clamp(n.min[d], n.max[d]), features);
-        }
+        self.model.set_control(i, control, input);
         Ok(())
     }
 
     /// Where sequence `i` of a steerable model faces, in radians about the vertical (not wrapped;
     /// see [`crate::steering`]), and its body root's place on the floor.
     pub fn facing(&self, i: usize) -> Option<(f64, glam::DVec3)> {
-        self.tracks[i].facing().map(|f| (f.facing(), f.position()))
+        match &self.paced {
+            Some(paced) if self.started => paced.shown_at[i],
+            _ => self.tracks[i].facing().map(|f| (f.facing(), f.position())),
+        }
     }
 
     /// [`Self::steer`] the first sequence with `control`, then [`Self::step`].
@@ -622,6 +766,43 @@ mod tests {
                 assert!((p.as_dvec3() - *q).length() < 1e-2, "{p} vs {q}");
             }
         }
+    }
+
+    /// A crowd at paces 1, 0.5 and 2 shows each character its own model frames, alone and
+    /// unpaced, at those rates: halfway between two of them where the clock falls between.
+    #[test]
+    fn paced_sequences_show_their_own_frames_at_their_rate() {
+        let (walk, trained) = walk_model();
+        let normalizer = &trained.state.normalizer;
+        let model = Model::from_trained(&trained);
+        let (seed, other) = (
+            walk.frames.slice(ndarray::s![0..50, ..]),
+            walk.frames.slice(ndarray::s![100..150, ..]),
+        );
+        let own = |s| Predictor::new(&model, s).unwrap().rollout(40).remove(0);
+        let (at_one, at_half, at_two) = (own(seed), own(other), own(other));
+        let mut crowd = Predictor::batched(&model, &[seed, other, other]).unwrap();
+        for (i, rate) in [(0, 1.0), (1, 0.5), (2, 2.0)] {
+            crowd.pace(i, rate).unwrap();
+        }
+        assert!(crowd.pace(0, 3.0).is_err() && crowd.pace(3, 1.0).is_err());
+        let channels = walk.frames.ncols();
+        let row = |a: &Array2<f64>, t: usize| a.slice(ndarray::s![t..t + 1, ..]).to_owned();
+        let mut worst = 0.0f32;
+        for k in 0..20 {
+            crowd.advance();
+            let shown = |i| Array2::from_shape_vec((1, channels), crowd.pose(i).frame.to_vec());
+            let (one, half, two) = (shown(0).unwrap(), shown(1).unwrap(), shown(2).unwrap());
+            // The first advance steps every character once, then each clock runs at its rate.
+            worst = worst.max(feature_diff(normalizer, &one, &row(&at_one, k)));
+            worst = worst.max(feature_diff(normalizer, &two, &row(&at_two, 2 * k)));
+            let between = match k % 2 {
+                0 => row(&at_half, k / 2),
+                _ => (row(&at_half, k / 2) + row(&at_half, k / 2 + 1)) / 2.0,
+            };
+            worst = worst.max(feature_diff(normalizer, &half, &between));
+        }
+        assert!(worst < 1e-4, "paced frames differ by {worst}");
     }
 
     #[test]

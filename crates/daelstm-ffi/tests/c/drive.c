@@ -161,6 +161,24 @@ int main(int argc, char **argv) {
     double moved = hypot(xz[0] - from[0], xz[1] - from[1]);
     printf("steered: turned %.0f degrees, moved %.0f units\n", turned, moved);
     if (fabs(turned - 90.0) > 25.0 || !(moved > 0.0)) return 1;
+    /* Played at 1.4 model frames a step it covers about twice the ground it covers at 0.7. */
+    double covered[2];
+    const double rates[2] = {1.4, 0.7};
+    for (int k = 0; k < 2; k++) {
+        CHECK(daelstm_predictor_pace(steered, 0, rates[k]), DAELSTM_STATUS_OK);
+        CHECK(daelstm_predictor_facing(steered, 0, &facing, from), DAELSTM_STATUS_OK);
+        for (size_t t = 0; t < (size_t)(2.0 * info.fps); t++) {
+            CHECK(daelstm_predictor_steer(steered, 0, 0.0, 1.2), DAELSTM_STATUS_OK);
+            CHECK(daelstm_predictor_step(steered, rotations, 4 * info.joints, root, 3),
+                  DAELSTM_STATUS_OK);
+        }
+        CHECK(daelstm_predictor_facing(steered, 0, &facing, xz), DAELSTM_STATUS_OK);
+        covered[k] = hypot(xz[0] - from[0], xz[1] - from[1]);
+    }
+    printf("paced: %.0f units in 2 s at 1.4, %.0f at 0.7\n", covered[0], covered[1]);
+    if (!(covered[0] > 1.5 * covered[1])) return 1;
+    CHECK(daelstm_predictor_pace(steered, 0, 3.0), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_pace(steered, 1, 1.0), DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_predictor_steer(steered, 1, 0.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_predictor_steer(steered, 0, NAN, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_predictor_steer(steered, 0, 0.0, -1.0), DAELSTM_STATUS_INVALID_ARGUMENT);

@@ -301,6 +301,52 @@ impl Engine {
         }
     }
 
+    /// Whether [`Self::step_rows`] can step some sequences alone: all but the S-RNN.
+    pub fn steps_rows(&self) -> bool {
+        matches!(self.net, Net::Stack(_))
+    }
+
+    /// Advances only sequences `rows` of `state` (distinct, each below its batch) by one frame,
+    /// as [`Self::step`] would; the others keep their state. `input` and `output` hold one pose
+    /// per listed sequence, in order. `spare` is any state of this engine for at least
+    /// `rows.len()` sequences; its contents are overwritten. Returns false, stepping nothing, for
+    /// the S-RNN, whose graph keeps its state in other buffers. Allocates nothing.
+    pub fn step_rows(
+        &self,
+        state: &mut EngineState,
+        spare: &mut EngineState,
+        rows: &[usize],
+        input: &[f32],
+        output: &mut [f32],
+    ) -> bool {
+        let (k, f) = (rows.len(), self.features());
+        assert!(
+            k <= spare.batch,
+            "the spare state holds {} sequences",
+            spare.batch
+        );
+        assert!(
+            rows.iter().all(|&b| b < state.batch),
+            "a row past the batch"
+        );
+        assert_eq!(
+            (input.len(), output.len()),
+            (k * f, k * f),
+            "one pose per row"
+        );
+        let (Net::Stack(s), Buffers::Stack(all), Buffers::Stack(packed)) =
+            (&self.net, &mut state.buffers, &mut spare.buffers)
+        else {
+            return false;
+        };
+        // The layers read `k` packed sequences from the front of `spare`'s buffers.
+        all.gather(state.batch, rows, packed);
+        s.observe(self.kernel, packed, k, input);
+        s.read_out(self.kernel, packed, k, input, output);
+        all.scatter_back(state.batch, rows, packed);
+        true
+    }
+
     /// Advances every sequence by one frame like [`Self::step`], without computing the prediction
     /// (no read-out, no D-AE): the cheap way to prime the state on seed frames whose predictions
     /// are not needed. Allocates nothing.

@@ -222,6 +222,47 @@ impl Stack {
 }
 
 impl Buffers {
+    /// Copies the recurrent state of sequences `rows` of a `batch` into `to`, packed as a batch
+    /// of `rows.len()`: the hidden state rides in each layer's input row, the cell in a column.
+    pub(super) fn gather(&self, batch: usize, rows: &[usize], to: &mut Buffers) {
+        let k = rows.len();
+        for (from, into) in self.xh.iter().zip(&mut to.xh) {
+            let stride = from.len() / batch;
+            for (q, &b) in rows.iter().enumerate() {
+                into[q * stride..(q + 1) * stride]
+                    .copy_from_slice(&from[b * stride..(b + 1) * stride]);
+            }
+        }
+        for (from, into) in self.cell.iter().zip(&mut to.cell) {
+            let hidden = from.len() / batch;
+            for j in 0..hidden {
+                for (q, &b) in rows.iter().enumerate() {
+                    into[j * k + q] = from[j * batch + b];
+                }
+            }
+        }
+    }
+
+    /// The inverse of [`Self::gather`]: `from`'s packed state back to sequences `rows`.
+    pub(super) fn scatter_back(&mut self, batch: usize, rows: &[usize], from: &Buffers) {
+        let k = rows.len();
+        for (into, from) in self.xh.iter_mut().zip(&from.xh) {
+            let stride = into.len() / batch;
+            for (q, &b) in rows.iter().enumerate() {
+                into[b * stride..(b + 1) * stride]
+                    .copy_from_slice(&from[q * stride..(q + 1) * stride]);
+            }
+        }
+        for (into, from) in self.cell.iter_mut().zip(&from.cell) {
+            let hidden = into.len() / batch;
+            for j in 0..hidden {
+                for (q, &b) in rows.iter().enumerate() {
+                    into[j * batch + b] = from[j * k + q];
+                }
+            }
+        }
+    }
+
     pub(super) fn all_mut(&mut self) -> impl Iterator<Item = &mut Vec<f32>> {
         (self.pre.iter_mut().chain(&mut self.xh))
             .chain(&mut self.cell)

@@ -604,3 +604,50 @@ fn step_allocates_nothing() {
     COUNTED.set(false);
     eprintln!("batch 3: {outside} allocations in 100 steps from outside every rayon pool");
 }
+
+/// Stepping some rows of a crowd gives each sequence what stepping it alone gives, however
+/// often it was left out; sizes either side of the panel batch take both tiles.
+#[test]
+fn stepping_some_rows_leaves_the_others_as_they_were() {
+    let device = Device::flex();
+    let (_rng, models) = models(&device);
+    for (name, model) in models {
+        let model = &*model;
+        let engine = Engine::from_model(model);
+        let (batch, time, f) = (40, 6, FEATURES);
+        let poses = values(Tensor::<3>::random(
+            [batch, time, f],
+            Distribution::Default,
+            &device,
+        ));
+        let (mut state, mut spare) = (engine.state(batch), engine.state(batch));
+        // Sequence b steps on the frames t where (b + t) % 3 != 0, and every one on the last.
+        let steps = |b: usize, t: usize| !(b + t).is_multiple_of(3) || t == time - 1;
+        let mut done = vec![0usize; batch];
+        let mut got = vec![Vec::new(); batch];
+        for t in 0..time {
+            let rows: Vec<usize> = (0..batch).filter(|&b| steps(b, t)).collect();
+            let input: Vec<f32> = rows
+                .iter()
+                .flat_map(|&b| poses[(b * time + done[b]) * f..][..f].to_vec())
+                .collect();
+            let mut output = vec![0.0; input.len()];
+            assert!(engine.step_rows(&mut state, &mut spare, &rows, &input, &mut output));
+            for (q, &b) in rows.iter().enumerate() {
+                got[b].extend_from_slice(&output[q * f..(q + 1) * f]);
+                done[b] += 1;
+            }
+        }
+        for b in 0..batch {
+            let alone = run(
+                &engine,
+                &mut engine.state(1),
+                &poses[b * time * f..][..done[b] * f],
+                done[b],
+            );
+            let diff = max_abs_diff(&got[b], &alone);
+            assert!(diff < 1e-5, "{name}, sequence {b}: differs by {diff}");
+        }
+        assert!(done.iter().any(|&d| d < time), "some steps were left out");
+    }
+}
