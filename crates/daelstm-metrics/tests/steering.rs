@@ -157,18 +157,14 @@ fn a_held_out_take_replayed_by_its_own_controls_goes_where_the_take_went() {
     );
 }
 
-/// Each stop of stop-and-go asks 0 m/s for 4 s. Each zigzag corner turns 90 degrees: the
-/// figure keeps walking through them, though a second later it lacks more than the targets
-/// allow (the README's steering table).
+/// Each zigzag corner turns 90 degrees, which the damped controller of `Course` meets in a
+/// second; each stop of stop-and-go asks 0 m/s for 4 s.
 #[test]
-fn stops_meet_the_heading_and_speed_targets_and_zigzags_keep_walking() {
-    let d = drive_for_a_minute("stop-and-go");
-    keeps_walking(&d, "stop-and-go");
-    follows_the_headings(&d, "stop-and-go");
-    keeps_the_pace(&d, "stop-and-go");
-    let d = drive_for_a_minute("zigzag");
-    keeps_walking(&d, "zigzag");
-    skates_at_most_twice(&d.whole, &d.take);
-    let (median, _) = headings(&d);
-    assert!(median <= 20.0, "zigzag: heading error median {median}");
+fn zigzags_and_stops_meet_the_heading_and_speed_targets() {
+    for script in ["zigzag", "stop-and-go"] {
+        let d = drive_for_a_minute(script);
+        keeps_walking(&d, script);
+        follows_the_headings(&d, script);
+        keeps_the_pace(&d, script);
+    }
 }

@@ -38,6 +38,9 @@ pub const PACE_EASE_S: f64 = 0.3;
 /// a second, keeps its model's own pace: people slow in sharp turns, and a turn played faster
 /// swings past its heading.
 pub const PACE_TURN: (f64, f64) = (20.0, 40.0);
+/// A character asked for less than this, in m/s, keeps its model's own pace: it is stopping,
+/// and a stop played slower ends later.
+pub const PACE_STOP: f64 = 0.3;
 
 /// One timed command of a [`Script`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -233,7 +236,8 @@ impl Course {
     /// Asks every character for its command at `seconds` after the seed: [`TURN_GAIN`] times
     /// the heading it still lacks, less [`TURN_DAMPING`] of the turn it makes by itself over
     /// the control's horizon. A character off the speed asked by more than [`PACE_BAND`] is
-    /// paced to come within it. Call it before each [`Predictor::advance`].
+    /// paced to come within it, unless it turns or stops ([`PACE_TURN`], [`PACE_STOP`]). Call
+    /// it before each [`Predictor::advance`].
     pub fn steer(&mut self, predictor: &mut Predictor, seconds: f64) -> Result<()> {
         let fps = predictor.model().fps();
         let ease = 1.0 - (-1.0 / (PACE_EASE_S * fps)).exp();
@@ -241,32 +245,33 @@ impl Course {
         for (i, ((script, start), past)) in scripts.enumerate() {
             let command = script.at(seconds);
             let (now, at) = predictor.facing(i).expect("checked by Course::new");
-            let walked = &mut self.walked[i];
-            if walked.len() > self.pace_span {
-                walked.pop_front();
-            }
-            walked.push_back((at, predictor.rate(i)));
-            let pace_now = pace(walked, command.speed, fps, self.units_per_metre);
             if past.len() > self.span {
                 past.pop_front();
             }
             past.push_back(now);
             // Radians a second; facings are not wrapped, so a turn never jumps.
-            let rate = (now - past[0]) * fps / (past.len() - 1).max(1) as f64;
+            let turn = (now - past[0]) * fps / (past.len() - 1).max(1) as f64;
             let lack = wrap(start + command.heading_deg.to_radians() - now);
-            let ask = TURN_GAIN * lack - TURN_DAMPING * rate * HORIZON_S;
+            let ask = TURN_GAIN * lack - TURN_DAMPING * turn * HORIZON_S;
             let control = Control {
                 heading: ask.clamp(-std::f64::consts::PI, std::f64::consts::PI),
                 speed: command.speed,
             };
             predictor.steer(i, control)?;
-            if let Some(mut pace) = pace_now {
-                if lack.abs() > PACE_TURN.0.to_radians() || rate.abs() > PACE_TURN.1.to_radians() {
-                    pace = 1.0;
-                }
-                let r = predictor.rate(i);
-                predictor.pace(i, r + ease * (pace - r))?;
+            let walked = &mut self.walked[i];
+            if walked.len() > self.pace_span {
+                walked.pop_front();
             }
+            let rate = predictor.pace_rate(i);
+            walked.push_back((at, rate));
+            let turning =
+                lack.abs() > PACE_TURN.0.to_radians() || turn.abs() > PACE_TURN.1.to_radians();
+            let wanted = match pace(walked, command.speed, fps, self.units_per_metre) {
+                Some(_) if turning || command.speed < PACE_STOP => 1.0,
+                Some(wanted) => wanted,
+                None => continue,
+            };
+            predictor.pace(i, rate + ease * (wanted - rate))?;
         }
         Ok(())
     }

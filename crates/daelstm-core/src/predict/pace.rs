@@ -2,12 +2,9 @@
 //! speed up or slow down a walk cycle to match the speed asked.
 //!
 //! A paced character advances `rate` model frames per [`super::Predictor::advance`]: zero, one
-//! or two network steps, and a pose in between the last two. Its stride's link to its travel
-//! holds, so its feet slide no more than at its own pace. The Bandai-Namco takes keep one pace
-//! each, so a steered model's walk barely answers its speed control; the pace makes up the rest
-//! (docs/experiments/2026-12-24-pace.md).
-
-use glam::DVec3;
+//! or two network steps, and a pose in between the last two. Its stride stays tied to its
+//! travel. The Bandai-Namco takes keep one pace each, so a steered model's walk barely answers
+//! its speed control; the pace makes up the rest (docs/experiments/2026-12-24-pace.md).
 
 use super::engine::EngineState;
 use crate::skeleton::{Channel, Skeleton};
@@ -28,11 +25,6 @@ pub(super) struct Paced {
     /// The full frames before the last step and after it, `[batch, frame]` each.
     pub prev: Vec<f64>,
     pub net: Vec<f64>,
-    /// Facing and place on the floor after those two frames, for steerable models.
-    pub prev_at: Vec<Option<(f64, DVec3)>>,
-    pub net_at: Vec<Option<(f64, DVec3)>>,
-    /// Those of the pose shown.
-    pub shown_at: Vec<Option<(f64, DVec3)>>,
     /// The characters stepped in a pass, and their poses packed.
     pub rows: Vec<usize>,
     pub input: Vec<f32>,
@@ -44,15 +36,9 @@ pub(super) struct Paced {
 }
 
 impl Paced {
-    /// Every character at pace 1, its two frames both `frames`, facing `at`.
-    pub fn new(
-        skeleton: &Skeleton,
-        frames: &[f64],
-        at: Vec<Option<(f64, DVec3)>>,
-        spare: EngineState,
-        dim: usize,
-    ) -> Paced {
-        let batch = at.len();
+    /// Every character of a batch at pace 1, its two frames both `frames`.
+    pub fn new(skeleton: &Skeleton, frames: &[f64], spare: EngineState, dim: usize) -> Paced {
+        let batch = spare.batch();
         let mut degrees = vec![false; frames.len() / batch];
         for (j, joint) in skeleton.joints().iter().enumerate() {
             for (c, channel) in skeleton.channel_range(j).zip(&joint.channels) {
@@ -65,15 +51,21 @@ impl Paced {
             done: vec![0.0; batch],
             prev: frames.to_vec(),
             net: frames.to_vec(),
-            prev_at: at.clone(),
-            net_at: at.clone(),
-            shown_at: at,
             rows: Vec::with_capacity(batch),
             input: vec![0.0; batch * dim],
             output: vec![0.0; batch * dim],
             spare,
             degrees,
         }
+    }
+
+    /// Bytes held for the whole batch: the spare state, the two frames and the packed poses.
+    pub fn bytes(&self) -> usize {
+        self.spare.bytes()
+            + (self.prev.len() + self.net.len() + 3 * self.rate.len()) * size_of::<f64>()
+            + (self.input.len() + self.output.len()) * size_of::<f32>()
+            + self.rows.capacity() * size_of::<usize>()
+            + self.degrees.len()
     }
 
     /// Moves every character's clock on by its rate.
@@ -92,19 +84,17 @@ impl Paced {
         &self.rows
     }
 
-    /// Keeps character `b`'s new model frame `frame`, facing `at`, the last one before it.
-    pub fn stepped(&mut self, b: usize, frame: &[f64], at: Option<(f64, DVec3)>) {
+    /// Keeps character `b`'s new model frame `frame`, and the last one before it.
+    pub fn stepped(&mut self, b: usize, frame: &[f64]) {
         let n = frame.len();
         let (prev, net) = (&mut self.prev[b * n..][..n], &mut self.net[b * n..][..n]);
         prev.copy_from_slice(net);
         net.copy_from_slice(frame);
-        self.prev_at[b] = self.net_at[b];
-        self.net_at[b] = at;
         self.done[b] += 1.0;
     }
 
     /// Writes into `frame` character `b`'s pose at its clock, between its last two model
-    /// frames, and keeps its facing there.
+    /// frames.
     pub fn show(&mut self, b: usize, frame: &mut [f64]) {
         let n = frame.len();
         // The share of the way from the frame before to the last one.
@@ -112,7 +102,6 @@ impl Paced {
         let (prev, net) = (&self.prev[b * n..][..n], &self.net[b * n..][..n]);
         if w >= 1.0 {
             frame.copy_from_slice(net);
-            self.shown_at[b] = self.net_at[b];
             return;
         }
         for (((out, &p), &q), &degrees) in frame.iter_mut().zip(prev).zip(net).zip(&self.degrees) {
@@ -122,9 +111,5 @@ impl Paced {
             }
             *out = p + w * d;
         }
-        self.shown_at[b] = match (self.prev_at[b], self.net_at[b]) {
-            (Some((f0, a0)), Some((f1, a1))) => Some((f0 + w * (f1 - f0), a0.lerp(a1, w))),
-            (_, at) => at,
-        };
     }
 }

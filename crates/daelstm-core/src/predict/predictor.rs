@@ -313,8 +313,8 @@ impl<'m> Predictor<'m> {
     }
 
     /// Bytes this predictor holds for its whole batch: the engine's state and scratch space,
-    /// the poses, frames and joint transforms read out. Divide by [`Self::batch`] for one
-    /// character.
+    /// the poses, frames and joint transforms read out, and a paced batch's spare state and
+    /// frames. Divide by [`Self::batch`] for one character.
     pub fn state_bytes(&self) -> usize {
         self.state.bytes()
             + (self.next.len() + self.fed.len()) * size_of::<f32>()
@@ -327,6 +327,8 @@ impl<'m> Predictor<'m> {
                 .iter()
                 .map(|a| a.len() * size_of::<(usize, f32)>())
                 .sum::<usize>()
+            + self.controls.len() * size_of::<Option<Control>>()
+            + self.paced.as_ref().map_or(0, |p| p.bytes())
     }
 
     /// Bytes of the recurrent state alone, for the whole batch: what a character remembers.
@@ -395,8 +397,7 @@ impl<'m> Predictor<'m> {
     /// Hands sequence `b`'s new model frame to its pace.
     fn keep(&self, paced: &mut Paced, b: usize) {
         let frame_dim = self.model.run.normalizer.frame_dim();
-        let at = self.tracks[b].facing().map(|f| (f.facing(), f.position()));
-        paced.stepped(b, &self.frames[b * frame_dim..][..frame_dim], at);
+        paced.stepped(b, &self.frames[b * frame_dim..][..frame_dim]);
     }
 
     /// Steps every sequence's network by one frame and finishes its pose.
@@ -484,14 +485,11 @@ impl<'m> Predictor<'m> {
                     "the S-RNN's engine steps its whole batch together: it cannot be paced",
                 ));
             }
-            let spare = engine.state(batch);
-            let at = (0..batch).map(|b| self.facing(b)).collect();
             let run = &self.model.run;
             self.paced = Some(Box::new(Paced::new(
                 &run.skeleton,
                 &self.frames,
-                at,
-                spare,
+                engine.state(batch),
                 run.normalizer.feature_dim(),
             )));
         }
@@ -500,7 +498,7 @@ impl<'m> Predictor<'m> {
     }
 
     /// Sequence `i`'s pace: model frames per advance, 1 unless [`Self::pace`] set another.
-    pub fn rate(&self, i: usize) -> f64 {
+    pub fn pace_rate(&self, i: usize) -> f64 {
         self.paced.as_ref().map_or(1.0, |p| p.rate[i])
     }
 
@@ -524,13 +522,12 @@ impl<'m> Predictor<'m> {
         Ok(())
     }
 
-    /// Where sequence `i` of a steerable model faces, in radians about the vertical (not wrapped;
-    /// see [`crate::steering`]), and its body root's place on the floor.
+    /// Where sequence `i` of a steerable model faces after its last model frame, in radians
+    /// about the vertical (not wrapped; see [`crate::steering`]), and its body root's place on
+    /// the floor. A paced pose lies up to a frame behind: steering reads the model's own state,
+    /// and a controller fed the pose shown stopped less often (docs/experiments/2026-12-24-pace.md).
     pub fn facing(&self, i: usize) -> Option<(f64, glam::DVec3)> {
-        match &self.paced {
-            Some(paced) if self.started => paced.shown_at[i],
-            _ => self.tracks[i].facing().map(|f| (f.facing(), f.position())),
-        }
+        self.tracks[i].facing().map(|f| (f.facing(), f.position()))
     }
 
     /// [`Self::steer`] the first sequence with `control`, then [`Self::step`].
