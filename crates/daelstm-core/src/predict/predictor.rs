@@ -667,15 +667,20 @@ mod tests {
         frames
     }
 
+    /// Two seeds of 50 frames from the walk: its start, and 100 frames on.
+    fn two_seeds(walk: &Motion) -> (ArrayView2<'_, f64>, ArrayView2<'_, f64>) {
+        (
+            walk.frames.slice(ndarray::s![0..50, ..]),
+            walk.frames.slice(ndarray::s![100..150, ..]),
+        )
+    }
+
     #[test]
     fn stepwise_batched_and_burn_rollouts_agree() {
         let (walk, trained) = walk_model();
         let normalizer = &trained.state.normalizer;
         let model = Model::from_trained(&trained);
-        let (seed, other) = (
-            walk.frames.slice(ndarray::s![0..50, ..]),
-            walk.frames.slice(ndarray::s![100..150, ..]),
-        );
+        let (seed, other) = two_seeds(&walk);
         let burn = burn_rollout(&trained, seed, 30);
         let rolled = Predictor::new(&model, seed).unwrap().rollout(30).remove(0);
         let mut stepper = Predictor::new(&model, seed).unwrap();
@@ -772,10 +777,7 @@ mod tests {
         let (walk, trained) = walk_model();
         let normalizer = &trained.state.normalizer;
         let model = Model::from_trained(&trained);
-        let (seed, other) = (
-            walk.frames.slice(ndarray::s![0..50, ..]),
-            walk.frames.slice(ndarray::s![100..150, ..]),
-        );
+        let (seed, other) = two_seeds(&walk);
         let own = |s| Predictor::new(&model, s).unwrap().rollout(40).remove(0);
         let (at_one, at_half, at_two) = (own(seed), own(other), own(other));
         let mut crowd = Predictor::batched(&model, &[seed, other, other]).unwrap();
