@@ -27,8 +27,8 @@ pub const TURN_DAMPING: f64 = 0.5;
 pub const TURN_RATE_SPAN_S: f64 = 0.25;
 /// A character walking within this of the speed asked, in m/s, keeps its model's own pace.
 pub const PACE_BAND: f64 = 0.15;
-/// The slowest and the fastest a [`Course`] plays a character: past them a walk cycle looks
-/// played back, not walked.
+/// The slowest and the fastest a [`Course`] plays a character, as engines bound a walk's play
+/// rate: far from its own pace, a stride's length and rhythm no longer match.
 pub const PACE_RANGE: (f64, f64) = (0.7, 1.4);
 /// The span a character's speed is measured over, in seconds: about a step.
 pub const PACE_SPAN_S: f64 = 0.5;
