@@ -58,7 +58,7 @@ pub struct Normalizer {
 }
 
 /// `v` degrees at the turn within 180 degrees of `centre`.
-fn wrap(v: f64, centre: f64) -> f64 {
+pub(crate) fn wrap_degrees(v: f64, centre: f64) -> f64 {
     v - 360.0 * ((v - centre) / 360.0).round()
 }
 
@@ -92,7 +92,7 @@ impl Normalizer {
                 let mut c = c.to_owned();
                 for (d, centre) in angle_centre.iter().enumerate() {
                     if let Some(centre) = centre {
-                        c.column_mut(d).mapv_inplace(|v| wrap(v, *centre));
+                        c.column_mut(d).mapv_inplace(|v| wrap_degrees(v, *centre));
                     }
                 }
                 c
@@ -141,7 +141,7 @@ impl Normalizer {
     /// Dimension `d`'s value `v` as the statistics saw it (an angle at its turn).
     fn seen(&self, d: usize, v: f64) -> f64 {
         match self.angle_centre.get(d) {
-            Some(Some(centre)) => wrap(v, *centre),
+            Some(Some(centre)) => wrap_degrees(v, *centre),
             _ => v,
         }
     }

@@ -7,7 +7,8 @@
 //! its speed control; the pace makes up the rest (docs/experiments/2026-12-24-pace.md).
 
 use super::engine::EngineState;
-use crate::skeleton::{Channel, Skeleton};
+use crate::features::wrap_degrees;
+use crate::skeleton::Skeleton;
 
 /// The slowest pace a predictor plays a character at, in model frames per advance.
 pub const MIN_PACE: f64 = 0.25;
@@ -40,11 +41,10 @@ impl Paced {
     pub fn new(skeleton: &Skeleton, frames: &[f64], spare: EngineState, dim: usize) -> Paced {
         let batch = spare.batch();
         let mut degrees = vec![false; frames.len() / batch];
-        for (j, joint) in skeleton.joints().iter().enumerate() {
-            for (c, channel) in skeleton.channel_range(j).zip(&joint.channels) {
-                degrees[c] = matches!(channel, Channel::Rotation(_));
-            }
-        }
+        skeleton
+            .euler_columns()
+            .into_iter()
+            .for_each(|c| degrees[c] = true);
         Paced {
             rate: vec![1.0; batch],
             clock: vec![0.0; batch],
@@ -76,12 +76,13 @@ impl Paced {
             .for_each(|(c, r)| *c += r);
     }
 
-    /// Lists in `rows` the characters whose clock has passed their last model frame.
-    pub fn behind(&mut self) -> &[usize] {
+    /// Lists in `rows` the characters whose clock has passed their last model frame; false
+    /// when there are none.
+    pub fn behind(&mut self) -> bool {
         self.rows.clear();
         let late = (0..self.rate.len()).filter(|&b| self.done[b] < self.clock[b] - 1e-9);
         self.rows.extend(late);
-        &self.rows
+        !self.rows.is_empty()
     }
 
     /// Keeps character `b`'s new model frame `frame`, and the last one before it.
@@ -105,11 +106,9 @@ impl Paced {
             return;
         }
         for (((out, &p), &q), &degrees) in frame.iter_mut().zip(prev).zip(net).zip(&self.degrees) {
-            let mut d = q - p;
-            if degrees {
-                d -= 360.0 * (d / 360.0).round();
-            }
-            *out = p + w * d;
+            // An angle goes the short way round.
+            let q = if degrees { wrap_degrees(q, p) } else { q };
+            *out = p + w * (q - p);
         }
     }
 }

@@ -356,7 +356,7 @@ impl<'m> Predictor<'m> {
         paced.tick();
         let frame_dim = self.model.run.normalizer.frame_dim();
         let dim = self.model.run.normalizer.feature_dim();
-        while !paced.behind().is_empty() {
+        while paced.behind() {
             for &b in &paced.rows {
                 if let Some(control) = self.controls[b] {
                     self.model.set_control(b, control, &mut self.next);
@@ -606,10 +606,10 @@ mod tests {
             Lstm3Config::new(dim).with_hidden(24),
             DaeConfig::new(dim).with_hidden(32),
         );
-        let model = {
-            let _rng = seeded(&device, 7);
-            config.init(&device)
-        };
+        // burn draws a parameter's weights when it is first read: the read must hold the lock
+        // too, or another test's draws in between give each run another model.
+        let rng = seeded(&device, 7);
+        let model = config.init(&device);
         let config = serde_json::to_value(&config).unwrap();
         let skeleton = (*walk.skeleton).clone();
         let mut state = RunState::in_code(
@@ -625,6 +625,8 @@ mod tests {
             state,
             model: crate::predict::SequenceModel::DaeLstm(model),
         };
+        let _ = Model::from_trained(&trained);
+        drop(rng);
         (walk, trained)
     }
 
