@@ -340,6 +340,11 @@ impl RootTrack {
         self.facing.as_ref()
     }
 
+    /// A steered character's facing and place, to turn; none for other models.
+    pub fn facing_mut(&mut self) -> Option<&mut FacingTrack> {
+        self.facing.as_mut()
+    }
+
     /// Takes `shift` back from the x and z `columns` of the frame last decoded (a correction
     /// such as the foot plant's). Returns the shift in the step features the model predicted.
     pub fn slide(&mut self, columns: [usize; 2], shift: [f64; 2]) -> [f64; 2] {

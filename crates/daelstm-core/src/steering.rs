@@ -272,6 +272,11 @@ impl FacingTrack {
         self.at
     }
 
+    /// Turns the character by `radians` about the vertical from its next frame on.
+    pub fn turn(&mut self, radians: f64) {
+        self.facing += radians;
+    }
+
     /// Takes `shift` (x and z in the room, such as the foot plant's) back from the frame last
     /// decoded. Returns the shift in that frame's step, as the model reads the step.
     pub fn slide(&mut self, shift: [f64; 2]) -> [f64; 2] {

@@ -142,6 +142,13 @@ enum DaelstmStatus daelstm_predictor_pace(DaelstmPredictor predictor_handle,
                                           size_t character,
                                           double rate);
 
+// Turns `character` of a steerable model by `radians` about the vertical from its next step
+// on, about where it stands: an engine warps a character whose walk turns too slowly this way.
+// Other models, and a value that is not finite, give `DAELSTM_INVALID_ARGUMENT`.
+enum DaelstmStatus daelstm_predictor_turn(DaelstmPredictor predictor_handle,
+                                          size_t character,
+                                          double radians);
+
 // Where `character` of a steerable model faces after its last step, in radians about the
 // vertical (not wrapped), into `*facing`, and its body root's x and z on the floor into
 // `xz` (2 values).

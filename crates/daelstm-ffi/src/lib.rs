@@ -512,6 +512,28 @@ pub extern "C" fn daelstm_predictor_pace(
     })
 }
 
+/// Turns `character` of a steerable model by `radians` about the vertical from its next step
+/// on, about where it stands: an engine warps a character whose walk turns too slowly this way.
+/// Other models, and a value that is not finite, give `DAELSTM_INVALID_ARGUMENT`.
+#[unsafe(no_mangle)]
+pub extern "C" fn daelstm_predictor_turn(
+    predictor_handle: DaelstmPredictor,
+    character: usize,
+    radians: f64,
+) -> DaelstmStatus {
+    guarded(|| {
+        let p = predictor(predictor_handle)?;
+        let mut p = lock(&p);
+        one_of(character, p.batch())?;
+        if !radians.is_finite() {
+            let why = format!("a turn of {radians} radians: it must be finite");
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
+        p.turn(character, radians)
+            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))
+    })
+}
+
 /// Where `character` of a steerable model faces after its last step, in radians about the
 /// vertical (not wrapped), into `*facing`, and its body root's x and z on the floor into
 /// `xz` (2 values).

@@ -9,7 +9,7 @@ use daelstm_core::features::RootMotion;
 use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::predict::drive::{Script, drive};
 use daelstm_core::predict::predictor::{Model, Predictor};
-use daelstm_core::steering::Steering;
+use daelstm_core::steering::{Control, Steering};
 use daelstm_metrics::plausibility::{Checks, MotionRange};
 use daelstm_metrics::steering::{Measured, REPLAY_SEED, measure, quantile, replay};
 
@@ -157,8 +157,8 @@ fn a_held_out_take_replayed_by_its_own_controls_goes_where_the_take_went() {
     );
 }
 
-/// Each zigzag corner turns 90 degrees, which the damped controller of `Course` meets in a
-/// second; each stop of stop-and-go asks 0 m/s for 4 s.
+/// Each zigzag corner turns 90 degrees, which the damped controller and the warp of `Course`
+/// meet in a second; each stop of stop-and-go asks 0 m/s for 4 s.
 #[test]
 fn zigzags_and_stops_meet_the_heading_and_speed_targets() {
     for script in ["zigzag", "stop-and-go"] {
@@ -167,4 +167,49 @@ fn zigzags_and_stops_meet_the_heading_and_speed_targets() {
         follows_the_headings(&d, script);
         keeps_the_pace(&d, script);
     }
+}
+
+/// A warp turns what comes after it about where the character stands: from one seed and one
+/// control, a character turned 30 degrees walks the other's path turned by 30 degrees.
+#[test]
+fn a_turned_character_walks_the_same_path_turned() {
+    let model = Model::load(repo("models/bandai-steer-dae-lstm")).unwrap();
+    let take = load_bvh(repo("tests/fixtures/bandai2/dataset-2_walk_normal_008.bvh")).unwrap();
+    let seed = take.frames.slice(ndarray::s![..50, ..]);
+    // The foot plant anchors a foot where it stood before the turn, which no rotation keeps.
+    let start = || Predictor::new(&model, seed).unwrap().without_foot_plant();
+    let (mut ahead, mut turned) = (start(), start());
+    let control = Control {
+        heading: 0.3,
+        speed: 1.4,
+    };
+    let by = 30f64.to_radians();
+    let mut pivot = None;
+    let mut worst = 0.0f64;
+    for t in 0..90 {
+        for p in [&mut ahead, &mut turned] {
+            p.steer(0, control).unwrap();
+            p.advance();
+        }
+        let ((a, at_a), (b, at_b)) = (ahead.facing(0).unwrap(), turned.facing(0).unwrap());
+        match pivot {
+            None if t == 29 => {
+                turned.turn(0, by).unwrap();
+                pivot = Some(at_b);
+            }
+            None => assert_eq!((a, at_a), (b, at_b)),
+            Some(p) => {
+                assert!((b - a - by).abs() < 1e-9, "frame {t}: turned {}", b - a);
+                let rotated = p + glam::DQuat::from_rotation_y(by) * (at_a - p);
+                worst = worst.max((at_b - rotated).length());
+            }
+        }
+    }
+    let walked = (ahead.facing(0).unwrap().1 - pivot.unwrap()).length();
+    assert!(walked > 50.0 * worst.max(1e-9), "{worst} off in {walked}");
+    let plain = Model::load(repo("models/cmu-walk-dae-lstm")).unwrap();
+    let seed = load_bvh(repo("tests/fixtures/cmu/131_01.bvh")).unwrap();
+    let mut walker = Predictor::new(&plain, seed.frames.slice(ndarray::s![..50, ..])).unwrap();
+    let err = walker.turn(0, by).unwrap_err().to_string();
+    assert!(err.contains("without controls"), "{err}");
 }

@@ -1,8 +1,8 @@
 //! Driving a steerable model by a script of timed commands: what `daelstm drive` and an engine's
 //! game loop do. A command gives a heading in the room, relative to where the seed ends facing,
 //! and a speed; every frame, the character is asked to turn by what it still lacks, less the
-//! turn it is already making. Its pace makes up the speed its model's walk does not answer
-//! ([`super::pace`]).
+//! turn it is already making. A warp turns a character that lags far behind its heading, and
+//! its pace makes up the speed its model's walk does not answer ([`super::pace`]).
 
 use std::collections::VecDeque;
 use std::path::Path;
@@ -25,6 +25,13 @@ pub const TURN_GAIN: f64 = 1.4;
 pub const TURN_DAMPING: f64 = 0.5;
 /// The span a character's turning rate is measured over, in seconds.
 pub const TURN_RATE_SPAN_S: f64 = 0.25;
+/// A character lacking more than this of its heading, in degrees, is warped toward it: turned
+/// by its lack a second, as engines turn a character whose animation turns too slowly. The
+/// shipped model answers a 90 degree corner late, and more so to the left
+/// (docs/experiments/2026-12-24-warp.md).
+pub const WARP_FROM: f64 = 10.0;
+/// The fastest a warp turns a character, in degrees a second: faster, its planted feet skid.
+pub const WARP_MAX: f64 = 25.0;
 /// A character walking within this of the speed asked, in m/s, keeps its model's own pace.
 pub const PACE_BAND: f64 = 0.15;
 /// The slowest and the fastest a [`Course`] plays a character, as engines bound a walk's play
@@ -235,7 +242,8 @@ impl Course {
 
     /// Asks every character for its command at `seconds` after the seed: [`TURN_GAIN`] times
     /// the heading it still lacks, less [`TURN_DAMPING`] of the turn it makes by itself over
-    /// the control's horizon. A character off the speed asked by more than [`PACE_BAND`] is
+    /// the control's horizon. A character lacking more than [`WARP_FROM`] is warped toward its
+    /// heading, at most [`WARP_MAX`]. A character off the speed asked by more than [`PACE_BAND`] is
     /// paced to come within it, unless it turns or stops ([`PACE_TURN`], [`PACE_STOP`]). Call
     /// it before each [`Predictor::advance`].
     pub fn steer(&mut self, predictor: &mut Predictor, seconds: f64) -> Result<()> {
@@ -252,6 +260,12 @@ impl Course {
             // Radians a second; facings are not wrapped, so a turn never jumps.
             let turn = (now - past[0]) * fps / (past.len() - 1).max(1) as f64;
             let lack = wrap(start + command.heading_deg.to_radians() - now);
+            if lack.abs() > WARP_FROM.to_radians() {
+                // Its lack a second, so the warp fades as the turn closes.
+                let rate = lack.abs().min(WARP_MAX.to_radians());
+                let by = lack.signum() * rate / fps;
+                predictor.turn(i, by)?;
+            }
             let ask = TURN_GAIN * lack - TURN_DAMPING * turn * HORIZON_S;
             let control = Control {
                 heading: ask.clamp(-std::f64::consts::PI, std::f64::consts::PI),

@@ -530,6 +530,19 @@ impl<'m> Predictor<'m> {
         self.tracks[i].facing().map(|f| (f.facing(), f.position()))
     }
 
+    /// Turns sequence `i` of a steerable model by `radians` about the vertical from its next
+    /// model frame on, as an engine warps a character's facing. Fails for other models.
+    pub fn turn(&mut self, i: usize, radians: f64) -> Result<()> {
+        let track = self.tracks[i].facing_mut().ok_or_else(|| {
+            Error::invalid(
+                "turn",
+                "this model was trained without controls (train --control heading,speed)",
+            )
+        })?;
+        track.turn(radians);
+        Ok(())
+    }
+
     /// [`Self::steer`] the first sequence with `control`, then [`Self::step`].
     pub fn step_with(&mut self, control: Control) -> Result<Pose<'_>> {
         self.steer(0, control)?;

@@ -119,6 +119,7 @@ int main(int argc, char **argv) {
 
     /* The walk model reads no controls. */
     CHECK(daelstm_predictor_steer(walker, 0, 1.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_turn(walker, 0, 1.0), DAELSTM_STATUS_INVALID_ARGUMENT);
     double facing, xz[2];
     CHECK(daelstm_predictor_facing(walker, 0, &facing, xz), DAELSTM_STATUS_INVALID_ARGUMENT);
 
@@ -177,6 +178,14 @@ int main(int argc, char **argv) {
     }
     printf("paced: %.0f units in 2 s at 1.4, %.0f at 0.7\n", covered[0], covered[1]);
     if (!(covered[0] > 1.5 * covered[1])) return 1;
+    /* Turned a quarter turn, it faces a quarter turn further at once. */
+    double before;
+    CHECK(daelstm_predictor_facing(steered, 0, &before, xz), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_turn(steered, 0, 0.5 * pi), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_facing(steered, 0, &facing, xz), DAELSTM_STATUS_OK);
+    if (fabs(facing - before - 0.5 * pi) > 1e-9) return 1;
+    CHECK(daelstm_predictor_turn(steered, 0, INFINITY), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_turn(steered, 1, 0.1), DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_predictor_pace(steered, 0, 3.0), DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_predictor_pace(steered, 1, 1.0), DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_predictor_steer(steered, 1, 0.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
