@@ -175,12 +175,12 @@ pub fn run(args: DriveArgs) -> Result<()> {
 fn print_followed(results: &[Followed]) {
     println!(
         "\n| command at (s) | heading asked (deg) | speed asked (m/s) | heading error 1 s later (deg) \
-         | speed 1 s later (m/s) |\n|---:|---:|---:|---:|---:|"
+         | speed 1 s later (m/s) | turned by warps (deg) |\n|---:|---:|---:|---:|---:|---:|"
     );
     for f in results {
         println!(
-            "| {:.1} | {:.0} | {:.2} | {:.1} | {:.2} |",
-            f.at, f.heading_deg, f.speed, f.heading_error_deg, f.walked_speed
+            "| {:.1} | {:.0} | {:.2} | {:.1} | {:.2} | {:.1} |",
+            f.at, f.heading_deg, f.speed, f.heading_error_deg, f.walked_speed, f.warped_deg
         );
     }
     let headings: Vec<f64> = results.iter().map(|f| f.heading_error_deg).collect();

@@ -32,6 +32,9 @@ pub struct Followed {
     pub heading_error_deg: f64,
     /// The mean speed over the floor around that time, in m/s.
     pub walked_speed: f64,
+    /// How far warps turned the character from the command to then, in degrees: the share of
+    /// its turn that the model did not make.
+    pub warped_deg: f64,
 }
 
 impl Followed {
@@ -69,6 +72,7 @@ pub fn followed(drive: &Drive, fps: f64, units_per_metre: f64) -> Vec<Followed> 
                 return None;
             }
             let facing = drive.facing[read];
+            let before = t.checked_sub(1).map_or(0.0, |b| drive.warped[b]);
             let error = wrap(facing - c.heading_deg.to_radians());
             Some(Followed {
                 at: c.at,
@@ -76,6 +80,7 @@ pub fn followed(drive: &Drive, fps: f64, units_per_metre: f64) -> Vec<Followed> 
                 speed: c.speed,
                 heading_error_deg: error.abs().to_degrees(),
                 walked_speed: speed(&drive.at, from, to, fps, units_per_metre),
+                warped_deg: (drive.warped[read] - before).abs().to_degrees(),
             })
         })
         .collect()
@@ -229,17 +234,28 @@ mod tests {
         let at = (0..n)
             .map(|t| DVec3::new(0.0, 0.0, t as f64 * 10.0))
             .collect();
+        // Warps turn it 2 degrees a frame from the command on.
+        let warped = (0..n)
+            .map(|t: usize| t.saturating_sub(19) as f64 * 2f64.to_radians())
+            .collect();
         let drive = Drive {
             frames: ndarray::Array2::zeros((n, 1)),
             facing,
             at,
             commands,
+            warped,
         };
         let f = followed(&drive, fps, 100.0);
         assert_eq!(f.len(), 2);
         assert!(f[1].heading_error_deg < 1e-9);
         assert!((f[1].walked_speed - 1.0).abs() < 1e-9);
         assert!((f[0].heading_error_deg).abs() < 1e-9);
+        assert!(
+            (f[1].warped_deg - 2.0 * 11.0).abs() < 1e-9,
+            "{}",
+            f[1].warped_deg
+        );
+        assert!(f[0].warped_deg < 1e-9);
         assert_eq!(quantile(&[3.0, 1.0, 2.0], 0.5), Some(2.0));
         assert_eq!(quantile(&[], 0.5), None);
     }

@@ -166,6 +166,15 @@ fn zigzags_and_stops_meet_the_heading_and_speed_targets() {
         keeps_walking(&d, script);
         follows_the_headings(&d, script);
         keeps_the_pace(&d, script);
+        // The model turns most of each corner itself; warps add at most a third.
+        for c in &d.followed {
+            assert!(
+                c.warped_deg < 30.0,
+                "{script} at {} s: warped {}",
+                c.at,
+                c.warped_deg
+            );
+        }
     }
 }
 

@@ -176,6 +176,8 @@ pub struct Drive {
     pub at: Vec<DVec3>,
     /// The command in force at each frame.
     pub commands: Vec<Command>,
+    /// The turn warps have given the character by each frame, in radians.
+    pub warped: Vec<f64>,
 }
 
 /// Scripts for every character of a batched predictor, each read relative to where its
@@ -194,6 +196,8 @@ pub struct Course {
     pace_span: usize,
     /// Skeleton units in a metre.
     units_per_metre: f64,
+    /// The turn warps have given each character so far, in radians.
+    warped: Vec<f64>,
 }
 
 impl Course {
@@ -232,6 +236,7 @@ impl Course {
             walked: (0..n)
                 .map(|_| VecDeque::with_capacity(pace_span + 1))
                 .collect(),
+            warped: vec![0.0; n],
             scripts,
             start,
             span,
@@ -265,6 +270,7 @@ impl Course {
                 let rate = lack.abs().min(WARP_MAX.to_radians());
                 let by = lack.signum() * rate / fps;
                 predictor.turn(i, by)?;
+                self.warped[i] += by;
             }
             let ask = TURN_GAIN * lack - TURN_DAMPING * turn * HORIZON_S;
             let control = Control {
@@ -293,6 +299,12 @@ impl Course {
     /// Where character `i` faces, in radians from its seed's last facing.
     pub fn facing(&self, predictor: &Predictor, i: usize) -> f64 {
         predictor.facing(i).expect("checked by Course::new").0 - self.start[i]
+    }
+
+    /// The turn warps have given character `i` so far, in radians: the share of its facing
+    /// that its model did not turn.
+    pub fn warped(&self, i: usize) -> f64 {
+        self.warped[i]
     }
 }
 
@@ -333,6 +345,7 @@ pub fn drive(predictor: &mut Predictor, script: &Script, frames: usize) -> Resul
     let mut course = Course::new(predictor, vec![script.clone()])?;
     let mut out = Array2::zeros((frames, channels));
     let (mut facing, mut at, mut commands) = (Vec::new(), Vec::new(), Vec::new());
+    let mut warped = Vec::new();
     for t in 0..frames {
         let seconds = t as f64 / fps;
         course.steer(predictor, seconds)?;
@@ -342,12 +355,14 @@ pub fn drive(predictor: &mut Predictor, script: &Script, frames: usize) -> Resul
         facing.push(course.facing(predictor, 0));
         at.push(predictor.facing(0).expect("checked by Course::new").1);
         commands.push(script.at(seconds));
+        warped.push(course.warped(0));
     }
     Ok(Drive {
         frames: out,
         facing,
         at,
         commands,
+        warped,
     })
 }
 
