@@ -135,9 +135,21 @@ enum DaelstmStatus daelstm_predictor_steer(DaelstmPredictor predictor_handle,
                                            double heading,
                                            double speed);
 
+// Asks `character` of a steerable model to face `heading` and walk `speed` m/s from its next
+// step on, until the next call: `heading` is in radians about the vertical, as
+// `daelstm_predictor_facing` reads it. Each step then steers it there as `daelstm drive` does:
+// it turns, warps and paces the character itself. `daelstm_predictor_steer` lets it go again.
+// Other models give `DAELSTM_INVALID_ARGUMENT`, as do a heading or speed not finite, or a
+// negative speed.
+enum DaelstmStatus daelstm_predictor_follow(DaelstmPredictor predictor_handle,
+                                            size_t character,
+                                            double heading,
+                                            double speed);
+
 // Plays `character` at `rate` model frames per `daelstm_predictor_step`, from 0.25 to 2: an
 // engine matches a walk to the speed it asks by playing it faster or slower, its poses read
-// between model frames. The S-RNN, and a rate out of range, give `DAELSTM_INVALID_ARGUMENT`.
+// between model frames. A character that follows a heading (`daelstm_predictor_follow`) is
+// paced by it instead. The S-RNN, and a rate out of range, give `DAELSTM_INVALID_ARGUMENT`.
 enum DaelstmStatus daelstm_predictor_pace(DaelstmPredictor predictor_handle,
                                           size_t character,
                                           double rate);

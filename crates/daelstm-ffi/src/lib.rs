@@ -14,6 +14,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use daelstm_core::io::bvh::load_bvh;
+use daelstm_core::predict::drive::{Course, Script};
 use daelstm_core::predict::predictor::{Model, Predictor};
 use ndarray::{ArrayView2, s};
 
@@ -63,7 +64,26 @@ struct ModelSlot {
 struct Table {
     next: u64,
     models: HashMap<u64, ModelSlot>,
-    predictors: HashMap<u64, Arc<Mutex<Predictor<'static>>>>,
+    predictors: HashMap<u64, Arc<Mutex<Steered>>>,
+}
+
+/// A predictor, and the course that steers the characters asked to follow a heading.
+struct Steered {
+    predictor: Predictor<'static>,
+    course: Option<Course>,
+}
+
+impl std::ops::Deref for Steered {
+    type Target = Predictor<'static>;
+    fn deref(&self) -> &Self::Target {
+        &self.predictor
+    }
+}
+
+impl std::ops::DerefMut for Steered {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.predictor
+    }
 }
 
 static TABLE: Mutex<Option<Table>> = Mutex::new(None);
@@ -154,19 +174,23 @@ fn model(handle: DaelstmModel) -> Result<Arc<Model>, Failure> {
         .ok_or_else(|| unknown("model", handle))
 }
 
-fn predictor(handle: DaelstmPredictor) -> Result<Arc<Mutex<Predictor<'static>>>, Failure> {
+fn predictor(handle: DaelstmPredictor) -> Result<Arc<Mutex<Steered>>, Failure> {
     with_table(|t| t.predictors.get(&handle).cloned()).ok_or_else(|| unknown("predictor", handle))
 }
 
 /// `p` locked; a lock poisoned by a caught panic is taken over, as [`table`] does.
-fn lock<'a>(p: &'a Mutex<Predictor<'static>>) -> MutexGuard<'a, Predictor<'static>> {
+fn lock(p: &Mutex<Steered>) -> MutexGuard<'_, Steered> {
     p.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 fn insert_predictor(p: Predictor<'static>, out: *mut DaelstmPredictor) {
     let handle = with_table(|t| {
         let handle = t.new_handle();
-        t.predictors.insert(handle, Arc::new(Mutex::new(p)));
+        let steered = Steered {
+            predictor: p,
+            course: None,
+        };
+        t.predictors.insert(handle, Arc::new(Mutex::new(steered)));
         handle
     });
     // SAFETY: checked non-null by the caller of this function.
@@ -422,6 +446,12 @@ pub unsafe extern "C" fn daelstm_predictor_step(
             .then(|| unsafe { std::slice::from_raw_parts_mut(rotations, rotations_len) });
         let mut roots =
             (!roots.is_null()).then(|| unsafe { std::slice::from_raw_parts_mut(roots, roots_len) });
+        let Steered { predictor, course } = &mut *p;
+        if let Some(course) = course {
+            course
+                .steer(predictor, 0.0)
+                .map_err(|e| fail(DaelstmStatus::Internal, e.to_string()))?;
+        }
         p.advance();
         for c in 0..characters {
             let pose = p.pose(c);
@@ -490,13 +520,56 @@ pub extern "C" fn daelstm_predictor_steer(
         }
         let control = daelstm_core::steering::Control { heading, speed };
         p.steer(character, control)
-            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))
+            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
+        if let Some(course) = &mut p.course {
+            course.let_go(character);
+        }
+        Ok(())
+    })
+}
+
+/// Asks `character` of a steerable model to face `heading` and walk `speed` m/s from its next
+/// step on, until the next call: `heading` is in radians about the vertical, as
+/// `daelstm_predictor_facing` reads it. Each step then steers it there as `daelstm drive` does:
+/// it turns, warps and paces the character itself. `daelstm_predictor_steer` lets it go again.
+/// Other models give `DAELSTM_INVALID_ARGUMENT`, as do a heading or speed not finite, or a
+/// negative speed.
+#[unsafe(no_mangle)]
+pub extern "C" fn daelstm_predictor_follow(
+    predictor_handle: DaelstmPredictor,
+    character: usize,
+    heading: f64,
+    speed: f64,
+) -> DaelstmStatus {
+    guarded(|| {
+        let p = predictor(predictor_handle)?;
+        let mut p = lock(&p);
+        one_of(character, p.batch())?;
+        if !(heading.is_finite() && speed.is_finite() && speed >= 0.0) {
+            let why = format!("heading {heading} and speed {speed}: finite, the speed >= 0");
+            return Err(fail(DaelstmStatus::InvalidArgument, why));
+        }
+        let Steered { predictor, course } = &mut *p;
+        if course.is_none() {
+            // One command a character, so that following another heading allocates nothing.
+            let straight = Script::built_in("straight", 1.0).expect("a built-in script");
+            let mut made = Course::new(predictor, vec![straight; predictor.batch()])
+                .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
+            (0..predictor.batch()).for_each(|i| made.let_go(i));
+            *course = Some(made);
+        }
+        course
+            .as_mut()
+            .expect("made above")
+            .follow(character, heading, speed);
+        Ok(())
     })
 }
 
 /// Plays `character` at `rate` model frames per `daelstm_predictor_step`, from 0.25 to 2: an
 /// engine matches a walk to the speed it asks by playing it faster or slower, its poses read
-/// between model frames. The S-RNN, and a rate out of range, give `DAELSTM_INVALID_ARGUMENT`.
+/// between model frames. A character that follows a heading (`daelstm_predictor_follow`) is
+/// paced by it instead. The S-RNN, and a rate out of range, give `DAELSTM_INVALID_ARGUMENT`.
 #[unsafe(no_mangle)]
 pub extern "C" fn daelstm_predictor_pace(
     predictor_handle: DaelstmPredictor,

@@ -72,10 +72,12 @@ fn a_c_program_drives_a_character_for_a_minute() {
         .output()
         .unwrap();
     let out = text(&ran.stdout);
+    println!("{out}");
     assert!(ran.status.success(), "{out}{}", text(&ran.stderr));
     assert!(
         out.contains("walked 1800 steps")
             && out.contains("steered: turned")
+            && out.contains("followed: worst corner")
             && out.ends_with("ok\n"),
         "{out}"
     );

@@ -198,10 +198,13 @@ pub struct Course {
     units_per_metre: f64,
     /// The turn warps have given each character so far, in radians.
     warped: Vec<f64>,
+    /// Whether each character follows its script, or was let go to its own controls.
+    following: Vec<bool>,
 }
 
 impl Course {
-    /// One script per character of `predictor`, which must be steerable and not yet advanced.
+    /// One script per character of `predictor`, which must be steerable. Headings count from
+    /// where each character faces now.
     pub fn new(predictor: &Predictor, scripts: Vec<Script>) -> Result<Course> {
         if scripts.len() != predictor.batch() {
             return Err(Error::invalid(
@@ -237,6 +240,7 @@ impl Course {
                 .map(|_| VecDeque::with_capacity(pace_span + 1))
                 .collect(),
             warped: vec![0.0; n],
+            following: vec![true; n],
             scripts,
             start,
             span,
@@ -256,6 +260,9 @@ impl Course {
         let ease = 1.0 - (-1.0 / (PACE_EASE_S * fps)).exp();
         let scripts = self.scripts.iter().zip(&self.start).zip(&mut self.past);
         for (i, ((script, start), past)) in scripts.enumerate() {
+            if !self.following[i] {
+                continue;
+            }
             let command = script.at(seconds);
             let (now, at) = predictor.facing(i).expect("checked by Course::new");
             if past.len() > self.span {
@@ -294,6 +301,31 @@ impl Course {
             predictor.pace(i, rate + ease * (wanted - rate))?;
         }
         Ok(())
+    }
+
+    /// Asks character `i` to face `heading` and walk `speed` m/s until the next call, as an
+    /// engine steers by a stick each frame. `heading` is in radians about the vertical, as
+    /// [`Predictor::facing`] reads it. Allocates only when the script held other commands.
+    pub fn follow(&mut self, i: usize, heading: f64, speed: f64) {
+        let command = Command {
+            at: 0.0,
+            heading_deg: (heading - self.start[i]).to_degrees(),
+            speed,
+        };
+        match self.scripts[i].commands.as_mut_slice() {
+            [only] => *only = command,
+            _ => self.scripts[i].commands = vec![command],
+        }
+        self.following[i] = true;
+    }
+
+    /// Leaves character `i` to the controls set on its predictor: [`Self::steer`] passes it
+    /// by until [`Self::follow`] asks it again.
+    pub fn let_go(&mut self, i: usize) {
+        self.following[i] = false;
+        // Its turn and speed are measured afresh when it follows again.
+        self.past[i].clear();
+        self.walked[i].clear();
     }
 
     /// Where character `i` faces, in radians from its seed's last facing.

@@ -119,6 +119,7 @@ int main(int argc, char **argv) {
 
     /* The walk model reads no controls. */
     CHECK(daelstm_predictor_steer(walker, 0, 1.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_follow(walker, 0, 1.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_predictor_turn(walker, 0, 1.0), DAELSTM_STATUS_INVALID_ARGUMENT);
     double facing, xz[2];
     CHECK(daelstm_predictor_facing(walker, 0, &facing, xz), DAELSTM_STATUS_INVALID_ARGUMENT);
@@ -193,6 +194,38 @@ int main(int argc, char **argv) {
     CHECK(daelstm_predictor_steer(steered, 0, 0.0, -1.0), DAELSTM_STATUS_INVALID_ARGUMENT);
     CHECK(daelstm_predictor_facing(steered, 0, NULL, xz), DAELSTM_STATUS_NULL_POINTER);
     CHECK(daelstm_predictor_free(steered), DAELSTM_STATUS_OK);
+
+    /* Asked to follow a heading, the library steers itself: a zigzag of 90 degree corners
+     * every 4 s, each met within 25 degrees a second after it, for 60 s, at about the speed. */
+    DaelstmPredictor follower = 0;
+    CHECK(daelstm_predictor_from_bvh(steer, argv[4], 50, &follower), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_facing(follower, 0, &facing0, from), DAELSTM_STATUS_OK);
+    double worst = 0.0;
+    const size_t corner = (size_t)(4.0 * info.fps), minute = (size_t)(60.0 * info.fps);
+    for (size_t t = 0; t < minute; t++) {
+        double heading = facing0 + ((t / corner) % 2 == 0 ? 0.25 : -0.25) * pi;
+        CHECK(daelstm_predictor_follow(follower, 0, heading, 1.4), DAELSTM_STATUS_OK);
+        CHECK(daelstm_predictor_step(follower, rotations, 4 * info.joints, root, 3),
+              DAELSTM_STATUS_OK);
+        if (t % corner == (size_t)info.fps && t > corner) {
+            CHECK(daelstm_predictor_facing(follower, 0, &facing, xz), DAELSTM_STATUS_OK);
+            double off = fabs(remainder(facing - heading, 2.0 * pi)) * 180.0 / pi;
+            if (off > worst) worst = off;
+        }
+    }
+    CHECK(daelstm_predictor_facing(follower, 0, &facing, xz), DAELSTM_STATUS_OK);
+    /* The Bandai-Namco skeleton's units are centimetres. */
+    double along = hypot(xz[0] - from[0], xz[1] - from[1]) / 100.0;
+    printf("followed: worst corner %.0f degrees off a second after it, %.0f m from the start\n",
+           worst, along);
+    if (!(worst < 25.0) || !(along > 0.5 * 1.4 * 60.0 * 0.7071)) return 1;
+    /* A raw control lets it go; other models, bad numbers and characters are refused. */
+    CHECK(daelstm_predictor_steer(follower, 0, 0.0, 1.4), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_step(follower, rotations, 4 * info.joints, root, 3), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_follow(follower, 0, NAN, 1.4), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_follow(follower, 0, 0.0, -1.0), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_follow(follower, 1, 0.0, 1.4), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_free(follower), DAELSTM_STATUS_OK);
     CHECK(daelstm_model_free(steer), DAELSTM_STATUS_OK);
     free(rotations);
     printf("ok\n");
