@@ -181,7 +181,7 @@ pub struct Drive {
 }
 
 /// Scripts for every character of a batched predictor, each read relative to where its
-/// character's seed ends facing: what a game loop steers a crowd with.
+/// character faced when the course was made: what a game loop steers a crowd with.
 #[derive(Clone, Debug)]
 pub struct Course {
     scripts: Vec<Script>,
