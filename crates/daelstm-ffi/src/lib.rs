@@ -499,6 +499,15 @@ pub unsafe extern "C" fn daelstm_predictor_frame(
     })
 }
 
+/// A heading and a speed as the steering calls take them: finite, the speed not negative.
+fn heading_and_speed(heading: f64, speed: f64) -> Result<(), Failure> {
+    if heading.is_finite() && speed.is_finite() && speed >= 0.0 {
+        return Ok(());
+    }
+    let why = format!("heading {heading} and speed {speed}: finite, the speed >= 0");
+    Err(fail(DaelstmStatus::InvalidArgument, why))
+}
+
 /// Asks `character` of a steerable model (`daelstm train --control heading,speed`) to turn to
 /// `heading` radians from its current facing (positive turns left) and to move at `speed` m/s,
 /// from its next step on. Without a call it goes on as the model predicts itself. A model
@@ -514,10 +523,7 @@ pub extern "C" fn daelstm_predictor_steer(
         let p = predictor(predictor_handle)?;
         let mut p = lock(&p);
         one_of(character, p.batch())?;
-        if !(heading.is_finite() && speed.is_finite() && speed >= 0.0) {
-            let why = format!("heading {heading} and speed {speed}: finite, the speed >= 0");
-            return Err(fail(DaelstmStatus::InvalidArgument, why));
-        }
+        heading_and_speed(heading, speed)?;
         let control = daelstm_core::steering::Control { heading, speed };
         p.steer(character, control)
             .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
@@ -545,10 +551,7 @@ pub extern "C" fn daelstm_predictor_follow(
         let p = predictor(predictor_handle)?;
         let mut p = lock(&p);
         one_of(character, p.batch())?;
-        if !(heading.is_finite() && speed.is_finite() && speed >= 0.0) {
-            let why = format!("heading {heading} and speed {speed}: finite, the speed >= 0");
-            return Err(fail(DaelstmStatus::InvalidArgument, why));
-        }
+        heading_and_speed(heading, speed)?;
         let Steered { predictor, course } = &mut *p;
         if course.is_none() {
             // One command a character, so that following another heading allocates nothing.
