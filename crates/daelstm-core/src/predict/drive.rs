@@ -10,7 +10,7 @@ use std::path::Path;
 use glam::DVec3;
 use ndarray::Array2;
 
-use super::predictor::Predictor;
+use super::predictor::{Predictor, uncontrolled};
 use crate::error::{Error, Result};
 use crate::features::RootMotion;
 use crate::steering::{Control, HORIZON_S, wrap};
@@ -219,12 +219,7 @@ impl Course {
         let start = (0..predictor.batch())
             .map(|i| predictor.facing(i).map(|(f, _)| f))
             .collect::<Option<Vec<f64>>>()
-            .ok_or_else(|| {
-                Error::invalid(
-                    "drive",
-                    "the model was trained without controls (train --control heading,speed)",
-                )
-            })?;
+            .ok_or_else(|| uncontrolled("drive"))?;
         let fps = predictor.model().fps();
         let span = ((TURN_RATE_SPAN_S * fps).round() as usize).max(1);
         let pace_span = ((PACE_SPAN_S * fps).round() as usize).max(1);

@@ -507,10 +507,7 @@ impl<'m> Predictor<'m> {
     /// model was trained on. Fails for a model trained without `--control`.
     pub fn steer(&mut self, i: usize, control: Control) -> Result<()> {
         if !matches!(self.model.run.root, RootMotion::Facing(_)) {
-            return Err(Error::invalid(
-                "steer",
-                "this model was trained without controls (train --control heading,speed)",
-            ));
+            return Err(uncontrolled("steer"));
         }
         self.controls[i] = Some(control);
         let input = if self.started {
@@ -533,12 +530,9 @@ impl<'m> Predictor<'m> {
     /// Turns sequence `i` of a steerable model by `radians` about the vertical from its next
     /// model frame on, as an engine warps a character's facing. Fails for other models.
     pub fn turn(&mut self, i: usize, radians: f64) -> Result<()> {
-        let track = self.tracks[i].facing_mut().ok_or_else(|| {
-            Error::invalid(
-                "turn",
-                "this model was trained without controls (train --control heading,speed)",
-            )
-        })?;
+        let track = self.tracks[i]
+            .facing_mut()
+            .ok_or_else(|| uncontrolled("turn"))?;
         track.turn(radians);
         Ok(())
     }
@@ -587,6 +581,14 @@ impl<'m> Predictor<'m> {
         }
         out
     }
+}
+
+/// The error of a steering call, `what`, on a model that reads no controls.
+pub(super) fn uncontrolled(what: &str) -> Error {
+    Error::invalid(
+        what,
+        "this model was trained without controls (train --control heading,speed)",
+    )
 }
 
 #[cfg(test)]
