@@ -65,8 +65,10 @@ fn demo_walks_with_the_shipped_model() {
 }
 
 /// The shipped walk model seeded from each CMU walk its training held out, for 60 s: the demo's
-/// take and at least two others pass every long-term check (models/README.md has each take's
-/// numbers), and the D-AE filter lowers the error on those takes (Table 1).
+/// take and at least three others pass every long-term check (models/README.md has each take's
+/// numbers), and the D-AE filter lowers the error on those takes (Table 1). 07_02 is among
+/// them: its figure would hover 3 cm over the seed's floor, and skate, were its feet not set on it.
+/// 16_21 passes here by 0.01 of its speed bar, so it is not counted on.
 #[test]
 fn the_shipped_model_walks_on_from_held_out_takes() {
     let Some(walks) = common::data("locomotion/cmu") else {
@@ -98,7 +100,7 @@ fn the_shipped_model_walks_on_from_held_out_takes() {
         }
     }
     assert!(
-        passed.len() >= 3 && passed.contains(&"35_33.bvh"),
+        passed.len() >= 4 && passed.contains(&"35_33.bvh") && passed.contains(&"07_02.bvh"),
         "{passed:?}"
     );
     let data = format!("bvh:{}", arg(&walks));
