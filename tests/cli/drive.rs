@@ -53,6 +53,39 @@ fn drive_steers_the_shipped_model_by_a_script() {
     }
 }
 
+/// The tired walk of Bandai-Namco's dataset 2 shuffles: the model's swinging foot stays within
+/// the floor's 5 cm. Held as a standing foot, it dragged the body back each step, and the figure
+/// rocked on the spot at 0.03 m/s. Let go once it moves faster than the body, the figure walks
+/// near the speed asked, upright, for the whole minute.
+#[test]
+fn a_shuffling_walk_travels_when_steered_straight() {
+    let Some(bandai) = common::data("locomotion/bandai2") else {
+        return;
+    };
+    let out = scratch("drive-tired");
+    let seed = bandai.join("dataset-2_walk_exhausted_004.bvh");
+    let steer = common::root().join("models/bandai-steer-dae-lstm");
+    let run = daelstm(&[
+        "drive",
+        "--model",
+        arg(&steer),
+        "--seed",
+        arg(&seed),
+        "--script",
+        "straight",
+        "--seconds",
+        "60",
+        "--out",
+        arg(&out),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let measures: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("measures.json")).unwrap()).unwrap();
+    let walked = measures["followed"][0]["walked_speed"].as_f64().unwrap();
+    assert!(walked > 1.0, "asked 1.4 m/s, walked {walked}");
+    assert_eq!(measures["upright"], true, "{measures}");
+}
+
 /// `drive --out OUT` plus `args` fails and says `says`.
 fn drive_is_refused(out: &Path, args: &[&str], says: &str) {
     let mut full = vec!["drive", "--out", arg(out)];

@@ -25,6 +25,9 @@ pub const CONTROL_WIDTH: usize = 3;
 pub const HORIZON_S: f64 = 0.5;
 /// The figure height that speeds are measured against, as in the paper's section 4.4.
 pub const FIGURE_HEIGHT_M: f64 = 1.7;
+/// A character asked for less than this, in m/s, is stopping: it keeps its model's own pace,
+/// and its foot plant holds the standing foot however the model swings it.
+pub const STOP_SPEED: f64 = 0.3;
 
 /// What a steerable model was trained with, saved in its run folder.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

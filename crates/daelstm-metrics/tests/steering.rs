@@ -158,7 +158,8 @@ fn a_held_out_take_replayed_by_its_own_controls_goes_where_the_take_went() {
 }
 
 /// Each zigzag corner turns 90 degrees, which the damped controller and the warp of `Course`
-/// meet in a second; each stop of stop-and-go asks 0 m/s for 4 s.
+/// meet in a second; each stop of stop-and-go asks 0 m/s for 4 s. No corner stalls: a foot
+/// the model swings while it turns is let go, not held as the standing one.
 #[test]
 fn zigzags_and_stops_meet_the_heading_and_speed_targets() {
     for script in ["zigzag", "stop-and-go"] {
@@ -168,6 +169,12 @@ fn zigzags_and_stops_meet_the_heading_and_speed_targets() {
         keeps_the_pace(&d, script);
         // The model turns most of each corner itself; warps add at most a third.
         for c in &d.followed {
+            assert!(
+                c.speed < 1.0 || c.walked_speed > 0.6,
+                "{script} at {} s: stalled at {} m/s",
+                c.at,
+                c.walked_speed
+            );
             assert!(
                 c.warped_deg < 30.0,
                 "{script} at {} s: warped {}",

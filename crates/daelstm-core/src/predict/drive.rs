@@ -13,7 +13,7 @@ use ndarray::Array2;
 use super::predictor::{Predictor, uncontrolled};
 use crate::error::{Error, Result};
 use crate::features::RootMotion;
-use crate::steering::{Control, HORIZON_S, wrap};
+use crate::steering::{Control, HORIZON_S, STOP_SPEED, wrap};
 
 /// How much more than the heading it lacks a character is asked to turn.
 ///
@@ -45,9 +45,6 @@ pub const PACE_EASE_S: f64 = 0.3;
 /// a second, keeps its model's own pace: people slow in sharp turns, and a turn played faster
 /// swings past its heading.
 pub const PACE_TURN: (f64, f64) = (20.0, 40.0);
-/// A character asked for less than this, in m/s, keeps its model's own pace: it is stopping,
-/// and a stop played slower ends later.
-pub const PACE_STOP: f64 = 0.3;
 
 /// One timed command of a [`Script`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -248,7 +245,7 @@ impl Course {
     /// the heading it still lacks, less [`TURN_DAMPING`] of the turn it makes by itself over
     /// the control's horizon. A character lacking more than [`WARP_FROM`] is warped toward its
     /// heading, at most [`WARP_MAX`]. A character off the speed asked by more than [`PACE_BAND`] is
-    /// paced to come within it, unless it turns or stops ([`PACE_TURN`], [`PACE_STOP`]). Call
+    /// paced to come within it, unless it turns or stops ([`PACE_TURN`], [`STOP_SPEED`]): a stop played slower ends later. Call
     /// it before each [`Predictor::advance`].
     pub fn steer(&mut self, predictor: &mut Predictor, seconds: f64) -> Result<()> {
         let fps = predictor.model().fps();
@@ -289,7 +286,7 @@ impl Course {
             let turning =
                 lack.abs() > PACE_TURN.0.to_radians() || turn.abs() > PACE_TURN.1.to_radians();
             let wanted = match pace(walked, command.speed, fps, self.units_per_metre) {
-                Some(_) if turning || command.speed < PACE_STOP => 1.0,
+                Some(_) if turning || command.speed < STOP_SPEED => 1.0,
                 Some(wanted) => wanted,
                 None => continue,
             };

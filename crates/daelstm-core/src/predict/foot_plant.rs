@@ -8,6 +8,11 @@
 //! corrected root; it needs no retraining. It costs one forward-kinematics pass per step and
 //! sequence.
 //!
+//! A foot stands until it lifts. A steered character's model can shuffle, its swinging foot
+//! never leaving the floor's band: held, it drags the body back each step. So a steered walk
+//! lets go a foot that moves faster than the body; the CMU walk model needs its foot held,
+//! and a stop is the plant's (docs/experiments/2026-12-24-foot-plant.md).
+//!
 //! A model also predicts the root's height for an average figure, so a shorter or taller
 //! seed's feet hover over its floor or sink into it. The plant grounds them first: it lifts
 //! the root until the lower foot's lowest heights of the last 2 s sit where the seed's did.
@@ -136,8 +141,9 @@ impl FootPlant {
 
     /// Moves the root of `frame` (a full frame, root decoded) so that its feet walk on the
     /// seed's floor and a foot that stood on it in the frame before stands where it stood.
-    /// Returns the x and z moved. Allocates nothing.
-    pub fn apply(&mut self, skeleton: &Skeleton, frame: &mut [f64]) -> [f64; 2] {
+    /// With `swings_go`, a standing foot that the model moves faster than the body swings, and
+    /// is let go. Returns the x and z moved. Allocates nothing.
+    pub fn apply(&mut self, skeleton: &Skeleton, frame: &mut [f64], swings_go: bool) -> [f64; 2] {
         pose_into(skeleton, ArrayView1::from(&*frame), &mut self.world);
         if let Some(y) = self.height {
             self.ground(y, frame);
@@ -146,16 +152,21 @@ impl FootPlant {
             (p[j].0 - q[j].0).with_y(0.0).length()
         };
         let body = step(&self.world, &self.before, self.traveller);
-        // The foot that stood keeps standing until it lifts. Then the lowest foot on the floor
-        // that moves slower than the body takes over: a foot still landing moves faster.
+        // The foot that stood keeps standing until it lifts, or swings. Then the lowest foot on
+        // the floor that moves slower than the body takes over: a foot still landing moves
+        // faster.
         let on_floor = |f: usize| self.world[f].0.y < self.contact;
-        let kept = self.planted.map(|(f, _)| f).filter(|&f| on_floor(f));
+        let slower = |f: usize| step(&self.world, &self.before, f) < body;
+        let kept = self
+            .planted
+            .map(|(f, _)| f)
+            .filter(|&f| on_floor(f) && (!swings_go || slower(f)));
         let standing = kept
             .or_else(|| {
                 self.feet
                     .iter()
                     .copied()
-                    .filter(|&f| on_floor(f) && step(&self.world, &self.before, f) < body)
+                    .filter(|&f| on_floor(f) && slower(f))
                     .min_by(|&a, &b| self.world[a].0.y.total_cmp(&self.world[b].0.y))
             })
             .map(|f| (f, self.world[f].0));
@@ -233,7 +244,7 @@ mod tests {
         let root = plant.columns();
         for t in 1..m.num_frames() {
             let mut frame = m.frames.row(t).to_vec();
-            let [dx, dz] = plant.apply(&m.skeleton, &mut frame);
+            let [dx, dz] = plant.apply(&m.skeleton, &mut frame, false);
             moved += dx.hypot(dz);
             let step = |c: usize| m.frames[[t, c]] - m.frames[[t - 1, c]];
             travel += step(root[0]).hypot(step(root[1]));
@@ -260,7 +271,7 @@ mod tests {
             for t in 50..m.num_frames() {
                 let mut frame = m.frames.row(t).to_vec();
                 frame[y] += hover / cm;
-                plant.apply(&m.skeleton, &mut frame);
+                plant.apply(&m.skeleton, &mut frame, false);
                 lifts.push((frame[y] - m.frames[[t, y]]) * cm);
             }
             // The last second, once the lift has settled.
@@ -303,7 +314,7 @@ mod tests {
             let mut frame = fast.row(t).to_vec();
             frame[x] -= offset[0];
             frame[z] -= offset[1];
-            let [dx, dz] = plant.apply(&m.skeleton, &mut frame);
+            let [dx, dz] = plant.apply(&m.skeleton, &mut frame, false);
             offset = [offset[0] + dx, offset[1] + dz];
             corrected.push(frame);
         }

@@ -24,7 +24,7 @@ use crate::fk::{local_rotation, local_translation};
 use crate::model::next_pose::NextPose;
 use crate::run::RunState;
 use crate::skeleton::Skeleton;
-use crate::steering::Control;
+use crate::steering::{Control, STOP_SPEED};
 
 /// A trained next-pose predictor, loaded once and shared by any number of [`Predictor`]s.
 pub struct Model {
@@ -299,8 +299,9 @@ impl<'m> Predictor<'m> {
         &self.model
     }
 
-    /// The same predictor with its root as the model predicts it, feet sliding where they
-    /// slide: for an engine that plants the feet itself, or to see what the model alone does.
+    /// The same predictor with its root as the model predicts it, feet sliding, hovering or
+    /// sinking where they do: for an engine that plants the feet itself, or to see what the
+    /// model alone does.
     /// See [`super::foot_plant`].
     pub fn without_foot_plant(mut self) -> Self {
         self.plants.iter_mut().for_each(|p| *p = None);
@@ -437,8 +438,12 @@ impl<'m> Predictor<'m> {
             .map(|p| p.columns().map(|c| frame[c]));
         self.tracks[b].decode(frame);
         if let (Some(plant), Some(steps)) = (&mut self.plants[b], steps) {
+            // A steered walk's swinging foot is let go, or a shuffle drags the body back; but a
+            // stop is the plant's: asked to stop, the model walks on.
+            let swings_go = matches!(run.root, RootMotion::Facing(_))
+                && self.controls[b].is_none_or(|c| c.speed >= STOP_SPEED);
             // The corrected step is what the model sees next, as if it had predicted it.
-            let shift = plant.apply(&run.skeleton, frame);
+            let shift = plant.apply(&run.skeleton, frame, swings_go);
             let by = self.tracks[b].slide(plant.columns(), shift);
             for ((c, step), by) in plant.columns().into_iter().zip(steps).zip(by) {
                 run.normalizer.set_feature(c, step - by, next);
