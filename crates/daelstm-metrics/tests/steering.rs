@@ -167,7 +167,6 @@ fn zigzags_and_stops_meet_the_heading_and_speed_targets() {
         keeps_walking(&d, script);
         follows_the_headings(&d, script);
         keeps_the_pace(&d, script);
-        // The model turns most of each corner itself; warps add at most a third.
         for c in &d.followed {
             assert!(
                 c.speed < 1.0 || c.walked_speed > 0.6,
@@ -175,6 +174,7 @@ fn zigzags_and_stops_meet_the_heading_and_speed_targets() {
                 c.at,
                 c.walked_speed
             );
+            // The model turns most of each corner itself; warps add at most a third.
             assert!(
                 c.warped_deg < 30.0,
                 "{script} at {} s: warped {}",
