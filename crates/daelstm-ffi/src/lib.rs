@@ -101,6 +101,11 @@ fn fail(status: DaelstmStatus, message: impl Into<String>) -> Failure {
     Failure(status, message.into())
 }
 
+/// A call the library refused, as `DAELSTM_INVALID_ARGUMENT` with its message.
+fn refused(e: daelstm_core::Error) -> Failure {
+    fail(DaelstmStatus::InvalidArgument, e.to_string())
+}
+
 fn table() -> MutexGuard<'static, Option<Table>> {
     // A panic while the lock was held poisons it; the table itself is still whole.
     TABLE.lock().unwrap_or_else(|p| p.into_inner())
@@ -181,6 +186,18 @@ fn predictor(handle: DaelstmPredictor) -> Result<Arc<Mutex<Steered>>, Failure> {
 /// `p` locked; a lock poisoned by a caught panic is taken over, as [`table`] does.
 fn lock(p: &Mutex<Steered>) -> MutexGuard<'_, Steered> {
     p.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Runs `body` on the predictor behind `handle`, locked, once `character` is one of its own.
+fn with_character<T>(
+    handle: DaelstmPredictor,
+    character: usize,
+    body: impl FnOnce(&mut Steered) -> Result<T, Failure>,
+) -> Result<T, Failure> {
+    let p = predictor(handle)?;
+    let mut p = lock(&p);
+    one_of(character, p.batch())?;
+    body(&mut p)
 }
 
 fn insert_predictor(p: Predictor<'static>, out: *mut DaelstmPredictor) {
@@ -344,8 +361,7 @@ pub unsafe extern "C" fn daelstm_predictor_new(
             .map(|c| ArrayView2::from_shape((seed_frames, channels), c))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
-        let p = Predictor::shared(m, &seeds)
-            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
+        let p = Predictor::shared(m, &seeds).map_err(refused)?;
         insert_predictor(p, out);
         Ok(())
     })
@@ -403,8 +419,7 @@ pub unsafe extern "C" fn daelstm_predictor_from_bvh(
             return Err(fail(DaelstmStatus::InvalidArgument, why));
         }
         let seed = clip.frames.slice(s![n - seed_frames.., ..]);
-        let p = Predictor::shared(m, &[seed])
-            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
+        let p = Predictor::shared(m, &[seed]).map_err(refused)?;
         insert_predictor(p, out);
         Ok(())
     })
@@ -520,17 +535,15 @@ pub extern "C" fn daelstm_predictor_steer(
     speed: f64,
 ) -> DaelstmStatus {
     guarded(|| {
-        let p = predictor(predictor_handle)?;
-        let mut p = lock(&p);
-        one_of(character, p.batch())?;
-        heading_and_speed(heading, speed)?;
-        let control = daelstm_core::steering::Control { heading, speed };
-        p.steer(character, control)
-            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
-        if let Some(course) = &mut p.course {
-            course.let_go(character);
-        }
-        Ok(())
+        with_character(predictor_handle, character, |p| {
+            heading_and_speed(heading, speed)?;
+            let control = daelstm_core::steering::Control { heading, speed };
+            p.steer(character, control).map_err(refused)?;
+            if let Some(course) = &mut p.course {
+                course.let_go(character);
+            }
+            Ok(())
+        })
     })
 }
 
@@ -548,24 +561,23 @@ pub extern "C" fn daelstm_predictor_follow(
     speed: f64,
 ) -> DaelstmStatus {
     guarded(|| {
-        let p = predictor(predictor_handle)?;
-        let mut p = lock(&p);
-        one_of(character, p.batch())?;
-        heading_and_speed(heading, speed)?;
-        let Steered { predictor, course } = &mut *p;
-        if course.is_none() {
-            // One command a character, so that following another heading allocates nothing.
-            let straight = Script::built_in("straight", 1.0).expect("a built-in script");
-            let mut made = Course::new(predictor, vec![straight; predictor.batch()])
-                .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))?;
-            (0..predictor.batch()).for_each(|i| made.let_go(i));
-            *course = Some(made);
-        }
-        course
-            .as_mut()
-            .expect("made above")
-            .follow(character, heading, speed);
-        Ok(())
+        with_character(predictor_handle, character, |p| {
+            heading_and_speed(heading, speed)?;
+            let Steered { predictor, course } = p;
+            if course.is_none() {
+                // One command a character, so that following another heading allocates nothing.
+                let straight = Script::built_in("straight", 1.0).expect("a built-in script");
+                let mut made =
+                    Course::new(predictor, vec![straight; predictor.batch()]).map_err(refused)?;
+                (0..predictor.batch()).for_each(|i| made.let_go(i));
+                *course = Some(made);
+            }
+            course
+                .as_mut()
+                .expect("made above")
+                .follow(character, heading, speed);
+            Ok(())
+        })
     })
 }
 
@@ -580,11 +592,9 @@ pub extern "C" fn daelstm_predictor_pace(
     rate: f64,
 ) -> DaelstmStatus {
     guarded(|| {
-        let p = predictor(predictor_handle)?;
-        let mut p = lock(&p);
-        one_of(character, p.batch())?;
-        p.pace(character, rate)
-            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))
+        with_character(predictor_handle, character, |p| {
+            p.pace(character, rate).map_err(refused)
+        })
     })
 }
 
@@ -598,15 +608,13 @@ pub extern "C" fn daelstm_predictor_turn(
     radians: f64,
 ) -> DaelstmStatus {
     guarded(|| {
-        let p = predictor(predictor_handle)?;
-        let mut p = lock(&p);
-        one_of(character, p.batch())?;
-        if !radians.is_finite() {
-            let why = format!("a turn of {radians} radians: it must be finite");
-            return Err(fail(DaelstmStatus::InvalidArgument, why));
-        }
-        p.turn(character, radians)
-            .map_err(|e| fail(DaelstmStatus::InvalidArgument, e.to_string()))
+        with_character(predictor_handle, character, |p| {
+            if !radians.is_finite() {
+                let why = format!("a turn of {radians} radians: it must be finite");
+                return Err(fail(DaelstmStatus::InvalidArgument, why));
+            }
+            p.turn(character, radians).map_err(refused)
+        })
     })
 }
 
@@ -626,10 +634,8 @@ pub unsafe extern "C" fn daelstm_predictor_facing(
     guarded(|| {
         non_null(facing, "facing")?;
         non_null(xz, "xz")?;
-        let p = predictor(predictor_handle)?;
-        let p = lock(&p);
-        one_of(character, p.batch())?;
-        let Some((f, at)) = p.facing(character) else {
+        let facing_now = with_character(predictor_handle, character, |p| Ok(p.facing(character)))?;
+        let Some((f, at)) = facing_now else {
             let why = "this model was trained without controls".to_string();
             return Err(fail(DaelstmStatus::InvalidArgument, why));
         };
