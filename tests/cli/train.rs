@@ -392,7 +392,37 @@ fn an_undertrained_model_warns_that_it_jumps_from_the_seed() {
         &format!("{options} --residual"),
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(!stdout(&o).contains("warning:"), "{}", stdout(&o));
+    assert!(
+        !stdout(&o).contains("warning: the validation loss"),
+        "{}",
+        stdout(&o)
+    );
+}
+
+/// CMU 131's takes turn round, and their exporter keeps Y within 90 degrees, so the root's Z
+/// and X jump by 180: `train` says that rollouts will lie down, and what fixes it. CMU's walk
+/// keeps its heading and gets no such warning.
+#[test]
+fn a_root_that_flips_with_the_heading_is_named_before_training() {
+    let tmp = scratch("flips");
+    let options = "--fps 30 --epochs 1 --batches-per-epoch 2 --hidden 16";
+    for (fixture, warned) in [("cmu", true), ("cmu-walk", false)] {
+        let data = format!("bvh:{}", common::fixture(fixture).display());
+        let o = train("dae", &data, &tmp.join(fixture), options);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let said = stdout(&o);
+        let warning = said
+            .lines()
+            .find(|l| l.contains("spread over more than 90 degrees"));
+        assert_eq!(warning.is_some(), warned, "{fixture}: {said}");
+        if let Some(w) = warning {
+            assert!(
+                w.contains("Hips Zrotation") && w.contains("Hips Xrotation"),
+                "{w}"
+            );
+            assert!(w.contains("add --control heading,speed"), "{w}");
+        }
+    }
 }
 
 /// The shared release's S8 smoking takes are S5's: `train` says it trains on them, and

@@ -35,9 +35,6 @@ const MODEL_RUN: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/run.j
 const MODEL_WEIGHTS: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/model-12.bpk");
 const MODEL_RANGE: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/range.json");
 
-/// The recipe `--train` trains with, after `--data` and `--out`: the shipped model's.
-const RECIPE: &str = include_str!("../../../recipes/cmu-walk-dae-lstm.toml");
-
 /// Seed frames, as in the paper.
 const SEED_FRAMES: usize = 50;
 
@@ -90,8 +87,9 @@ pub fn run(args: DemoArgs) -> Result<()> {
         }
         let run = args.out.join("model");
         let mut argv = vec!["daelstm".to_string(), "train".into()];
+        // The shipped model's recipe, which is also any BVH folder's default.
         argv.extend(crate::recipe::flags(
-            RECIPE,
+            crate::recipe::BVH_DEFAULT,
             "recipes/cmu-walk-dae-lstm.toml",
         )?);
         argv.extend(["--data".into(), format!("bvh:{}", data.display())]);

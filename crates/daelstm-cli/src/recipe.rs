@@ -6,6 +6,7 @@
 //!
 //! `train --model dae-lstm --data h36m:DIR --out RUN`, with no other flag, trains by
 //! [`H36M_DEFAULT`]: the recipe that meets the most of the long-term issue's targets.
+//! `--data bvh:DIR` instead trains by [`BVH_DEFAULT`], the shipped walk model's recipe.
 //! `--without-test-copies` picks data, not a recipe, so it keeps the recipe too. Any other
 //! flag keeps the plain defaults, so that every command written down trains as it did.
 
@@ -20,6 +21,11 @@ const NOT_IN_RECIPES: [&str; 4] = ["recipe", "out", "resume", "stop-after"];
 
 /// The recipe of a DAE-LSTM of Human3.6M asked for with no other flag.
 pub const H36M_DEFAULT: &str = include_str!("../../../recipes/h36m-four-actions-dae-lstm.toml");
+
+/// The recipe of a DAE-LSTM of a BVH folder asked for with no other flag: the shipped walk
+/// model's, whose fed-back windows keep a minute of motion alive. The paper's plain recipe
+/// fine-tunes on true frames only, and its rollouts fade.
+pub const BVH_DEFAULT: &str = include_str!("../../../recipes/cmu-walk-dae-lstm.toml");
 
 /// `text`'s flags, as `daelstm train` would read them; `name` names the file in errors.
 pub fn flags(text: &str, name: &str) -> Result<Vec<String>> {
@@ -68,8 +74,9 @@ pub fn flags(text: &str, name: &str) -> Result<Vec<String>> {
 }
 
 /// `argv` with a `train` command's `--recipe FILE` replaced by the file's flags, put right after
-/// `train` so that the command line's own flags win; [`H36M_DEFAULT`]'s flags where the command
-/// asks for a DAE-LSTM of Human3.6M and nothing else. Other commands pass through unchanged.
+/// `train` so that the command line's own flags win; [`H36M_DEFAULT`]'s or [`BVH_DEFAULT`]'s
+/// flags where the command asks for a DAE-LSTM of that data and nothing else. Other commands
+/// pass through unchanged.
 pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
     if argv.get(1).and_then(|a| a.to_str()) != Some("train") {
         return Ok(argv);
@@ -93,9 +100,8 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
         }
     }
     let mut out = head.to_vec();
-    if recipes.is_empty() && asks_only_for_h36m_dae_lstm(&own) {
-        let name = "recipes/h36m-four-actions-dae-lstm.toml";
-        out.extend(flags(H36M_DEFAULT, name)?.into_iter().map(OsString::from));
+    if let Some((text, name)) = recipes.is_empty().then(|| default_recipe(&own)).flatten() {
+        out.extend(flags(text, name)?.into_iter().map(OsString::from));
     }
     for file in &recipes {
         let text = std::fs::read_to_string(file)
@@ -110,14 +116,15 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
     Ok(out)
 }
 
-/// Whether a `train` command's own flags are `--model dae-lstm`, `--data h36m:DIR`, perhaps
-/// `--without-test-copies`, and the run's own (`--out`, `--resume`, `--stop-after`).
-fn asks_only_for_h36m_dae_lstm(own: &[OsString]) -> bool {
-    let (mut model, mut data) = (false, false);
+/// The default recipe, and its file's name, where a `train` command's own flags are `--model
+/// dae-lstm`, `--data h36m:DIR` or `bvh:DIR`, perhaps `--without-test-copies`, and the run's own
+/// (`--out`, `--resume`, `--stop-after`).
+fn default_recipe(own: &[OsString]) -> Option<(&'static str, &'static str)> {
+    let (mut model, mut data) = (false, None);
     let mut args = own.iter().map(|a| a.to_string_lossy());
     while let Some(arg) = args.next() {
         let Some(flag) = arg.strip_prefix("--") else {
-            return false;
+            return None;
         };
         let (name, inline) = match flag.split_once('=') {
             Some((name, value)) => (name, Some(value.to_string())),
@@ -134,11 +141,21 @@ fn asks_only_for_h36m_dae_lstm(own: &[OsString]) -> bool {
                 value();
             }
             "model" => model = value().as_deref() == Some("dae-lstm"),
-            "data" => data = value().is_some_and(|v| v.starts_with("h36m:")),
-            _ => return false,
+            "data" => {
+                data = match value() {
+                    Some(v) if v.starts_with("h36m:") => {
+                        Some((H36M_DEFAULT, "recipes/h36m-four-actions-dae-lstm.toml"))
+                    }
+                    Some(v) if v.starts_with("bvh:") => {
+                        Some((BVH_DEFAULT, "recipes/cmu-walk-dae-lstm.toml"))
+                    }
+                    _ => None,
+                }
+            }
+            _ => return None,
         }
     }
-    model && data
+    data.filter(|_| model)
 }
 
 #[cfg(test)]
@@ -282,6 +299,44 @@ mod tests {
             // Nothing is put in: the command is as typed.
             assert_eq!(expanded(extra).len(), 7 + extra.len(), "{extra:?}");
         }
+    }
+
+    /// `--model dae-lstm --data bvh:DIR` alone trains the walk recipe on DIR, at its 30 fps and
+    /// with its fed-back windows; `--fps` or any other flag leaves the plain defaults.
+    #[test]
+    fn a_dae_lstm_of_a_bvh_folder_alone_trains_the_walk_recipe() {
+        let expanded = |extra: &[&str]| -> Vec<String> {
+            let argv = [
+                "daelstm", "train", "--model", "dae-lstm", "--data", "bvh:mine",
+            ]
+            .iter()
+            .chain(extra)
+            .map(OsString::from)
+            .collect();
+            let out = expand(argv).unwrap();
+            out.into_iter().map(|a| a.into_string().unwrap()).collect()
+        };
+        let mut wanted = flags(BVH_DEFAULT, "default").unwrap();
+        wanted.extend([
+            "--data".into(),
+            "bvh:mine".into(),
+            "--out".into(),
+            "o".into(),
+        ]);
+        let default = expanded(&["--out", "o"]);
+        let text = parsed(&default[2..]);
+        assert_eq!(text, parsed(&wanted));
+        assert!(text.contains("bvh:mine"), "{text}");
+        assert!(text.contains("fed_back: 50"), "{text}");
+        for extra in [
+            &["--out", "o", "--fps", "30"][..],
+            &["--out", "o", "--residual"],
+        ] {
+            assert_eq!(expanded(extra).len(), 6 + extra.len(), "{extra:?}");
+        }
+        // Other data keeps the plain defaults too.
+        let argv = ["daelstm", "train", "--model", "dae-lstm", "--data", "cmu:d"];
+        assert_eq!(expand(argv.map(OsString::from).to_vec()).unwrap().len(), 6);
     }
 
     /// A key that is no flag, a run's own flag and a wrong type are refused, naming file and key.

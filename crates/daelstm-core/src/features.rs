@@ -305,6 +305,52 @@ impl RootMotion {
     }
 }
 
+/// The body root's Euler channels whose values spread over more than [`FLIP_SPREAD_DEG`] across
+/// `clips` of `skeleton` (full frames), from the 5th to the 95th percentile about their circular
+/// mean. One such channel is the facing of takes that walk every way. Two mean that the root's
+/// rotation flips with the facing: Bandai-Namco's dataset-2 `Hips` lie along x at rest, and its
+/// takes that walk there and back differ by 180 degrees in Z and Y. CMU 131's exporter keeps
+/// the middle angle within 90 degrees, so a take that turns round jumps by 180 in Z and X. A model that reads these
+/// angles as steps-encoded frames do learns both, averages them and lays the figure down; a
+/// steerable model reads the root in its facing ([`RootMotion::Facing`]), the same either way.
+pub fn root_channels_that_flip(skeleton: &Skeleton, clips: &[ArrayView2<f64>]) -> Vec<String> {
+    use crate::skeleton::JointRotation;
+    let root = skeleton.body_root();
+    let JointRotation::Euler(order, cols) = skeleton.rotation(root) else {
+        return Vec::new();
+    };
+    let mut wide = Vec::new();
+    for (axis, c) in order.0.into_iter().zip(cols) {
+        let values: Vec<f64> = clips.iter().flat_map(|f| f.column(c).to_vec()).collect();
+        let (sin, cos) = values.iter().fold((0.0, 0.0), |(s, k), v| {
+            (s + v.to_radians().sin(), k + v.to_radians().cos())
+        });
+        let centre = f64::atan2(sin, cos).to_degrees();
+        let mut d: Vec<f64> = values
+            .iter()
+            .map(|&v| wrap_degrees(v, centre) - centre)
+            .collect();
+        if d.is_empty() {
+            continue;
+        }
+        d.sort_by(f64::total_cmp);
+        let at = |q: f64| d[((d.len() - 1) as f64 * q).round() as usize];
+        if at(0.95) - at(0.05) > FLIP_SPREAD_DEG {
+            wide.push(format!(
+                "{} {}rotation",
+                skeleton.joints()[root].name,
+                axis.letter()
+            ));
+        }
+    }
+    if wide.len() >= 2 { wide } else { Vec::new() }
+}
+
+/// How far a root's Euler channel may spread before [`root_channels_that_flip`] counts it.
+/// CMU's locomotion walks spread their root's channels over 14-23 degrees, Bandai-Namco's
+/// dataset-1 over 18-120, and its dataset-2 walks over 23-358.
+pub const FLIP_SPREAD_DEG: f64 = 90.0;
+
 /// Where the root of one predicted sequence is: turns the frames a model predicts (encoded by a
 /// [`RootMotion`]) back into recorded ones, one at a time and without allocating.
 #[derive(Clone, Debug)]
@@ -407,6 +453,48 @@ mod tests {
         let travel = frames[[walk.num_frames() - 1, 2]] - frames[[0, 2]];
         let step = encoded.column(2).iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(step * 20.0 < travel.abs(), "step {step}, travel {travel}");
+    }
+
+    /// A Bandai-Namco take beside the same take turned round flips two of its `Hips` angles, as
+    /// a CMU 131 take that turns round does; the take alone and a CMU walk flip none.
+    #[test]
+    fn a_root_turned_round_flips_bandai_hips_but_not_cmu_roots() {
+        let load = |name: &str| {
+            crate::io::bvh::load_bvh(format!(
+                "{}/../../tests/fixtures/{name}",
+                env!("CARGO_MANIFEST_DIR")
+            ))
+            .unwrap()
+        };
+        let walk = load("bandai2/dataset-2_walk_normal_008.bvh");
+        let sk = &*walk.skeleton;
+        let crate::skeleton::JointRotation::Euler(order, cols) = sk.rotation(sk.body_root()) else {
+            panic!("Bandai-Namco's Hips turn by Euler angles");
+        };
+        let mut back = walk.frames.clone();
+        for mut frame in back.outer_iter_mut() {
+            let q = crate::fk::rotation_from(sk.rotation(sk.body_root()), frame.view());
+            let turned = glam::DQuat::from_rotation_y(std::f64::consts::PI) * q;
+            for (c, a) in cols
+                .into_iter()
+                .zip(crate::rotation::quat_to_euler(order, turned))
+            {
+                frame[c] = a.to_degrees();
+            }
+        }
+        let flipped = root_channels_that_flip(sk, &[walk.frames.view(), back.view()]);
+        assert_eq!(flipped, ["Hips Zrotation", "Hips Yrotation"]);
+        assert!(root_channels_that_flip(sk, &[walk.frames.view()]).is_empty());
+        // CMU's walk keeps its heading. The take of CMU 131 turns round, and its exporter keeps
+        // Y, the middle angle, within 90 degrees: Z and X jump by 180 as well.
+        let walk = load("cmu-walk/35_33.bvh");
+        assert!(root_channels_that_flip(&walk.skeleton, &[walk.frames.view()]).is_empty());
+        let turns = load("cmu/131_01.bvh");
+        let flipped = root_channels_that_flip(&turns.skeleton, &[turns.frames.view()]);
+        assert_eq!(
+            flipped,
+            ["Hips Zrotation", "Hips Yrotation", "Hips Xrotation"]
+        );
     }
 
     /// In Bandai-Namco's takes `joint_Root` stays at the origin and `Hips` below it travels:

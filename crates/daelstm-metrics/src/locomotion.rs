@@ -83,7 +83,10 @@ pub fn judge(
     Ok(vec![
         Verdict {
             measure: "energy against the training data".into(),
-            measured: format!("{:.2} to {:.2}", energy.0, energy.1),
+            measured: format!(
+                "{:.2} to {:.2} (take {:.2})",
+                energy.0, energy.1, truth.energy
+            ),
             target: format!("{} to {}, {per_span}", ENERGY.0, ENERGY.1),
             pass: inside(energy, ENERGY),
         },
@@ -99,10 +102,11 @@ pub fn judge(
         Verdict {
             measure: "upright (root height and tilt in the training range)".into(),
             measured: format!(
-                "{:.1}% of frames out of range, tilt up to {:.0} degrees (limit {:.0})",
+                "{:.1}% of frames out of range, tilt up to {:.0} degrees (limit {:.0}, take {:.0})",
                 100.0 * whole.height_outside.max(whole.tilted),
                 whole.max_tilt_deg,
-                range.tilt_limit_deg()
+                range.tilt_limit_deg(),
+                truth.max_tilt_deg
             ),
             target: "every frame".into(),
             pass: whole.upright(),

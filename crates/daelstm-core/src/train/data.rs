@@ -298,15 +298,25 @@ impl TrainData {
         stack(&self.train)
     }
 
-    /// The training clips as recorded full frames again (f32 features decoded, each clip's root
-    /// integrated from the origin): what range checks of a rollout compare with.
+    /// The training clips as recorded full frames again (f32 features decoded, each joint's
+    /// steps integrated from its offset): what range checks of a rollout compare with.
     pub fn train_frames(&self) -> Result<Vec<Array2<f64>>> {
         self.train
             .iter()
             .map(|clip| {
                 let mut frames = self.normalizer.denormalize(clip.view())?;
-                let mut track =
-                    RootTrack::after(self.root, &self.skeleton, frames.slice(s![..0, ..]));
+                // Steps keep no place in the room, so each joint's steps start from its offset:
+                // from zero, Bandai-Namco's joints, which give their offsets as position
+                // channels, would fold onto one vertical line.
+                let mut rest = Array2::zeros((1, frames.ncols()));
+                for (j, joint) in self.skeleton.joints().iter().enumerate() {
+                    for (axis, c) in self.skeleton.position_columns(j).into_iter().enumerate() {
+                        if let Some(c) = c.filter(|_| self.root == RootMotion::Steps) {
+                            rest[[0, c]] = joint.offset[axis];
+                        }
+                    }
+                }
+                let mut track = RootTrack::after(self.root, &self.skeleton, rest.view());
                 for mut frame in frames.outer_iter_mut() {
                     track.decode(frame.as_slice_mut().expect("a fresh array is contiguous"));
                 }
@@ -376,5 +386,35 @@ pub(crate) mod tests {
         assert_eq!(read[..3], [3, 4, 5]);
         assert_eq!(read.len(), data.normalizer.feature_dim() - 3);
         assert!(read.iter().all(|d| *d >= 3));
+    }
+
+    /// Bandai-Namco's take as training frames again keeps its figure: every joint lies where
+    /// the recorded take has it, relative to the travelling `Hips`, to f32 precision.
+    #[test]
+    fn training_frames_of_steps_keep_every_joints_place() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/bandai2");
+        let spec: DataSpec = format!("bvh:{dir}").parse().unwrap();
+        let data = TrainData::load(&spec, None, Scaling::MinMax, 1, false).unwrap();
+        assert_eq!(data.root, RootMotion::Steps);
+        let recorded =
+            crate::io::bvh::load_bvh(format!("{dir}/dataset-2_walk_normal_008.bvh")).unwrap();
+        let frames = &data.train_frames().unwrap()[0];
+        let hips = data.skeleton.body_root();
+        let relative = |f: ndarray::ArrayView1<f64>| {
+            let p = crate::fk::pose(&data.skeleton, f);
+            // The body from the Hips down; `joint_Root` stays at the origin the steps forgot.
+            p.iter()
+                .skip(hips)
+                .map(|q| q.0 - p[hips].0)
+                .collect::<Vec<_>>()
+        };
+        let mut worst = 0.0f64;
+        for (a, b) in frames.outer_iter().zip(recorded.frames.outer_iter()) {
+            for (x, y) in relative(a).into_iter().zip(relative(b)) {
+                worst = worst.max((x - y).length());
+            }
+        }
+        // The figure is about 170 units tall; folded onto a line, joints move by tens.
+        assert!(worst < 0.05, "a joint moved by {worst}");
     }
 }
