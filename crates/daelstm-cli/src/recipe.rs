@@ -123,9 +123,7 @@ fn default_recipe(own: &[OsString]) -> Option<(&'static str, &'static str)> {
     let (mut model, mut data) = (false, None);
     let mut args = own.iter().map(|a| a.to_string_lossy());
     while let Some(arg) = args.next() {
-        let Some(flag) = arg.strip_prefix("--") else {
-            return None;
-        };
+        let flag = arg.strip_prefix("--")?;
         let (name, inline) = match flag.split_once('=') {
             Some((name, value)) => (name, Some(value.to_string())),
             None => (flag, None),
