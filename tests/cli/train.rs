@@ -400,8 +400,8 @@ fn an_undertrained_model_warns_that_it_jumps_from_the_seed() {
 }
 
 /// CMU 131's takes turn round, and their exporter keeps Y within 90 degrees, so the root's Z
-/// and X jump by 180: `train` says that rollouts will lie down, and what fixes it. CMU's walk
-/// keeps its heading and gets no such warning.
+/// and X jump by 180: `data info` and `train` say that rollouts will lie down, and what fixes
+/// it. CMU's walk keeps its heading and gets no such warning.
 #[test]
 fn a_root_that_flips_with_the_heading_is_named_before_training() {
     let tmp = scratch("flips");
@@ -420,8 +420,16 @@ fn a_root_that_flips_with_the_heading_is_named_before_training() {
                 w.contains("Hips Zrotation") && w.contains("Hips Xrotation"),
                 "{w}"
             );
-            assert!(w.contains("add --control heading,speed"), "{w}");
+            assert!(w.contains("train with --control heading,speed"), "{w}");
         }
+        // `data info`, which a new folder meets first, says the same.
+        let info = daelstm(&["data", "info", &data]);
+        assert_eq!(
+            stdout(&info).contains("spread over more than 90 degrees"),
+            warned,
+            "{fixture}: {}",
+            stdout(&info)
+        );
     }
 }
 

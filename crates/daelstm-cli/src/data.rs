@@ -6,11 +6,12 @@ use anyhow::{Context, Result, bail};
 use clap::{Subcommand, ValueEnum};
 use daelstm_core::convert::{RotationFormat, convert_rotations};
 use daelstm_core::dataset::{DataSpec, DatasetKind};
-use daelstm_core::features::{Normalizer, Scaling};
+use daelstm_core::features::{FLIP_SPREAD_DEG, Normalizer, Scaling, root_channels_that_flip};
 use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::io::expmap_text::load_expmap_text;
 use daelstm_core::io::{TextLayout, save};
-use daelstm_core::{Axis, Motion, RotationOrder};
+use daelstm_core::{Axis, Motion, RotationOrder, Skeleton};
+use ndarray::ArrayView2;
 
 #[derive(Subcommand)]
 pub enum DataCommand {
@@ -116,6 +117,24 @@ fn print_motion(name: &str, motions: &[&Motion]) {
             n.frame_dim()
         );
     }
+    if let Some(advice) = flip_advice(s, &views) {
+        println!("  warning: {advice}");
+    }
+}
+
+/// What to do when the root's Euler angles flip with the way the takes walk
+/// ([`root_channels_that_flip`]); `None` when they do not.
+pub(crate) fn flip_advice(skeleton: &Skeleton, clips: &[ArrayView2<f64>]) -> Option<String> {
+    let flips = root_channels_that_flip(skeleton, clips);
+    (!flips.is_empty()).then(|| {
+        format!(
+            "{} spread over more than {FLIP_SPREAD_DEG} degrees across the takes: the root's \
+             rotation flips with the way a take walks, and rollouts of a model that reads it so \
+             lay the figure down; train with --control heading,speed, which reads the root in \
+             its facing",
+            flips.join(", ")
+        )
+    })
 }
 
 fn dataset_info(spec: &DataSpec) -> Result<()> {

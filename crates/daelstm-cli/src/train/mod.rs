@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use burn::prelude::{Device, Module};
 use clap::{Args, ValueEnum};
 use daelstm_core::backend::Backend;
-use daelstm_core::features::{FLIP_SPREAD_DEG, RootMotion, Scaling, root_channels_that_flip};
+use daelstm_core::features::{RootMotion, Scaling};
 use daelstm_core::model::LayerDropout;
 use daelstm_core::model::next_pose::NextPose;
 use daelstm_core::model::srnn::SrnnConfig;
@@ -431,15 +431,10 @@ pub fn run(args: TrainArgs, command: Vec<String>) -> Result<()> {
         None => {
             let frames = data.train_frames()?;
             let views: Vec<_> = frames.iter().map(|f| f.view()).collect();
-            let flips = root_channels_that_flip(&data.skeleton, &views);
-            if data.root == RootMotion::Steps && !flips.is_empty() {
-                println!(
-                    "warning: {} spread over more than {} degrees across the takes: the \
-                     root's rotation flips with the way a take walks, and rollouts will lay the \
-                     figure down; add --control heading,speed, which reads the root in its facing",
-                    flips.join(", "),
-                    FLIP_SPREAD_DEG
-                );
+            if data.root == RootMotion::Steps
+                && let Some(advice) = crate::data::flip_advice(&data.skeleton, &views)
+            {
+                println!("warning: {advice}");
             }
             Some(MotionRange::fit(&data.skeleton, &views, data.fps)?)
         }
