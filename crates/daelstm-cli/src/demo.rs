@@ -47,10 +47,10 @@ pub struct DemoArgs {
     /// interrupted training resumes), and predict with it instead of the shipped one.
     #[arg(long)]
     train: bool,
-    /// Predict with this run folder (a walk model of CMU's skeleton) instead of the shipped one.
+    /// Predict with this run folder, a walk model of any skeleton, instead of the shipped one.
     #[arg(long, conflicts_with = "train")]
     model: Option<PathBuf>,
-    /// Seed from this BVH walk of CMU's skeleton instead of the embedded one (35_33).
+    /// Seed from this BVH walk of the model's skeleton instead of the embedded one (35_33).
     #[arg(long)]
     seed: Option<PathBuf>,
     /// Seconds to predict.

@@ -6,7 +6,8 @@
 //!
 //! `train --model dae-lstm --data h36m:DIR --out RUN`, with no other flag, trains by
 //! [`H36M_DEFAULT`]: the recipe that meets the most of the long-term issue's targets.
-//! `--data bvh:DIR` instead trains by [`BVH_DEFAULT`], the shipped walk model's recipe.
+//! `--data bvh:DIR` instead trains by [`BVH_DEFAULT`], the shipped walk model's recipe, and
+//! steerable, reading the root in its facing, where the root's angles flip with the heading.
 //! `--without-test-copies` picks data, not a recipe, so it keeps the recipe too. Any other
 //! flag keeps the plain defaults, so that every command written down trains as it did.
 
@@ -15,6 +16,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::CommandFactory;
+use daelstm_core::Motion;
+use daelstm_core::dataset::DataSpec;
+use daelstm_core::features::root_channels_that_flip;
 
 /// Flags that name one run rather than a recipe: they stay on the command line.
 const NOT_IN_RECIPES: [&str; 4] = ["recipe", "out", "resume", "stop-after"];
@@ -100,8 +104,16 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
         }
     }
     let mut out = head.to_vec();
-    if let Some((text, name)) = recipes.is_empty().then(|| default_recipe(&own)).flatten() {
+    if let Some((text, name, data)) = recipes.is_empty().then(|| default_recipe(&own)).flatten() {
         out.extend(flags(text, name)?.into_iter().map(OsString::from));
+        if let Some(flips) = data.strip_prefix("bvh:").and_then(root_flips) {
+            println!(
+                "{} of {data} flip with the way its takes walk: training reads the root in its \
+                 facing, as --control heading,speed does",
+                flips.join(", ")
+            );
+            out.extend(["--control", "heading,speed"].map(OsString::from));
+        }
     }
     for file in &recipes {
         let text = std::fs::read_to_string(file)
@@ -116,10 +128,31 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
     Ok(out)
 }
 
-/// The default recipe, and its file's name, where a `train` command's own flags are `--model
-/// dae-lstm`, `--data h36m:DIR` or `bvh:DIR`, perhaps `--without-test-copies`, and the run's own
-/// (`--out`, `--resume`, `--stop-after`).
-fn default_recipe(own: &[OsString]) -> Option<(&'static str, &'static str)> {
+/// The root's Euler channels that flip with the way the takes of the BVH folder `dir` walk
+/// ([`root_channels_that_flip`]); `None` when none do, or when the folder does not load, which
+/// `train` then reports.
+fn root_flips(dir: &str) -> Option<Vec<String>> {
+    let spec: DataSpec = format!("bvh:{dir}").parse().ok()?;
+    let index = spec.index().ok()?;
+    let motions: Vec<Motion> = index
+        .clips
+        .iter()
+        .filter_map(|c| index.load(c).ok())
+        .collect();
+    let first = motions.first()?;
+    let views: Vec<_> = motions
+        .iter()
+        .filter(|m| m.skeleton.same_layout(&first.skeleton))
+        .map(|m| m.frames.view())
+        .collect();
+    let flips = root_channels_that_flip(&first.skeleton, &views);
+    (!flips.is_empty()).then_some(flips)
+}
+
+/// The default recipe, its file's name and the data, where a `train` command's own flags are
+/// `--model dae-lstm`, `--data h36m:DIR` or `bvh:DIR`, perhaps `--without-test-copies`, and the
+/// run's own (`--out`, `--resume`, `--stop-after`).
+fn default_recipe(own: &[OsString]) -> Option<(&'static str, &'static str, String)> {
     let (mut model, mut data) = (false, None);
     let mut args = own.iter().map(|a| a.to_string_lossy());
     while let Some(arg) = args.next() {
@@ -142,10 +175,10 @@ fn default_recipe(own: &[OsString]) -> Option<(&'static str, &'static str)> {
             "data" => {
                 data = match value() {
                     Some(v) if v.starts_with("h36m:") => {
-                        Some((H36M_DEFAULT, "recipes/h36m-four-actions-dae-lstm.toml"))
+                        Some((H36M_DEFAULT, "recipes/h36m-four-actions-dae-lstm.toml", v))
                     }
                     Some(v) if v.starts_with("bvh:") => {
-                        Some((BVH_DEFAULT, "recipes/cmu-walk-dae-lstm.toml"))
+                        Some((BVH_DEFAULT, "recipes/cmu-walk-dae-lstm.toml", v))
                     }
                     _ => None,
                 }
@@ -335,6 +368,34 @@ mod tests {
         // Other data keeps the plain defaults too.
         let argv = ["daelstm", "train", "--model", "dae-lstm", "--data", "cmu:d"];
         assert_eq!(expand(argv.map(OsString::from).to_vec()).unwrap().len(), 6);
+    }
+
+    /// CMU 131's takes turn round and their root's angles flip, so its default is steerable;
+    /// CMU's walk keeps its heading and its default reads the root as recorded.
+    #[test]
+    fn a_bvh_folder_whose_root_flips_trains_steerable_by_default() {
+        for (fixture, steered) in [("cmu", true), ("cmu-walk", false)] {
+            let data = format!(
+                "bvh:{}",
+                root().join("tests/fixtures").join(fixture).display()
+            );
+            let argv = [
+                "daelstm", "train", "--model", "dae-lstm", "--data", &data, "--out", "o",
+            ]
+            .map(OsString::from)
+            .to_vec();
+            let text = parsed(
+                &expand(argv)
+                    .unwrap()
+                    .into_iter()
+                    .skip(2)
+                    .map(|a| a.into_string().unwrap())
+                    .collect::<Vec<_>>(),
+            );
+            let control = text.contains(r#"control: Some("heading,speed")"#);
+            assert_eq!(control, steered, "{fixture}: {text}");
+            assert!(text.contains("fed_back: 50"), "{text}");
+        }
     }
 
     /// A key that is no flag, a run's own flag and a wrong type are refused, naming file and key.
