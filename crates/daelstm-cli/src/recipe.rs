@@ -108,9 +108,10 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
         out.extend(flags(text, name)?.into_iter().map(OsString::from));
         if let Some(flips) = data.strip_prefix("bvh:").and_then(root_flips) {
             println!(
-                "{} of {data} flip with the way its takes walk: training reads the root in its \
+                "{} flip with the way the takes of {dir} walk: training reads the root in its \
                  facing, as --control heading,speed does",
-                flips.join(", ")
+                flips.join(", "),
+                dir = &data["bvh:".len()..]
             );
             out.extend(["--control", "heading,speed"].map(OsString::from));
         }
@@ -217,6 +218,16 @@ mod tests {
         format!("{args:?}")
     }
 
+    /// `daelstm train` with `args`, as [`expand`] rewrites it, the program and `train` left out.
+    fn expanded(args: &[&str]) -> Vec<String> {
+        let argv = ["daelstm", "train"].iter().chain(args).map(OsString::from);
+        let out = expand(argv.collect()).unwrap();
+        out.into_iter()
+            .skip(2)
+            .map(|a| a.into_string().unwrap())
+            .collect()
+    }
+
     /// The recipe of each shipped model gives the flags its run.json recorded.
     #[test]
     fn shipped_recipes_are_the_commands_that_made_the_models() {
@@ -290,28 +301,15 @@ mod tests {
     /// and it does not.
     #[test]
     fn a_dae_lstm_of_h36m_alone_trains_the_default_recipe() {
-        let expanded = |extra: &[&str]| -> Vec<String> {
-            let argv = [
-                "daelstm",
-                "train",
-                "--model",
-                "dae-lstm",
-                "--data=h36m:d",
-                "--out",
-                "o",
-            ]
-            .iter()
-            .chain(extra)
-            .map(OsString::from)
-            .collect();
-            let out = expand(argv).unwrap();
-            out.into_iter().map(|a| a.into_string().unwrap()).collect()
+        let expanded = |extra: &[&str]| {
+            let base = ["--model", "dae-lstm", "--data=h36m:d", "--out", "o"];
+            expanded(&[&base[..], extra].concat())
         };
         let mut wanted = flags(H36M_DEFAULT, "default").unwrap();
         wanted.extend(["--data".into(), "h36m:d".into(), "--out".into(), "o".into()]);
         let default = expanded(&["--resume", "--stop-after", "3"]);
         wanted.extend(["--resume".into(), "--stop-after".into(), "3".into()]);
-        assert_eq!(parsed(&default[2..]), parsed(&wanted));
+        assert_eq!(parsed(&default), parsed(&wanted));
         assert!(
             default.contains(&"--action-input".to_string()),
             "{default:?}"
@@ -328,7 +326,7 @@ mod tests {
             &["--model", "erd"],
         ] {
             // Nothing is put in: the command is as typed.
-            assert_eq!(expanded(extra).len(), 7 + extra.len(), "{extra:?}");
+            assert_eq!(expanded(extra).len(), 5 + extra.len(), "{extra:?}");
         }
     }
 
@@ -336,16 +334,8 @@ mod tests {
     /// with its fed-back windows; `--fps` or any other flag leaves the plain defaults.
     #[test]
     fn a_dae_lstm_of_a_bvh_folder_alone_trains_the_walk_recipe() {
-        let expanded = |extra: &[&str]| -> Vec<String> {
-            let argv = [
-                "daelstm", "train", "--model", "dae-lstm", "--data", "bvh:mine",
-            ]
-            .iter()
-            .chain(extra)
-            .map(OsString::from)
-            .collect();
-            let out = expand(argv).unwrap();
-            out.into_iter().map(|a| a.into_string().unwrap()).collect()
+        let of_mine = |extra: &[&str]| {
+            expanded(&[&["--model", "dae-lstm", "--data", "bvh:mine"][..], extra].concat())
         };
         let mut wanted = flags(BVH_DEFAULT, "default").unwrap();
         wanted.extend([
@@ -354,8 +344,7 @@ mod tests {
             "--out".into(),
             "o".into(),
         ]);
-        let default = expanded(&["--out", "o"]);
-        let text = parsed(&default[2..]);
+        let text = parsed(&of_mine(&["--out", "o"]));
         assert_eq!(text, parsed(&wanted));
         assert!(text.contains("bvh:mine"), "{text}");
         assert!(text.contains("fed_back: 50"), "{text}");
@@ -363,11 +352,13 @@ mod tests {
             &["--out", "o", "--fps", "30"][..],
             &["--out", "o", "--residual"],
         ] {
-            assert_eq!(expanded(extra).len(), 6 + extra.len(), "{extra:?}");
+            assert_eq!(of_mine(extra).len(), 4 + extra.len(), "{extra:?}");
         }
         // Other data keeps the plain defaults too.
-        let argv = ["daelstm", "train", "--model", "dae-lstm", "--data", "cmu:d"];
-        assert_eq!(expand(argv.map(OsString::from).to_vec()).unwrap().len(), 6);
+        assert_eq!(
+            expanded(&["--model", "dae-lstm", "--data", "cmu:d"]).len(),
+            4
+        );
     }
 
     /// CMU 131's takes turn round and their root's angles flip, so its default is steerable;
@@ -379,19 +370,9 @@ mod tests {
                 "bvh:{}",
                 root().join("tests/fixtures").join(fixture).display()
             );
-            let argv = [
-                "daelstm", "train", "--model", "dae-lstm", "--data", &data, "--out", "o",
-            ]
-            .map(OsString::from)
-            .to_vec();
-            let text = parsed(
-                &expand(argv)
-                    .unwrap()
-                    .into_iter()
-                    .skip(2)
-                    .map(|a| a.into_string().unwrap())
-                    .collect::<Vec<_>>(),
-            );
+            let text = parsed(&expanded(&[
+                "--model", "dae-lstm", "--data", &data, "--out", "o",
+            ]));
             let control = text.contains(r#"control: Some("heading,speed")"#);
             assert_eq!(control, steered, "{fixture}: {text}");
             assert!(text.contains("fed_back: 50"), "{text}");
