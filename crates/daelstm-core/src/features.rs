@@ -307,12 +307,13 @@ impl RootMotion {
 
 /// The body root's Euler channels whose values spread over more than [`FLIP_SPREAD_DEG`] across
 /// `clips` of `skeleton` (full frames), from the 5th to the 95th percentile about their circular
-/// mean. One such channel is the facing of takes that walk every way. Two mean that the root's
-/// rotation flips with the facing: Bandai-Namco's dataset-2 `Hips` lie along x at rest, and its
-/// takes that walk there and back differ by 180 degrees in Z and Y. CMU 131's exporter keeps
-/// the middle angle within 90 degrees, so a take that turns round jumps by 180 in Z and X. A model that reads these
-/// angles as steps-encoded frames do learns both, averages them and lays the figure down; a
-/// steerable model reads the root in its facing ([`RootMotion::Facing`]), the same either way.
+/// mean; empty unless two or more do. One such channel is the facing of takes that walk every
+/// way. Two mean that the root's rotation flips with the facing. Bandai-Namco's dataset-2 `Hips`
+/// lie along x at rest: its takes that walk there and back differ by 180 degrees in Z and Y.
+/// CMU 131's exporter keeps the middle angle within 90 degrees: a take that turns round jumps
+/// by 180 in Z and X. A model that reads the angles as recorded learns both, averages them and
+/// lays the figure down. A steerable model reads the root in its facing
+/// ([`RootMotion::Facing`]), the same either way.
 pub fn root_channels_that_flip(skeleton: &Skeleton, clips: &[ArrayView2<f64>]) -> Vec<String> {
     use crate::skeleton::JointRotation;
     let root = skeleton.body_root();
@@ -458,7 +459,7 @@ mod tests {
     /// A Bandai-Namco take beside the same take turned round flips two of its `Hips` angles, as
     /// a CMU 131 take that turns round does; the take alone and a CMU walk flip none.
     #[test]
-    fn a_root_turned_round_flips_bandai_hips_but_not_cmu_roots() {
+    fn roots_whose_angles_flip_with_the_heading_are_named() {
         let load = |name: &str| {
             crate::io::bvh::load_bvh(format!(
                 "{}/../../tests/fixtures/{name}",
