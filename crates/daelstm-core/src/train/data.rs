@@ -309,9 +309,10 @@ impl TrainData {
                 // from zero, Bandai-Namco's joints, which give their offsets as position
                 // channels, would fold onto one vertical line.
                 let mut rest = Array2::zeros((1, frames.ncols()));
-                for (j, joint) in self.skeleton.joints().iter().enumerate() {
+                let joints = self.skeleton.joints().iter().enumerate();
+                for (j, joint) in joints.filter(|_| self.root == RootMotion::Steps) {
                     for (axis, c) in self.skeleton.position_columns(j).into_iter().enumerate() {
-                        if let Some(c) = c.filter(|_| self.root == RootMotion::Steps) {
+                        if let Some(c) = c {
                             rest[[0, c]] = joint.offset[axis];
                         }
                     }
