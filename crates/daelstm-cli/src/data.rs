@@ -10,6 +10,7 @@ use daelstm_core::features::{FLIP_SPREAD_DEG, Normalizer, Scaling, root_channels
 use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::io::expmap_text::load_expmap_text;
 use daelstm_core::io::{TextLayout, save};
+use daelstm_core::steering::Steering;
 use daelstm_core::{Axis, Motion, RotationOrder, Skeleton};
 use ndarray::ArrayView2;
 
@@ -126,12 +127,15 @@ fn print_motion(name: &str, motions: &[&Motion]) {
 /// ([`root_channels_that_flip`]); `None` when they do not.
 pub(crate) fn flip_advice(skeleton: &Skeleton, clips: &[ArrayView2<f64>]) -> Option<String> {
     let flips = root_channels_that_flip(skeleton, clips);
+    let fix = match Steering::supports(skeleton) {
+        Ok(()) => "train with --control heading,speed, which reads the root in its facing".into(),
+        Err(e) => format!("--control heading,speed would read the root in its facing, but {e}"),
+    };
     (!flips.is_empty()).then(|| {
         format!(
             "{} spread over more than {FLIP_SPREAD_DEG} degrees across the takes: the root's \
              rotation flips with the way a take walks, and rollouts of a model that reads it so \
-             lay the figure down; train with --control heading,speed, which reads the root in \
-             its facing",
+             lay the figure down; {fix}",
             flips.join(", ")
         )
     })

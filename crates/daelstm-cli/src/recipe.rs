@@ -19,6 +19,7 @@ use clap::CommandFactory;
 use daelstm_core::Motion;
 use daelstm_core::dataset::DataSpec;
 use daelstm_core::features::root_channels_that_flip;
+use daelstm_core::steering::Steering;
 
 /// Flags that name one run rather than a recipe: they stay on the command line.
 const NOT_IN_RECIPES: [&str; 4] = ["recipe", "out", "resume", "stop-after"];
@@ -130,8 +131,8 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
 }
 
 /// The root's Euler channels that flip with the way the takes of the BVH folder `dir` walk
-/// ([`root_channels_that_flip`]); `None` when none do, or when the folder does not load, which
-/// `train` then reports.
+/// ([`root_channels_that_flip`]); `None` when none do, when the root cannot be steered, or when
+/// the folder does not load, which `train` then reports.
 fn root_flips(dir: &str) -> Option<Vec<String>> {
     let spec: DataSpec = format!("bvh:{dir}").parse().ok()?;
     let index = spec.index().ok()?;
@@ -147,7 +148,9 @@ fn root_flips(dir: &str) -> Option<Vec<String>> {
         .map(|m| m.frames.view())
         .collect();
     let flips = root_channels_that_flip(&first.skeleton, &views);
-    (!flips.is_empty()).then_some(flips)
+    // A root without x and z channels cannot be read in its facing: train then warns.
+    let steerable = Steering::supports(&first.skeleton).is_ok();
+    (steerable && !flips.is_empty()).then_some(flips)
 }
 
 /// The default recipe, its file's name and the data, where a `train` command's own flags are
