@@ -133,6 +133,9 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
 /// The root's Euler channels that flip with the way the takes of the BVH folder `dir` walk
 /// ([`root_channels_that_flip`]); `None` when none do, when the root cannot be steered, or when
 /// the folder does not load, which `train` then reports.
+///
+/// It reads the folder once more than `train` does, about 2 s for 930 Bandai-Namco takes: the
+/// flag it adds must be in the command, so that `run.json` records it.
 fn root_flips(dir: &str) -> Option<Vec<String>> {
     let spec: DataSpec = format!("bvh:{dir}").parse().ok()?;
     let index = spec.index().ok()?;

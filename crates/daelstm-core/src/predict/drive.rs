@@ -245,8 +245,8 @@ impl Course {
     /// the heading it still lacks, less [`TURN_DAMPING`] of the turn it makes by itself over
     /// the control's horizon. A character lacking more than [`WARP_FROM`] is warped toward its
     /// heading, at most [`WARP_MAX`]. A character off the speed asked by more than [`PACE_BAND`] is
-    /// paced to come within it, unless it turns or stops ([`PACE_TURN`], [`STOP_SPEED`]): a stop played slower ends later. Call
-    /// it before each [`Predictor::advance`].
+    /// paced to come within it, unless it turns or stops ([`PACE_TURN`], [`STOP_SPEED`]): a
+    /// stop played slower ends later. Call it before each [`Predictor::advance`].
     pub fn steer(&mut self, predictor: &mut Predictor, seconds: f64) -> Result<()> {
         let fps = predictor.model().fps();
         let ease = 1.0 - (-1.0 / (PACE_EASE_S * fps)).exp();

@@ -9,8 +9,8 @@
 //! sequence.
 //!
 //! A foot stands until it lifts. A steered character's model can shuffle, its swinging foot
-//! never leaving the floor's band: held, it drags the body back each step. So a steered walk
-//! lets go a foot that moves faster than the body; the CMU walk model needs its foot held,
+//! never leaving the floor's band: held, it drags the body back each step. So a steerable
+//! model's walk lets go a foot that moves faster than the body; the CMU walk model needs its foot held,
 //! and a stop is the plant's (docs/experiments/2026-12-24-foot-plant.md).
 //!
 //! A model also predicts the root's height for an average figure, so a shorter or taller
@@ -108,8 +108,9 @@ impl FootPlant {
                     (a.min(q.0.y), b.max(q.0.y))
                 });
             tall = tall.max(hi - lo);
-            lowest.extend(feet.iter().map(|&f| p[f].0.y));
-            lows.push(feet.iter().map(|&f| p[f].0.y).fold(f64::INFINITY, f64::min));
+            let heights = feet.iter().map(|&f| p[f].0.y);
+            lowest.extend(heights.clone());
+            lows.push(heights.fold(f64::INFINITY, f64::min));
         }
         // The ring starts with the seed's last frames, repeated where it is shorter, so a
         // rollout that stands as the seed stood is not lifted at all.

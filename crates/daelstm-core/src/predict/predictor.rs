@@ -438,8 +438,8 @@ impl<'m> Predictor<'m> {
             .map(|p| p.columns().map(|c| frame[c]));
         self.tracks[b].decode(frame);
         if let (Some(plant), Some(steps)) = (&mut self.plants[b], steps) {
-            // A steered walk's swinging foot is let go, or a shuffle drags the body back; but a
-            // stop is the plant's: asked to stop, the model walks on.
+            // A steerable model's swinging foot is let go, steered or on its own, or a shuffle
+            // drags the body back; but a stop is the plant's: asked to stop, the model walks on.
             let swings_go = matches!(run.root, RootMotion::Facing(_))
                 && self.controls[b].is_none_or(|c| c.speed >= STOP_SPEED);
             // The corrected step is what the model sees next, as if it had predicted it.
