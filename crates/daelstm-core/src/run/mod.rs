@@ -195,6 +195,24 @@ impl RunState {
                 "normalizer.kept: expected increasing channel indices below {width}, at least one"
             ));
         }
+        for v in &n.vector_joints {
+            let q = glam::DVec4::from_array(v.mean);
+            let distinct = v.columns[0] != v.columns[1]
+                && v.columns[1] != v.columns[2]
+                && v.columns[0] != v.columns[2];
+            if !distinct || v.columns.iter().any(|&c| c >= width) {
+                return Err(format!(
+                    "normalizer.vector_joints: columns {:?} must be three distinct channels below {width}",
+                    v.columns
+                ));
+            }
+            if !q.is_finite() || (q.length() - 1.0).abs() > 1e-6 {
+                return Err(format!(
+                    "normalizer.vector_joints: mean {:?} is not a unit quaternion",
+                    v.mean
+                ));
+            }
+        }
         let stats = n.mean.iter().chain(&n.std).chain(&n.min).chain(&n.max);
         if stats.clone().any(|v| !v.is_finite()) {
             return Err("normalizer: a statistic is not a finite number".into());

@@ -9,7 +9,7 @@ use crate::dataset::numpy_random::RandomState;
 use crate::dataset::{DataSpec, DatasetKind, H36M_ACTIONS, H36M_TRAIN_SUBJECTS};
 use crate::error::{Error, Result};
 use crate::features::{Normalizer, RootMotion, RootTrack, Scaling};
-use crate::skeleton::Skeleton;
+use crate::skeleton::{JointRotation, Skeleton};
 use crate::steering::Steering;
 
 /// Share of each clip (Human3.6M, CMU) or of the files (BVH) held out for validation.
@@ -217,7 +217,12 @@ impl TrainData {
             }
         };
         let views: Vec<_> = train_frames.iter().map(|f| f.view()).collect();
-        let normalizer = Normalizer::fit_angles(scaling, &views, &skeleton.euler_columns())?;
+        let normalizer = Normalizer::fit_joints(
+            scaling,
+            &views,
+            &skeleton.euler_columns(),
+            &crate::features::vector_joints(&skeleton, &views),
+        )?;
         let features = |frames: &[Array2<f64>]| -> Result<Vec<Array2<f32>>> {
             frames
                 .iter()
@@ -225,8 +230,17 @@ impl TrainData {
                 .collect()
         };
         let (train, valid) = (features(&train_frames)?, features(&valid_frames)?);
+        let near_lock: Vec<&str> = normalizer
+            .vector_joints
+            .iter()
+            .filter_map(|v| {
+                (0..skeleton.len())
+                    .find(|&j| matches!(skeleton.rotation(j), JointRotation::Euler(_, c) if c == v.columns))
+                    .map(|j| skeleton.joints()[j].name.as_str())
+            })
+            .collect();
         let description = format!(
-            "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}{}",
+            "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}{}{}",
             spec.dir.display(),
             spec.kind,
             match spec.actions.as_slice() {
@@ -242,6 +256,13 @@ impl TrainData {
                 (RootMotion::Facing(_), _) => ", the root in its facing, with controls",
                 (_, false) => ", the action's one-hot beside each frame",
                 _ => "",
+            },
+            match near_lock.as_slice() {
+                [] => String::new(),
+                names => format!(
+                    "; {} near gimbal lock, read as rotation vectors",
+                    names.join(", ")
+                ),
             },
             match (skipped, first_skipped) {
                 (1, Some(first)) =>

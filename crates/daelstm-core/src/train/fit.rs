@@ -12,6 +12,7 @@ use burn::tensor::{Bytes, TensorData};
 
 use crate::dataset::numpy_random::RandomState;
 use crate::error::{Error, Result};
+use crate::features::VectorJoint;
 use crate::model::LayerDropout;
 use crate::run::{FORMAT_VERSION, ModelKind, RunDir, RunState, load_weights};
 use crate::train::data::TrainData;
@@ -80,6 +81,23 @@ fn reads_like(state: &RunState, data: &TrainData) -> bool {
             &data.normalizer.angle_centre,
         )
         && state.root == data.root
+        && same_vector_joints(
+            &state.normalizer.vector_joints,
+            &data.normalizer.vector_joints,
+        )
+}
+
+/// Equal joints read as rotation vectors, their means up to run.json's last decimal.
+fn same_vector_joints(a: &[VectorJoint], b: &[VectorJoint]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(x, y)| {
+            x.columns == y.columns
+                && x.order == y.order
+                && x.mean
+                    .iter()
+                    .zip(&y.mean)
+                    .all(|(p, q)| (p - q).abs() <= 1e-9)
+        })
 }
 
 /// Equal angle centres, up to the last bit that run.json's decimal text may not bring back.

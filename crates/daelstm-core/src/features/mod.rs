@@ -11,6 +11,10 @@
 //! the opposite side, a pose the joint rarely holds. Values then come back from the model at that
 //! turn, which is the same rotation.
 //!
+//! Each joint below the body root with three Euler channels is read instead as one rotation
+//! vector from its mean training rotation ([`rotation_vectors`]): Euler angles lock, and a model
+//! that predicts the three apart mixes them into rotations the data never holds.
+//!
 //! Before that, [`RootMotion`] may turn the root's horizontal position into its step from the
 //! previous frame, so that a model of BVH takes does not depend on where in the room each was
 //! recorded; [`RootTrack`] integrates the steps of a rollout back into positions.
@@ -21,6 +25,10 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::skeleton::Skeleton;
 use crate::steering::{CONTROL_WIDTH, FacingTrack, Steering};
+
+pub mod rotation_vectors;
+
+pub use rotation_vectors::{VectorJoint, vector_joints};
 
 /// Standard deviation below which a dimension counts as constant (Martinez et al.).
 pub const CONSTANT_STD: f64 = 1e-4;
@@ -55,6 +63,11 @@ pub struct Normalizer {
     /// existed, which saw angles as recorded).
     #[serde(default)]
     pub angle_centre: Vec<Option<f64>>,
+    /// Joints whose three Euler channels are read as one rotation vector, in degrees; their
+    /// columns' statistics are the vectors'. Empty for exp-map data, and in runs made before
+    /// this existed, which read each angle on its own.
+    #[serde(default)]
+    pub vector_joints: Vec<VectorJoint>,
 }
 
 /// `v` degrees at the turn within 180 degrees of `centre`.
@@ -75,9 +88,31 @@ impl Normalizer {
         clips: &[ArrayView2<'_, f64>],
         angles: &[usize],
     ) -> Result<Self> {
+        Self::fit_joints(scaling, clips, angles, &[])
+    }
+
+    /// [`Self::fit_angles`] where the Euler angles of each joint of `vectors` (its order and
+    /// columns, from [`vector_joints`]) are read as one rotation vector from its mean.
+    pub fn fit_joints(
+        scaling: Scaling,
+        clips: &[ArrayView2<'_, f64>],
+        angles: &[usize],
+        vectors: &[(crate::skeleton::RotationOrder, [usize; 3])],
+    ) -> Result<Self> {
         let dim = clips.first().map_or(0, |c| c.ncols());
+        if vectors.iter().flat_map(|(_, c)| c).any(|&c| c >= dim) {
+            return Err(Error::invalid(
+                "normalisation",
+                format!("a joint's rotation columns lie beyond the frames' {dim}"),
+            ));
+        }
+        let vector_joints: Vec<VectorJoint> = vectors
+            .iter()
+            .map(|&(order, columns)| VectorJoint::fit(order, columns, clips))
+            .collect();
+        let in_vector = |d: usize| vector_joints.iter().any(|v| v.columns.contains(&d));
         let mut angle_centre = vec![None; if angles.is_empty() { 0 } else { dim }];
-        for &d in angles.iter().filter(|&&d| d < dim) {
+        for &d in angles.iter().filter(|&&d| d < dim && !in_vector(d)) {
             let (sin, cos) = clips
                 .iter()
                 .flat_map(|c| c.column(d).to_vec())
@@ -94,6 +129,10 @@ impl Normalizer {
                     if let Some(centre) = centre {
                         c.column_mut(d).mapv_inplace(|v| wrap_degrees(v, *centre));
                     }
+                }
+                for mut row in c.outer_iter_mut() {
+                    let row = row.as_slice_mut().expect("a fresh array is contiguous");
+                    vector_joints.iter().for_each(|v| v.encode_in_place(row));
                 }
                 c
             })
@@ -135,6 +174,7 @@ impl Normalizer {
             max,
             kept,
             angle_centre,
+            vector_joints,
         })
     }
 
@@ -166,14 +206,15 @@ impl Normalizer {
     /// Model features of full frames `[frames, frame_dim]` -> `[frames, feature_dim]`.
     pub fn normalize(&self, frames: ArrayView2<f64>) -> Result<Array2<f32>> {
         self.check_width(frames.ncols(), self.frame_dim(), "frames")?;
-        Ok(Array2::from_shape_fn(
-            (frames.nrows(), self.feature_dim()),
-            |(t, k)| {
-                let d = self.kept[k];
-                let (offset, scale) = self.scale(d);
-                ((self.seen(d, frames[[t, d]]) - offset) / scale) as f32
-            },
-        ))
+        let mut out = Array2::zeros((frames.nrows(), self.feature_dim()));
+        for (frame, mut f) in frames.outer_iter().zip(out.outer_iter_mut()) {
+            let f = f.as_slice_mut().expect("a fresh array is contiguous");
+            match frame.as_slice() {
+                Some(frame) => self.normalize_into(frame, f),
+                None => self.normalize_into(&frame.to_vec(), f),
+            }
+        }
+        Ok(out)
     }
 
     /// Full frames of model features, constant dimensions restored to their training mean.
@@ -200,6 +241,9 @@ impl Normalizer {
             let (offset, scale) = self.scale(d);
             frame[d] = x as f64 * scale + offset;
         }
+        self.vector_joints
+            .iter()
+            .for_each(|v| v.decode_in_place(frame));
     }
 
     /// One feature vector of one full frame, written into `features` without allocating.
@@ -207,15 +251,28 @@ impl Normalizer {
     pub fn normalize_into(&self, frame: &[f64], features: &mut [f32]) {
         assert_eq!(frame.len(), self.frame_dim(), "frame width");
         assert_eq!(features.len(), self.feature_dim(), "feature width");
-        for (&d, x) in self.kept.iter().zip(features) {
+        for (&d, x) in self.kept.iter().zip(features.iter_mut()) {
             let (offset, scale) = self.scale(d);
             *x = ((self.seen(d, frame[d]) - offset) / scale) as f32;
+        }
+        for joint in &self.vector_joints {
+            for (d, v) in joint.columns.into_iter().zip(joint.encode(frame)) {
+                if let Ok(k) = self.kept.binary_search(&d) {
+                    let (offset, scale) = self.scale(d);
+                    features[k] = ((v - offset) / scale) as f32;
+                }
+            }
         }
     }
 
     /// Writes dimension `d`'s feature of `value` into `features`, if `d` is kept. Allocates
-    /// nothing.
+    /// nothing. A joint read as a rotation vector has no one dimension to set: `d` must not be
+    /// one of its columns.
     pub fn set_feature(&self, d: usize, value: f64, features: &mut [f32]) {
+        debug_assert!(
+            !self.vector_joints.iter().any(|v| v.columns.contains(&d)),
+            "column {d} is part of a rotation vector"
+        );
         if let Some(k) = self.kept.iter().position(|&kept| kept == d) {
             let (offset, scale) = self.scale(d);
             features[k] = ((self.seen(d, value) - offset) / scale) as f32;
@@ -534,6 +591,54 @@ mod tests {
                 .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
             assert!(worst < 1e-9, "frame {t} off by {worst}");
         }
+    }
+
+    /// Bandai-Namco's walk, its joints below the root read as rotation vectors: every frame
+    /// comes back as the same pose, by either path into features, and the `Spine`, near lock,
+    /// spreads over far fewer degrees as a vector than as Euler angles.
+    #[test]
+    fn rotation_vectors_keep_a_real_walk_and_calm_a_locked_spine() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/fixtures/bandai2/dataset-2_walk_normal_008.bvh"
+        );
+        let walk = crate::io::bvh::load_bvh(path).unwrap();
+        let (sk, frames) = (&walk.skeleton, walk.frames.view());
+        let vectors = vector_joints(sk, &[frames]);
+        let spine = sk.find("Spine").unwrap();
+        let crate::skeleton::JointRotation::Euler(_, spine_cols) = sk.rotation(spine) else {
+            panic!("Bandai-Namco's Spine has Euler channels");
+        };
+        assert!(vectors.iter().any(|(_, c)| *c == spine_cols));
+        let crate::skeleton::JointRotation::Euler(_, root_cols) = sk.rotation(sk.body_root())
+        else {
+            panic!("Bandai-Namco's Hips have Euler channels");
+        };
+        assert!(!vectors.iter().any(|(_, c)| *c == root_cols));
+        let n = Normalizer::fit_joints(Scaling::MeanStd, &[frames], &sk.euler_columns(), &vectors)
+            .unwrap();
+        let features = n.normalize(frames).unwrap();
+        let mut one = vec![0.0f32; n.feature_dim()];
+        n.normalize_into(frames.row(7).as_slice().unwrap(), &mut one);
+        assert_eq!(one.as_slice(), features.row(7).as_slice().unwrap());
+        let back = n.denormalize(features.view()).unwrap();
+        let mut worst: f64 = 0.0;
+        for (a, b) in frames.outer_iter().zip(back.outer_iter()) {
+            let (a, b) = (crate::fk::pose(sk, a), crate::fk::pose(sk, b));
+            for ((pa, _), (pb, _)) in a.iter().zip(&b) {
+                worst = worst.max(pa.distance(*pb));
+            }
+        }
+        // f32 features of degrees: a few thousandths of a centimetre.
+        assert!(worst < 0.01, "a joint moved {worst} cm");
+        let plain =
+            Normalizer::fit_angles(Scaling::MeanStd, &[frames], &sk.euler_columns()).unwrap();
+        let euler_std: f64 = spine_cols.iter().map(|&c| plain.std[c]).sum();
+        let vector_std: f64 = spine_cols.iter().map(|&c| n.std[c]).sum();
+        assert!(
+            vector_std < 0.5 * euler_std,
+            "Spine: vector std {vector_std}, Euler {euler_std}"
+        );
     }
 
     #[test]
