@@ -11,9 +11,9 @@
 //! the opposite side, a pose the joint rarely holds. Values then come back from the model at that
 //! turn, which is the same rotation.
 //!
-//! Each joint below the body root with three Euler channels is read instead as one rotation
-//! vector from its mean training rotation ([`rotation_vectors`]): Euler angles lock, and a model
-//! that predicts the three apart mixes them into rotations the data never holds.
+//! A joint below the body root whose Euler angles come near gimbal lock is read instead as one
+//! rotation vector from its mean training rotation ([`rotation_vectors`]): a model that predicts
+//! locked angles apart mixes them into rotations the data never holds.
 //!
 //! Before that, [`RootMotion`] may turn the root's horizontal position into its step from the
 //! previous frame, so that a model of BVH takes does not depend on where in the room each was
@@ -124,14 +124,17 @@ impl Normalizer {
         let wrapped: Vec<ndarray::Array2<f64>> = clips
             .iter()
             .map(|c| {
-                let mut c = c.to_owned();
+                // Row-major, whatever the caller's layout: each row is then one slice.
+                let mut c = c.as_standard_layout().into_owned();
                 for (d, centre) in angle_centre.iter().enumerate() {
                     if let Some(centre) = centre {
                         c.column_mut(d).mapv_inplace(|v| wrap_degrees(v, *centre));
                     }
                 }
                 for mut row in c.outer_iter_mut() {
-                    let row = row.as_slice_mut().expect("a fresh array is contiguous");
+                    let row = row
+                        .as_slice_mut()
+                        .expect("a row-major array's rows are slices");
                     vector_joints.iter().for_each(|v| v.encode_in_place(row));
                 }
                 c
@@ -479,7 +482,7 @@ impl RootTrack {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ndarray::{array, s};
+    use ndarray::{ShapeBuilder, array, s};
 
     /// The CMU walk: encoded as steps and integrated back from its first frame, every frame comes
     /// back; only the root's x and z change, and a step is far smaller than the distance walked.
@@ -593,9 +596,9 @@ mod tests {
         }
     }
 
-    /// Bandai-Namco's walk, its joints below the root read as rotation vectors: every frame
-    /// comes back as the same pose, by either path into features, and the `Spine`, near lock,
-    /// spreads over far fewer degrees as a vector than as Euler angles.
+    /// Bandai-Namco's walk, its joints near lock read as rotation vectors: every frame comes
+    /// back as the same pose, by either path into features, and the `Spine` spreads over far
+    /// fewer degrees as a vector than as Euler angles.
     #[test]
     fn rotation_vectors_keep_a_real_walk_and_calm_a_locked_spine() {
         let path = concat!(
@@ -615,6 +618,22 @@ mod tests {
             panic!("Bandai-Namco's Hips have Euler channels");
         };
         assert!(!vectors.iter().any(|(_, c)| *c == root_cols));
+        // CMU's walk: only a thumb and a finger base come near lock, at 88 and 68 degrees.
+        let cmu = crate::io::bvh::load_bvh(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/fixtures/cmu-walk/35_33.bvh"
+        ))
+        .unwrap();
+        let near: Vec<&str> = vector_joints(&cmu.skeleton, &[cmu.frames.view()])
+            .iter()
+            .map(|(_, c)| {
+                let j = (0..cmu.skeleton.len()).find(|&j| {
+                    matches!(cmu.skeleton.rotation(j), crate::skeleton::JointRotation::Euler(_, k) if k == *c)
+                });
+                cmu.skeleton.joints()[j.unwrap()].name.as_str()
+            })
+            .collect();
+        assert_eq!(near, ["LeftFingerBase", "LThumb"]);
         let n = Normalizer::fit_joints(Scaling::MeanStd, &[frames], &sk.euler_columns(), &vectors)
             .unwrap();
         let features = n.normalize(frames).unwrap();
@@ -648,6 +667,11 @@ mod tests {
         for scaling in [Scaling::MinMax, Scaling::MeanStd] {
             let n = Normalizer::fit(scaling, &[a.view(), b.view()]).unwrap();
             assert_eq!(n.kept, [0, 2]);
+            // Clips in column-major order, as the classifier's windows come, fit alike.
+            let mut by_column = Array2::zeros(a.dim().f());
+            by_column.assign(&a);
+            let n2 = Normalizer::fit(scaling, &[by_column.view(), b.view()]).unwrap();
+            assert_eq!(n2, n);
             assert_eq!(n.mean, [2.0, 5.0, 2.0]);
             assert!((n.std[0] - (2.0f64 / 3.0).sqrt()).abs() < 1e-12);
             let f = n.normalize(a.view()).unwrap();

@@ -4,12 +4,14 @@
 //! trade off, and a small bend of the body moves both far. Bandai-Namco's `Spine` sits there,
 //! its middle angle at 83 degrees, and no one order keeps every joint of that rig clear
 //! (`docs/experiments/2026-12-25-bvh-default.md`). A model that predicts the three angles apart
-//! then mixes them into rotations the data never holds. So each joint below the body root is
-//! read as the rotation vector from its mean training rotation: three numbers that change as
-//! little as the joint turns, whatever the order. The one cut lies 180 degrees from the mean, a
-//! turn the joint rarely makes, as `Normalizer::fit_angles` puts an angle's cut. The plausibility
-//! check reads rotations the same way.
+//! then mixes them into rotations the data never holds. So a joint near lock is read as the
+//! rotation vector from its mean training rotation: three numbers that change as little as the
+//! joint turns, whatever the order. The one cut lies 180 degrees from the mean, a turn the joint
+//! rarely makes, as `Normalizer::fit_angles` puts an angle's cut. The plausibility check reads
+//! rotations the same way.
 //!
+//! Read so, every joint below the body root kept Bandai-Namco's poses in range too, but slowed
+//! its elderly walkers below the energy bar (`docs/experiments/2026-12-25-rotation-vectors.md`).
 //! The body root stays in Euler angles: its facing turns all the way round in takes that walk
 //! every way, and the root's own encodings ([`super::RootMotion`]) read it.
 
