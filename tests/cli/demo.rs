@@ -65,10 +65,10 @@ fn demo_walks_with_the_shipped_model() {
 }
 
 /// The shipped walk model seeded from each CMU walk its training held out, for 60 s: the demo's
-/// take and at least three others pass every long-term check (models/README.md has each take's
-/// numbers), and the D-AE filter lowers the error on those takes (Table 1). 07_02 is among
-/// them: its figure would hover 3 cm over the seed's floor, and skate, were its feet not set on it.
-/// 16_21 passes here by 0.01 of its speed bar, so it is not counted on.
+/// take, subject 39's two and at least two others pass every long-term check (models/README.md
+/// has each take's numbers), and the D-AE filter lowers the error on those takes (Table 1).
+/// Subject 39 walks faster than the others, with more arm swing: a model reading its root as
+/// recorded leaned past the training range from its seeds.
 #[test]
 fn the_shipped_model_walks_on_from_held_out_takes() {
     let Some(walks) = common::data("locomotion/cmu") else {
@@ -100,7 +100,10 @@ fn the_shipped_model_walks_on_from_held_out_takes() {
         }
     }
     assert!(
-        passed.len() >= 4 && passed.contains(&"35_33.bvh") && passed.contains(&"07_02.bvh"),
+        passed.len() >= 5
+            && ["35_33.bvh", "39_05.bvh", "39_07.bvh"]
+                .iter()
+                .all(|t| passed.contains(t)),
         "{passed:?}"
     );
     let data = format!("bvh:{}", arg(&walks));

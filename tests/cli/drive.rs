@@ -141,7 +141,7 @@ fn drive_names_a_script_that_is_neither_a_file_nor_a_built_in() {
 #[test]
 fn drive_refuses_a_model_trained_without_controls() {
     let tmp = scratch("drive-no-controls");
-    let walker = common::root().join("models/cmu-walk-dae-lstm");
+    let walker = common::fixture("plain-walk-model");
     let cmu = common::fixture("cmu/131_01.bvh");
     drive_is_refused(
         &tmp.join("out"),

@@ -508,7 +508,7 @@ fn score_control_is_refused(data: &str, model: &Path, says: &str) {
 /// `score --control` refuses by name a model without controls.
 #[test]
 fn score_control_refuses_a_model_trained_without_controls() {
-    let walker = common::root().join("models/cmu-walk-dae-lstm");
+    let walker = common::fixture("plain-walk-model");
     let cmu = format!("bvh:{}", common::fixture("cmu").display());
     score_control_is_refused(cmu.as_str(), &walker, "trained without controls");
 }

@@ -6,8 +6,8 @@
 //!
 //! `train --model dae-lstm --data h36m:DIR --out RUN`, with no other flag, trains by
 //! [`H36M_DEFAULT`]: the recipe that meets the most of the long-term issue's targets.
-//! `--data bvh:DIR` instead trains by [`BVH_DEFAULT`], the shipped walk model's recipe, and
-//! steerable, reading the root in its facing, where the root's angles flip with the heading.
+//! `--data bvh:DIR` instead trains by [`BVH_DEFAULT`], the shipped walk model's recipe: steerable,
+//! reading the root in its facing, unless DIR's root cannot travel and turn.
 //! `--without-test-copies` picks data, not a recipe, so it keeps the recipe too. Any other
 //! flag keeps the plain defaults, so that every command written down trains as it did.
 
@@ -18,7 +18,6 @@ use anyhow::{Context, Result, bail};
 use clap::CommandFactory;
 use daelstm_core::Motion;
 use daelstm_core::dataset::DataSpec;
-use daelstm_core::features::root_channels_that_flip;
 use daelstm_core::steering::Steering;
 
 /// Flags that name one run rather than a recipe: they stay on the command line.
@@ -106,16 +105,17 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
     }
     let mut out = head.to_vec();
     if let Some((text, name, data)) = recipes.is_empty().then(|| default_recipe(&own)).flatten() {
-        out.extend(flags(text, name)?.into_iter().map(OsString::from));
-        if let Some(flips) = data.strip_prefix("bvh:").and_then(root_flips) {
+        let mut recipe = flags(text, name)?;
+        if let Some(why) = data.strip_prefix("bvh:").and_then(cannot_steer) {
             println!(
-                "{} flip with the way the takes of {dir} walk: training reads the root in its \
-                 facing, as --control heading,speed does",
-                flips.join(", "),
-                dir = &data["bvh:".len()..]
+                "{why}: training reads the root of {} as recorded, not in its facing",
+                &data["bvh:".len()..]
             );
-            out.extend(["--control", "heading,speed"].map(OsString::from));
+            if let Some(at) = recipe.iter().position(|f| f == "--control") {
+                recipe.drain(at..at + 2);
+            }
         }
+        out.extend(recipe.into_iter().map(OsString::from));
     }
     for file in &recipes {
         let text = std::fs::read_to_string(file)
@@ -130,30 +130,16 @@ pub fn expand(argv: Vec<OsString>) -> Result<Vec<OsString>> {
     Ok(out)
 }
 
-/// The root's Euler channels that flip with the way the takes of the BVH folder `dir` walk
-/// ([`root_channels_that_flip`]); `None` when none do, when the root cannot be steered, or when
-/// the folder does not load, which `train` then reports.
-///
-/// It reads the folder once more than `train` does, about 2 s for 930 Bandai-Namco takes: the
-/// flag it adds must be in the command, so that `run.json` records it.
-fn root_flips(dir: &str) -> Option<Vec<String>> {
+/// Why the first take of the BVH folder `dir` cannot be read in its facing, as the walk
+/// recipe's `--control` reads it; `None` when it can, or when the folder does not load, which
+/// `train` then reports. A root without x and z channels, say, cannot travel.
+fn cannot_steer(dir: &str) -> Option<String> {
     let spec: DataSpec = format!("bvh:{dir}").parse().ok()?;
     let index = spec.index().ok()?;
-    let motions: Vec<Motion> = index
-        .clips
-        .iter()
-        .filter_map(|c| index.load(c).ok())
-        .collect();
-    let first = motions.first()?;
-    let views: Vec<_> = motions
-        .iter()
-        .filter(|m| m.skeleton.same_layout(&first.skeleton))
-        .map(|m| m.frames.view())
-        .collect();
-    let flips = root_channels_that_flip(&first.skeleton, &views);
-    // A root without x and z channels cannot be read in its facing: train then warns.
-    let steerable = Steering::supports(&first.skeleton).is_ok();
-    (steerable && !flips.is_empty()).then_some(flips)
+    let first: Motion = index.clips.iter().find_map(|c| index.load(c).ok())?;
+    Steering::supports(&first.skeleton)
+        .err()
+        .map(|e| e.to_string())
 }
 
 /// The default recipe, its file's name and the data, where a `train` command's own flags are
@@ -367,22 +353,33 @@ mod tests {
         );
     }
 
-    /// CMU 131's takes turn round and their root's angles flip, so its default is steerable;
-    /// CMU's walk keeps its heading and its default reads the root as recorded.
+    /// A folder's default reads the root in its facing, as the walk model's recipe does, where
+    /// the root can travel and turn; a root without position channels is read as recorded.
     #[test]
-    fn a_bvh_folder_whose_root_flips_trains_steerable_by_default() {
-        for (fixture, steered) in [("cmu", true), ("cmu-walk", false)] {
-            let data = format!(
-                "bvh:{}",
-                root().join("tests/fixtures").join(fixture).display()
-            );
+    fn a_bvh_folder_trains_steerable_by_default_where_its_root_can_turn() {
+        let still = std::env::temp_dir().join(format!("daelstm-still-root-{}", std::process::id()));
+        std::fs::create_dir_all(&still).unwrap();
+        std::fs::write(
+            still.join("still.bvh"),
+            "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  \
+             End Site\n  {\n    OFFSET 0 10 0\n  }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n\
+             0 0 0\n0 1 0\n",
+        )
+        .unwrap();
+        for (dir, steered) in [
+            (root().join("tests/fixtures/cmu"), true),
+            (root().join("tests/fixtures/cmu-walk"), true),
+            (still.clone(), false),
+        ] {
+            let data = format!("bvh:{}", dir.display());
             let text = parsed(&expanded(&[
                 "--model", "dae-lstm", "--data", &data, "--out", "o",
             ]));
             let control = text.contains(r#"control: Some("heading,speed")"#);
-            assert_eq!(control, steered, "{fixture}: {text}");
+            assert_eq!(control, steered, "{}: {text}", dir.display());
             assert!(text.contains("fed_back: 50"), "{text}");
         }
+        std::fs::remove_dir_all(&still).unwrap();
     }
 
     /// A key that is no flag, a run's own flag and a wrong type are refused, naming file and key.

@@ -69,6 +69,7 @@ fn a_c_program_drives_a_character_for_a_minute() {
         .arg(root.join("tests/fixtures/cmu-walk/35_33.bvh"))
         .arg(root.join("models/bandai-steer-dae-lstm"))
         .arg(root.join("tests/fixtures/bandai2/dataset-2_walk_normal_008.bvh"))
+        .arg(root.join("tests/fixtures/plain-walk-model"))
         .output()
         .unwrap();
     let out = text(&ran.stdout);

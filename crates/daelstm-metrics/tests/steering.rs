@@ -223,7 +223,7 @@ fn a_turned_character_walks_the_same_path_turned() {
     }
     let walked = (ahead.facing(0).unwrap().1 - pivot.unwrap()).length();
     assert!(walked > 50.0 * worst.max(1e-9), "{worst} off in {walked}");
-    let plain = Model::load(repo("models/cmu-walk-dae-lstm")).unwrap();
+    let plain = Model::load(repo("tests/fixtures/plain-walk-model")).unwrap();
     let seed = load_bvh(repo("tests/fixtures/cmu/131_01.bvh")).unwrap();
     let mut walker = Predictor::new(&plain, seed.frames.slice(ndarray::s![..50, ..])).unwrap();
     let err = walker.turn(0, by).unwrap_err().to_string();

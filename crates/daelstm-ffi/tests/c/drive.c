@@ -19,8 +19,9 @@
     } while (0)
 
 int main(int argc, char **argv) {
-    if (argc != 5) {
-        fprintf(stderr, "usage: drive MODEL_DIR SEED.bvh STEER_MODEL_DIR STEER_SEED.bvh\n");
+    if (argc != 6) {
+        fprintf(stderr,
+                "usage: drive MODEL_DIR SEED.bvh STEER_MODEL_DIR STEER_SEED.bvh PLAIN_MODEL_DIR\n");
         return 2;
     }
     DaelstmModel model = 0;
@@ -117,12 +118,18 @@ int main(int argc, char **argv) {
     CHECK(daelstm_predictor_from_bvh(model, argv[2], 100000, &second),
           DAELSTM_STATUS_INVALID_ARGUMENT);
 
-    /* The walk model reads no controls. */
-    CHECK(daelstm_predictor_steer(walker, 0, 1.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
-    CHECK(daelstm_predictor_follow(walker, 0, 1.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
-    CHECK(daelstm_predictor_turn(walker, 0, 1.0), DAELSTM_STATUS_INVALID_ARGUMENT);
+    /* A model trained without controls refuses them. */
+    DaelstmModel plain = 0;
+    DaelstmPredictor unsteered = 0;
+    CHECK(daelstm_model_load(argv[5], &plain), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_from_bvh(plain, argv[2], 50, &unsteered), DAELSTM_STATUS_OK);
+    CHECK(daelstm_predictor_steer(unsteered, 0, 1.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_follow(unsteered, 0, 1.0, 1.2), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_turn(unsteered, 0, 1.0), DAELSTM_STATUS_INVALID_ARGUMENT);
     double facing, xz[2];
-    CHECK(daelstm_predictor_facing(walker, 0, &facing, xz), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_facing(unsteered, 0, &facing, xz), DAELSTM_STATUS_INVALID_ARGUMENT);
+    CHECK(daelstm_predictor_free(unsteered), DAELSTM_STATUS_OK);
+    CHECK(daelstm_model_free(plain), DAELSTM_STATUS_OK);
 
     /* Freed handles stay dead; a predictor outlives its model's handle. */
     CHECK(daelstm_model_free(model), DAELSTM_STATUS_OK);
