@@ -98,8 +98,9 @@ impl VectorJoint {
 }
 
 /// How near 90 degrees a joint's middle Euler angle must come, in some training frame, for the
-/// model to read the joint as a rotation vector. Bandai-Namco's `Spine` reaches 85; its upper
-/// arms, the next nearest, 37.
+/// model to read the joint as a rotation vector. In Bandai-Namco's walks `Spine` reaches 90,
+/// `LowerArm_L` 70 and `UpperArm_L` 60, the next 51; CMU's thumbs and finger bases 79-88, the
+/// next 59.
 pub const LOCK_DEG: f64 = 60.0;
 
 /// The joints of `skeleton` whose Euler angles a model of `clips` reads as rotation vectors:
