@@ -9,7 +9,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use burn::prelude::Device;
-use daelstm_core::features::{Normalizer, RootMotion, Scaling};
+use daelstm_core::features::{Normalizer, RootMotion, Scaling, vector_joints};
 use daelstm_core::io::bvh::load_bvh;
 use daelstm_core::model::dae::DaeConfig;
 use daelstm_core::model::dae_lstm::DaeLstmConfig;
@@ -45,9 +45,18 @@ static GLOBAL: Counting = Counting;
 fn steps_allocate_nothing_once_primed() {
     let walk = load_bvh(common::fixture("cmu/131_01.bvh")).unwrap();
     // As `daelstm train` prepares BVH takes: horizontal positions as steps, so that every step
-    // also runs the foot plant's forward kinematics.
+    // also runs the foot plant's forward kinematics, and joints near gimbal lock (a thumb, a
+    // shoulder and a wrist here) as rotation vectors, turned back into angles every step.
     let encoded = RootMotion::Steps.encode(&walk.skeleton, walk.frames.view());
-    let normalizer = Normalizer::fit(Scaling::MinMax, &[encoded.view()]).unwrap();
+    let vectors = vector_joints(&walk.skeleton, &[encoded.view()]);
+    assert!(vectors.len() >= 3, "{vectors:?}");
+    let normalizer = Normalizer::fit_joints(
+        Scaling::MinMax,
+        &[encoded.view()],
+        &walk.skeleton.euler_columns(),
+        &vectors,
+    )
+    .unwrap();
     let dim = normalizer.feature_dim();
     let config = DaeLstmConfig::new(
         Lstm3Config::new(dim).with_hidden(256),
