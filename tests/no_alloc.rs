@@ -48,8 +48,9 @@ fn steps_allocate_nothing_once_primed() {
     // also runs the foot plant's forward kinematics, and joints near gimbal lock (a thumb, a
     // shoulder and a wrist here) as rotation vectors, turned back into angles every step.
     let encoded = RootMotion::Steps.encode(&walk.skeleton, walk.frames.view());
-    let vectors = vector_joints(&walk.skeleton, &[encoded.view()]);
-    assert!(vectors.len() >= 3, "{vectors:?}");
+    let near = vector_joints(&walk.skeleton, &[encoded.view()]);
+    assert!(near.len() >= 3, "{near:?}");
+    let vectors: Vec<_> = near.iter().map(|&(_, order, c)| (order, c)).collect();
     let normalizer = Normalizer::fit_joints(
         Scaling::MinMax,
         &[encoded.view()],

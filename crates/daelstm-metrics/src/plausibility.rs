@@ -8,6 +8,7 @@
 use daelstm_core::fk::{local_rotation, pose};
 use daelstm_core::motion::check_frames;
 use daelstm_core::predict::foot_plant::CONTACT_CM;
+use daelstm_core::rotation::quat_to_expmap;
 use daelstm_core::{Error, JointRotation, Result, Skeleton};
 use glam::{DQuat, DVec3};
 use ndarray::ArrayView2;
@@ -46,10 +47,8 @@ struct JointRange {
 
 impl JointRange {
     fn offset(&self, q: DQuat) -> DVec3 {
-        let d = self.mean.inverse() * q;
-        // q and -q are one rotation: take the short way round.
-        let d = if d.w < 0.0 { -d } else { d };
-        d.to_scaled_axis()
+        // The short way round: q and -q are one rotation.
+        quat_to_expmap(self.mean.inverse() * q)
     }
 
     fn contains(&self, q: DQuat) -> bool {

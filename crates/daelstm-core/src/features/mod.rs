@@ -92,7 +92,7 @@ impl Normalizer {
     }
 
     /// [`Self::fit_angles`] where the Euler angles of each joint of `vectors` (its order and
-    /// columns, from [`vector_joints`]) are read as one rotation vector from its mean.
+    /// columns, as [`vector_joints`] gives them) are read as one rotation vector from its mean.
     pub fn fit_joints(
         scaling: Scaling,
         clips: &[ArrayView2<'_, f64>],
@@ -607,33 +607,25 @@ mod tests {
         );
         let walk = crate::io::bvh::load_bvh(path).unwrap();
         let (sk, frames) = (&walk.skeleton, walk.frames.view());
-        let vectors = vector_joints(sk, &[frames]);
+        let near = vector_joints(sk, &[frames]);
         let spine = sk.find("Spine").unwrap();
         let crate::skeleton::JointRotation::Euler(_, spine_cols) = sk.rotation(spine) else {
             panic!("Bandai-Namco's Spine has Euler channels");
         };
-        assert!(vectors.iter().any(|(_, c)| *c == spine_cols));
-        let crate::skeleton::JointRotation::Euler(_, root_cols) = sk.rotation(sk.body_root())
-        else {
-            panic!("Bandai-Namco's Hips have Euler channels");
-        };
-        assert!(!vectors.iter().any(|(_, c)| *c == root_cols));
+        assert!(near.iter().any(|&(j, ..)| j == spine));
+        assert!(!near.iter().any(|&(j, ..)| j == sk.body_root()));
+        let vectors: Vec<_> = near.iter().map(|&(_, order, c)| (order, c)).collect();
         // CMU's walk: only a thumb and a finger base come near lock, at 88 and 68 degrees.
         let cmu = crate::io::bvh::load_bvh(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../tests/fixtures/cmu-walk/35_33.bvh"
         ))
         .unwrap();
-        let near: Vec<&str> = vector_joints(&cmu.skeleton, &[cmu.frames.view()])
+        let names: Vec<&str> = vector_joints(&cmu.skeleton, &[cmu.frames.view()])
             .iter()
-            .map(|(_, c)| {
-                let j = (0..cmu.skeleton.len()).find(|&j| {
-                    matches!(cmu.skeleton.rotation(j), crate::skeleton::JointRotation::Euler(_, k) if k == *c)
-                });
-                cmu.skeleton.joints()[j.unwrap()].name.as_str()
-            })
+            .map(|&(j, ..)| cmu.skeleton.joints()[j].name.as_str())
             .collect();
-        assert_eq!(near, ["LeftFingerBase", "LThumb"]);
+        assert_eq!(names, ["LeftFingerBase", "LThumb"]);
         let n = Normalizer::fit_joints(Scaling::MeanStd, &[frames], &sk.euler_columns(), &vectors)
             .unwrap();
         let features = n.normalize(frames).unwrap();

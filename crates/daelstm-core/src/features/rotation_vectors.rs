@@ -19,7 +19,7 @@ use glam::{DQuat, DVec3};
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
-use crate::rotation::{euler_to_quat, quat_to_euler};
+use crate::rotation::{euler_to_quat, expmap_to_quat, quat_to_euler, quat_to_expmap};
 use crate::skeleton::{Channel, JointRotation, RotationOrder, Skeleton};
 
 /// One joint whose three Euler channels the model reads as a rotation vector, in degrees.
@@ -64,17 +64,16 @@ impl VectorJoint {
     /// The rotation vector, in degrees, that takes the mean rotation to the one in `frame`.
     pub fn encode(&self, frame: &[f64]) -> [f64; 3] {
         let q = euler_to_quat(self.order, self.columns.map(|c| frame[c].to_radians()));
-        let d = self.mean().inverse() * q;
-        // The short way round: q and -q are one rotation.
-        let d = if d.w < 0.0 { -d } else { d };
-        (d.to_scaled_axis().to_array()).map(f64::to_degrees)
+        quat_to_expmap(self.mean().inverse() * q)
+            .to_array()
+            .map(f64::to_degrees)
     }
 
     /// Writes the Euler angles, in degrees, of the rotation `vector` from the mean back into
     /// `frame`'s columns. Allocates nothing: the predictor calls it every step.
     pub fn decode(&self, vector: [f64; 3], frame: &mut [f64]) {
         let v = DVec3::from_array(vector.map(f64::to_radians));
-        let q = self.mean() * DQuat::from_scaled_axis(v);
+        let q = self.mean() * expmap_to_quat(v);
         let angles = quat_to_euler(self.order, q);
         for (c, a) in self.columns.into_iter().zip(angles) {
             frame[c] = a.to_degrees();
@@ -103,13 +102,14 @@ impl VectorJoint {
 /// next 59.
 pub const LOCK_DEG: f64 = 60.0;
 
-/// The joints of `skeleton` whose Euler angles a model of `clips` reads as rotation vectors:
-/// each with three rotation channels whose middle angle, taken within 90 degrees, passes
-/// [`LOCK_DEG`] in some frame. The body root and the joints above it keep their angles.
+/// The joints of `skeleton` whose Euler angles a model of `clips` reads as rotation vectors,
+/// each as its index, order and columns: each with three rotation channels whose middle angle,
+/// taken within 90 degrees, passes [`LOCK_DEG`] in some frame. The body root and the joints
+/// above it keep their angles.
 pub fn vector_joints(
     skeleton: &Skeleton,
     clips: &[ArrayView2<f64>],
-) -> Vec<(RotationOrder, [usize; 3])> {
+) -> Vec<(usize, RotationOrder, [usize; 3])> {
     let root = skeleton.body_root();
     let mut above = vec![false; skeleton.len()];
     let mut j = Some(root);
@@ -132,11 +132,11 @@ pub fn vector_joints(
                 .filter(|c| matches!(c, Channel::Rotation(_)))
                 .count();
             match skeleton.rotation(j) {
-                JointRotation::Euler(order, columns) if rotations == 3 => Some((order, columns)),
+                JointRotation::Euler(order, columns) if rotations == 3 => Some((j, order, columns)),
                 _ => None,
             }
         })
-        .filter(|&(order, columns)| near_lock(order, columns))
+        .filter(|&(_, order, columns)| near_lock(order, columns))
         .collect()
 }
 

@@ -9,7 +9,7 @@ use crate::dataset::numpy_random::RandomState;
 use crate::dataset::{DataSpec, DatasetKind, H36M_ACTIONS, H36M_TRAIN_SUBJECTS};
 use crate::error::{Error, Result};
 use crate::features::{Normalizer, RootMotion, RootTrack, Scaling};
-use crate::skeleton::{JointRotation, Skeleton};
+use crate::skeleton::Skeleton;
 use crate::steering::Steering;
 
 /// Share of each clip (Human3.6M, CMU) or of the files (BVH) held out for validation.
@@ -217,12 +217,10 @@ impl TrainData {
             }
         };
         let views: Vec<_> = train_frames.iter().map(|f| f.view()).collect();
-        let normalizer = Normalizer::fit_joints(
-            scaling,
-            &views,
-            &skeleton.euler_columns(),
-            &crate::features::vector_joints(&skeleton, &views),
-        )?;
+        let near_lock = crate::features::vector_joints(&skeleton, &views);
+        let vectors: Vec<_> = near_lock.iter().map(|&(_, order, c)| (order, c)).collect();
+        let normalizer =
+            Normalizer::fit_joints(scaling, &views, &skeleton.euler_columns(), &vectors)?;
         let features = |frames: &[Array2<f64>]| -> Result<Vec<Array2<f32>>> {
             frames
                 .iter()
@@ -230,14 +228,9 @@ impl TrainData {
                 .collect()
         };
         let (train, valid) = (features(&train_frames)?, features(&valid_frames)?);
-        let near_lock: Vec<&str> = normalizer
-            .vector_joints
+        let near_lock: Vec<&str> = near_lock
             .iter()
-            .filter_map(|v| {
-                (0..skeleton.len())
-                    .find(|&j| matches!(skeleton.rotation(j), JointRotation::Euler(_, c) if c == v.columns))
-                    .map(|j| skeleton.joints()[j].name.as_str())
-            })
+            .map(|&(j, ..)| skeleton.joints()[j].name.as_str())
             .collect();
         let description = format!(
             "{} ({:?}{}), {} training and {} validation clips at {rate} fps, {} features of {}{}{}{}{}",
