@@ -31,6 +31,10 @@ const MIN_PAD: f64 = 0.087;
 /// figure, and whose angles differ from subject to subject: subject 39's thumbs and finger bases
 /// lie outside the other subjects' range in a third of its frames.
 const VISIBLE: f64 = 0.08;
+/// A foot stands on the floor once it stays within [`CONTACT_CM`] of it this long, in seconds:
+/// a sprinter's stance, the shortest there is. A swinging foot that skims the floor passes
+/// through in a frame or two, fast; counted, it would swamp the slide of the feet that stand.
+const STAND_S: f64 = 0.1;
 /// At most this many training frames are kept for the angle ranges (evenly spaced).
 const MAX_FRAMES: usize = 50_000;
 
@@ -89,8 +93,8 @@ pub struct Checks {
     pub max_tilt_deg: f64,
     /// Share of frames tilted beyond the training range.
     pub tilted: f64,
-    /// Mean horizontal speed of a foot while it touches the floor, in cm/s (figure scaled to
-    /// 1.7 m); `None` when no foot touches it.
+    /// Mean horizontal speed of a foot while it stands on the floor, in cm/s (figure scaled to
+    /// 1.7 m); `None` when no foot stands on it.
     pub skating_cm_s: Option<f64>,
     /// Mean horizontal speed of the root, in m/s (figure scaled to 1.7 m).
     pub root_speed_m_s: f64,
@@ -289,13 +293,19 @@ impl MotionRange {
         let tilted = tilts.iter().filter(|t| **t > self.tilt_deg).count() as f64 / n;
         let horizontal = |d: DVec3| (d - self.up * d.dot(self.up)).length();
         let contact = CONTACT_CM / self.cm_per_unit + floor;
+        let stand = ((STAND_S * fps).round() as usize).max(2);
         let mut slides = Vec::new();
-        for w in poses.windows(2) {
-            for &f in &self.feet {
-                let (a, b) = (w[0][f].0, w[1][f].0);
-                if a.dot(self.up) < contact && b.dot(self.up) < contact {
-                    slides.push(horizontal(b - a) * fps * self.cm_per_unit);
+        for &f in &self.feet {
+            let low: Vec<bool> = poses.iter().map(|p| p[f].0.dot(self.up) < contact).collect();
+            let mut start = 0;
+            while start < low.len() {
+                let end = (start..low.len()).find(|&t| !low[t]).unwrap_or(low.len());
+                if end - start >= stand {
+                    slides.extend((start + 1..end).map(|t| {
+                        horizontal(poses[t][f].0 - poses[t - 1][f].0) * fps * self.cm_per_unit
+                    }));
                 }
+                start = end + 1;
             }
         }
         let root_steps: Vec<f64> = poses
@@ -522,6 +532,56 @@ mod tests {
 
     /// Both knees turned a right angle about x, which swings each shin level with its knee: the
     /// root stands about a thigh above the feet, half a leg.
+    #[test]
+    fn a_walk_on_the_spot_skates() {
+        let (test, range, mut frames) = walks();
+        let [Some(x), _, Some(z)] = test.skeleton.position_columns(0) else {
+            panic!("CMU's Hips travel")
+        };
+        for t in 0..frames.nrows() {
+            frames[[t, x]] = frames[[0, x]];
+            frames[[t, z]] = frames[[0, z]];
+        }
+        let walk = check(&range, &test, test.frames.view()).skating_cm_s.unwrap();
+        let spot = check(&range, &test, frames.view()).skating_cm_s.unwrap();
+        // The standing foot slides back at the walk's speed, about 1.4 m/s. Counting every
+        // frame in the floor's band, the swinging feet's, this came out 1.1 times the walk's.
+        assert!(spot > 3.0 * walk && spot > 80.0, "{spot} against {walk}");
+    }
+
+    /// The body lowered for 67 ms whenever the first foot swings fast, so that foot skims the
+    /// floor 1 cm over it, as a model's swinging foot does: it does not stand, nor skate.
+    #[test]
+    fn a_swinging_foot_that_skims_the_floor_does_not_stand() {
+        let (test, range, mut frames) = walks();
+        let floor = range.floor(&test.skeleton, test.frames.view());
+        let y = test.skeleton.position_columns(0)[1].unwrap();
+        let poses: Vec<_> = frames.outer_iter().map(|f| pose(&test.skeleton, f)).collect();
+        let foot = range.feet[0];
+        let speed = |t: usize| {
+            let step = (poses[t][foot].0 - poses[t - 1][foot].0).with_y(0.0);
+            step.length() * FPS * range.cm_per_unit
+        };
+        let (skim, mut dips, mut t) = ((0.067 * FPS) as usize, 0, 1);
+        while t + skim < poses.len() {
+            if speed(t) > 200.0 {
+                for k in t..t + skim {
+                    frames[[k, y]] -= poses[k][foot].0.y - floor - 1.0 / range.cm_per_unit;
+                }
+                dips += 1;
+                t += (0.5 * FPS) as usize;
+            } else {
+                t += 1;
+            }
+        }
+        assert!(dips >= 3, "{dips}");
+        let walk = check(&range, &test, test.frames.view()).skating_cm_s.unwrap();
+        let skimmed = check(&range, &test, frames.view()).skating_cm_s.unwrap();
+        // The lowered body sets the standing foot deeper in the floor's band, so it stands a
+        // frame longer now and then. Counting every frame in the band doubled the skating.
+        assert!((skimmed - walk).abs() < 0.1 * walk, "{skimmed} against {walk}");
+    }
+
     #[test]
     fn bent_knees_lower_the_stance() {
         let (test, range, mut frames) = walks();
