@@ -64,9 +64,9 @@ fn demo_walks_with_the_shipped_model() {
     }
 }
 
-/// The shipped walk model seeded from each CMU walk its training held out, for 60 s: the demo's
-/// take, subject 39's two and at least two others pass every long-term check (models/README.md
-/// has each take's numbers), and the D-AE filter lowers the error on those takes (Table 1).
+/// The shipped walk model seeded from each CMU walk its training held out, for 60 s: every take
+/// passes every long-term check (models/README.md has each take's numbers), and the D-AE filter
+/// lowers the error on those takes (Table 1).
 /// Subject 39 walks faster than the others, with more arm swing: a model reading its root as
 /// recorded leaned past the training range from its seeds.
 #[test]
@@ -76,7 +76,7 @@ fn the_shipped_model_walks_on_from_held_out_takes() {
     };
     let model = common::root().join("models/cmu-walk-dae-lstm");
     let tmp = scratch("held-out-walks");
-    let mut passed = Vec::new();
+    let mut failed = Vec::new();
     for take in HELD_OUT_WALKS {
         let out = tmp.join(take);
         let seed = walks.join(take);
@@ -95,17 +95,11 @@ fn the_shipped_model_walks_on_from_held_out_takes() {
         let checks: serde_json::Value =
             serde_json::from_slice(&std::fs::read(out.join("checks.json")).unwrap()).unwrap();
         let verdicts = checks["DAE-LSTM"].as_array().unwrap();
-        if verdicts.iter().all(|v| v["pass"] == true) {
-            passed.push(take);
+        if verdicts.iter().any(|v| v["pass"] != true) {
+            failed.push((take, checks["DAE-LSTM"].clone()));
         }
     }
-    assert!(
-        passed.len() >= 5
-            && ["35_33.bvh", "39_05.bvh", "39_07.bvh"]
-                .iter()
-                .all(|t| passed.contains(t)),
-        "{passed:?}"
-    );
+    assert!(failed.is_empty(), "{failed:?}");
     let data = format!("bvh:{}", arg(&walks));
     let o = daelstm(&[
         "score",
