@@ -62,6 +62,37 @@ fn demo_walks_with_the_shipped_model() {
             assert_eq!(v["pass"], false, "energy and speed of a frozen pose: {v}");
         }
     }
+    // `score --long` judges a folder's takes as the demo judges its seed, batched.
+    let json = tmp.join("long.json");
+    let model = common::root().join("models/cmu-walk-dae-lstm");
+    let folder = format!("bvh:{}", arg(&common::fixture("cmu-walk")));
+    let o = daelstm(&[
+        "score",
+        "--long",
+        "--data",
+        &folder,
+        "--split",
+        "all",
+        "--model",
+        arg(&model),
+        "--json",
+        arg(&json),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let demo: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(long.join("checks.json")).unwrap()).unwrap();
+    assert_eq!(
+        report[0]["takes"][0]["checks"],
+        demo["DAE-LSTM"],
+        "{}",
+        stdout(&o)
+    );
+    assert!(
+        stdout(&o).contains("1 of 1 takes pass every check over 60 s"),
+        "{}",
+        stdout(&o)
+    );
 }
 
 /// The shipped walk model seeded from each CMU walk its training held out, for 60 s: every take
@@ -75,31 +106,40 @@ fn the_shipped_model_walks_on_from_held_out_takes() {
         return;
     };
     let model = common::root().join("models/cmu-walk-dae-lstm");
-    let tmp = scratch("held-out-walks");
-    let mut failed = Vec::new();
+    let json = scratch("held-out-walks").join("long.json");
+    let data = format!("bvh:{}", arg(&walks));
+    let o = daelstm(&[
+        "score",
+        "--long",
+        "--data",
+        &data,
+        "--model",
+        arg(&model),
+        "--json",
+        arg(&json),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let takes = report[0]["takes"].as_array().unwrap();
+    let names: Vec<&str> = takes.iter().map(|t| t["take"].as_str().unwrap()).collect();
+    assert_eq!(names.len(), HELD_OUT_WALKS.len(), "{names:?}");
     for take in HELD_OUT_WALKS {
-        let out = tmp.join(take);
-        let seed = walks.join(take);
-        let o = daelstm(&[
-            "demo",
-            "--out",
-            arg(&out),
-            "--model",
-            arg(&model),
-            "--seed",
-            arg(&seed),
-            "--seconds",
-            "60",
-        ]);
-        assert!(o.status.success(), "{take}: {}", stderr(&o));
-        let checks: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("checks.json")).unwrap()).unwrap();
-        let verdicts = checks["DAE-LSTM"].as_array().unwrap();
-        if verdicts.iter().any(|v| v["pass"] != true) {
-            failed.push((take, checks["DAE-LSTM"].clone()));
-        }
+        assert!(
+            names.iter().any(|n| n.ends_with(take)),
+            "{take} not judged: {names:?}"
+        );
     }
-    assert!(failed.is_empty(), "{failed:?}");
+    let failed: Vec<_> = takes
+        .iter()
+        .filter(|t| {
+            t["checks"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|v| v["pass"] != true)
+        })
+        .collect();
+    assert!(failed.is_empty(), "{}", stdout(&o));
     let data = format!("bvh:{}", arg(&walks));
     let o = daelstm(&[
         "score",

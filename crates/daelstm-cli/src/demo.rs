@@ -36,7 +36,7 @@ const MODEL_WEIGHTS: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/m
 const MODEL_RANGE: &[u8] = include_bytes!("../../../models/cmu-walk-dae-lstm/range.json");
 
 /// Seed frames, as in the paper.
-const SEED_FRAMES: usize = 50;
+pub const SEED_FRAMES: usize = 50;
 
 #[derive(Args)]
 pub struct DemoArgs {

@@ -7,6 +7,7 @@ mod data;
 mod demo;
 mod drive;
 mod export;
+mod locomotion;
 mod predict;
 mod recipe;
 mod render;

@@ -5,8 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use daelstm_core::Motion;
-use daelstm_core::dataset::{DataSpec, DatasetKind};
+use daelstm_core::dataset::{DataSpec, DatasetIndex, DatasetKind};
 use daelstm_core::features::RootMotion;
+use daelstm_core::predict::predictor::Model;
 use daelstm_core::train::data::bvh_validation;
 use daelstm_metrics::plausibility::Checks;
 use daelstm_metrics::steering::{AFTER_S, REPLAY_SEED, Replayed, quantile, replay};
@@ -26,22 +27,7 @@ pub fn run(spec: &DataSpec, models: &[PathBuf], all: bool, json: Option<&PathBuf
         let RootMotion::Facing(steering) = model.run().root else {
             bail!("{name} was trained without controls: train it with --control heading,speed");
         };
-        // The takes training saw, in its order, so that its validation split picks the same.
-        let mut takes: Vec<(String, Motion)> = Vec::new();
-        for clip in &index.clips {
-            let m = index.load(clip)?.resample(model.fps())?;
-            if m.skeleton.same_layout(model.skeleton()) {
-                takes.push((clip.path.display().to_string(), m));
-            }
-        }
-        if !all {
-            let valid = bvh_validation(takes.len(), model.run().train.seed);
-            takes = takes
-                .into_iter()
-                .enumerate()
-                .filter_map(|(i, t)| valid.contains(&i).then_some(t))
-                .collect();
-        }
+        let takes = held_out_takes(&index, &model, all)?;
         let mut replayed: Vec<(String, Replayed)> = Vec::new();
         for (file, take) in &takes {
             let r = replay(&model, &steering, &range, take.frames.view(), REPLAY_SEED)
@@ -66,6 +52,32 @@ pub fn run(spec: &DataSpec, models: &[PathBuf], all: bool, json: Option<&PathBuf
         println!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// The BVH takes of `index` that `model`'s training held out (or all of them), each with its
+/// path, resampled to the model's rate: those of its skeleton, in the order training saw them,
+/// so that its validation split picks the same.
+pub fn held_out_takes(
+    index: &DatasetIndex,
+    model: &Model,
+    all: bool,
+) -> Result<Vec<(String, Motion)>> {
+    let mut takes: Vec<(String, Motion)> = Vec::new();
+    for clip in &index.clips {
+        let m = index.load(clip)?.resample(model.fps())?;
+        if m.skeleton.same_layout(model.skeleton()) {
+            takes.push((clip.path.display().to_string(), m));
+        }
+    }
+    if !all {
+        let valid = bvh_validation(takes.len(), model.run().train.seed);
+        takes = takes
+            .into_iter()
+            .enumerate()
+            .filter_map(|(i, t)| valid.contains(&i).then_some(t))
+            .collect();
+    }
+    Ok(takes)
 }
 
 /// The medians the steering issue sets targets on, and the checks beside the takes' own.

@@ -53,6 +53,7 @@ pub struct ScoreArgs {
     metrics: Option<Vec<Metric>>,
     /// The long-term table: 12 s windows (unless --horizon says otherwise), every long-horizon
     /// metric, and each target of the long-term issue marked pass or FAIL. Needs --classifier.
+    /// On BVH takes: 60 s from the seed of each held-out take, the issue's locomotion checks.
     #[arg(long)]
     long: bool,
     /// How far to predict for the long-horizon measures: `12s`, `4000ms` or frames (`300`).
@@ -188,6 +189,14 @@ pub fn run(args: ScoreArgs) -> Result<()> {
     if args.control {
         let all = args.split == Split::All;
         return crate::replay::run(&spec, &args.model, all, args.json.as_ref());
+    }
+    if args.long && spec.kind == DatasetKind::Bvh {
+        let horizon = args
+            .horizon
+            .as_deref()
+            .unwrap_or(crate::locomotion::HORIZON);
+        let all = args.split == Split::All;
+        return crate::locomotion::run(&spec, &args.model, all, horizon, args.json.as_ref());
     }
     // Each column: one model, or the models of one folder that each learnt their own actions
     // (`train --actions`), every action scored by its own.
