@@ -296,7 +296,10 @@ impl MotionRange {
         let stand = ((STAND_S * fps).round() as usize).max(2);
         let mut slides = Vec::new();
         for &f in &self.feet {
-            let low: Vec<bool> = poses.iter().map(|p| p[f].0.dot(self.up) < contact).collect();
+            let low: Vec<bool> = poses
+                .iter()
+                .map(|p| p[f].0.dot(self.up) < contact)
+                .collect();
             let mut start = 0;
             while start < low.len() {
                 let end = (start..low.len()).find(|&t| !low[t]).unwrap_or(low.len());
@@ -542,7 +545,9 @@ mod tests {
             frames[[t, x]] = frames[[0, x]];
             frames[[t, z]] = frames[[0, z]];
         }
-        let walk = check(&range, &test, test.frames.view()).skating_cm_s.unwrap();
+        let walk = check(&range, &test, test.frames.view())
+            .skating_cm_s
+            .unwrap();
         let spot = check(&range, &test, frames.view()).skating_cm_s.unwrap();
         // The standing foot slides back at the walk's speed, about 1.4 m/s. Counting every
         // frame in the floor's band, the swinging feet's, this came out 1.1 times the walk's.
@@ -556,7 +561,10 @@ mod tests {
         let (test, range, mut frames) = walks();
         let floor = range.floor(&test.skeleton, test.frames.view());
         let y = test.skeleton.position_columns(0)[1].unwrap();
-        let poses: Vec<_> = frames.outer_iter().map(|f| pose(&test.skeleton, f)).collect();
+        let poses: Vec<_> = frames
+            .outer_iter()
+            .map(|f| pose(&test.skeleton, f))
+            .collect();
         let foot = range.feet[0];
         let speed = |t: usize| {
             let step = (poses[t][foot].0 - poses[t - 1][foot].0).with_y(0.0);
@@ -575,11 +583,16 @@ mod tests {
             }
         }
         assert!(dips >= 3, "{dips}");
-        let walk = check(&range, &test, test.frames.view()).skating_cm_s.unwrap();
+        let walk = check(&range, &test, test.frames.view())
+            .skating_cm_s
+            .unwrap();
         let skimmed = check(&range, &test, frames.view()).skating_cm_s.unwrap();
         // The lowered body sets the standing foot deeper in the floor's band, so it stands a
         // frame longer now and then. Counting every frame in the band doubled the skating.
-        assert!((skimmed - walk).abs() < 0.1 * walk, "{skimmed} against {walk}");
+        assert!(
+            (skimmed - walk).abs() < 0.1 * walk,
+            "{skimmed} against {walk}"
+        );
     }
 
     #[test]
