@@ -10,7 +10,7 @@ use crate::helpers::{check_bvh, table_rows};
 /// The main job on a fresh clone: the shipped walk model predicts 12 s from the CMU walk its
 /// training held out, beats the frozen pose at 1 s, keeps walking, and everything it writes loads
 /// back. Its long-term checks pass over 12 s and over 60 s, where zero-velocity's energy and
-/// speed fail.
+/// speed fail. `score --long` on the seed's folder gives the 60 s verdicts again.
 #[test]
 fn demo_walks_with_the_shipped_model() {
     let tmp = scratch("demo");

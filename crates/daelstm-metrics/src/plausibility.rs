@@ -533,8 +533,7 @@ mod tests {
         assert!((2.7..3.3).contains(&ratio), "{ratio}");
     }
 
-    /// Both knees turned a right angle about x, which swings each shin level with its knee: the
-    /// root stands about a thigh above the feet, half a leg.
+    /// The walk with its root held in place: each standing foot slides back at the walk's speed.
     #[test]
     fn a_walk_on_the_spot_skates() {
         let (test, range, mut frames) = walks();
@@ -549,8 +548,8 @@ mod tests {
             .skating_cm_s
             .unwrap();
         let spot = check(&range, &test, frames.view()).skating_cm_s.unwrap();
-        // The standing foot slides back at the walk's speed, about 1.4 m/s. Counting every
-        // frame in the floor's band, the swinging feet's, this came out 1.1 times the walk's.
+        // About 1.4 m/s. Counting every frame in the floor's band, the swinging feet's too,
+        // this came out 1.1 times the walk's.
         assert!(spot > 3.0 * walk && spot > 80.0, "{spot} against {walk}");
     }
 
@@ -595,6 +594,8 @@ mod tests {
         );
     }
 
+    /// Both knees turned a right angle about x, which swings each shin level with its knee: the
+    /// root stands about a thigh above the feet, half a leg.
     #[test]
     fn bent_knees_lower_the_stance() {
         let (test, range, mut frames) = walks();
