@@ -77,8 +77,13 @@ fn demo_walks_with_the_shipped_model() {
         arg(&model),
         "--json",
         arg(&json),
+        "--plots",
+        arg(&tmp.join("long")),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+    let strip = tmp.join("long/cmu-walk-dae-lstm/35_33.png");
+    let len = std::fs::metadata(&strip).map_or(0, |m| m.len());
+    assert!(len > 1000, "{}: {len} bytes", strip.display());
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let demo: serde_json::Value =
         serde_json::from_slice(&std::fs::read(long.join("checks.json")).unwrap()).unwrap();

@@ -1,31 +1,40 @@
 //! `daelstm score --long` on a BVH folder: a minute from the seed of each take a model held out,
 //! judged by the long-term issue's locomotion checks, as `demo --seed TAKE` judges one take.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use daelstm_core::Motion;
 use daelstm_core::dataset::DataSpec;
 use daelstm_core::predict::predictor::Predictor;
 use daelstm_metrics::locomotion::{self, Verdict};
+use daelstm_metrics::plot::Sequence;
 use daelstm_metrics::test_set::horizon_frames;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::demo::{SEED_FRAMES, load_run};
+use crate::render::rollout_strip;
 use crate::replay::held_out_takes;
 
 /// How far `--long` predicts on BVH takes unless `--horizon` says otherwise: the minute.
 pub const HORIZON: &str = "60s";
 
+/// Where `score --long` writes on BVH takes, each optional.
+pub struct Outputs<'a> {
+    /// The verdicts as JSON.
+    pub json: Option<&'a PathBuf>,
+    /// A folder for a pose strip of each rollout, under a folder named after its run.
+    pub plots: Option<&'a PathBuf>,
+}
+
 /// Rolls each model out as far as `horizon` from the first frames of each held-out take of
-/// `spec` (every take with `all`), prints a table of the checks by take, and writes them to
-/// `json`.
+/// `spec` (every take with `all`), prints a table of the checks by take, and writes `out`.
 pub fn run(
     spec: &DataSpec,
     models: &[PathBuf],
     all: bool,
     horizon: &str,
-    json: Option<&PathBuf>,
+    out: Outputs,
 ) -> Result<()> {
     if models.is_empty() {
         bail!("--long on BVH takes needs a --model: a run folder of that skeleton");
@@ -67,6 +76,12 @@ pub fn run(
                 fps,
             )
             .with_context(|| format!("judging the rollout from {file}"))?;
+            if let Some(dir) = out.plots {
+                let run = path
+                    .file_name()
+                    .map_or_else(|| name.clone().into(), PathBuf::from);
+                strip(&dir.join(run), file, take, &prediction, &verdicts, seconds)?;
+            }
             judged.push((file.clone(), verdicts));
         }
         print_table(&name, seconds, &judged);
@@ -76,12 +91,56 @@ pub fn run(
             .collect();
         report.push(serde_json::json!({ "model": name, "seconds": seconds, "takes": takes }));
     }
-    if let Some(path) = json {
+    if let Some(path) = out.json {
         let text = serde_json::to_string_pretty(&report)?;
         daelstm_core::io::write_atomically(path, text.as_bytes())?;
         println!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// The pose strip of the rollout from `take` (file `file`) in `dir`, under the take's truth
+/// after the seed; its title says which checks fail.
+fn strip(
+    dir: &Path,
+    file: &str,
+    take: &Motion,
+    prediction: &Motion,
+    verdicts: &[Verdict],
+    seconds: f64,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let stem = take_name(file);
+    let truth = take.slice(SEED_FRAMES..take.num_frames())?;
+    let failed: Vec<&str> = verdicts
+        .iter()
+        .filter(|v| !v.pass)
+        .map(|v| v.measure.split(" (").next().unwrap_or(&v.measure))
+        .collect();
+    let verdict = if failed.is_empty() {
+        "every check passes".to_string()
+    } else {
+        format!("FAIL: {}", failed.join(", "))
+    };
+    let title = format!("{stem}: {seconds:.0} s after the seed; {verdict}");
+    let rows = [
+        Sequence {
+            name: "ground truth",
+            motion: &truth,
+        },
+        Sequence {
+            name: "prediction",
+            motion: prediction,
+        },
+    ];
+    rollout_strip(&title, &rows, seconds, &dir.join(format!("{stem}.png")))
+}
+
+/// A take's name in tables and pictures: its file name without `.bvh`.
+fn take_name(file: &str) -> String {
+    Path::new(file)
+        .file_stem()
+        .map_or_else(|| file.to_string(), |s| s.to_string_lossy().into_owned())
 }
 
 /// The next `frames` frames of every sequence of `predictor`, with a progress bar.
@@ -129,9 +188,7 @@ fn print_table(name: &str, seconds: f64, judged: &[(String, Vec<Verdict>)]) {
         "---|".repeat(first.len())
     );
     for (file, verdicts) in judged {
-        let take = std::path::Path::new(file)
-            .file_stem()
-            .map_or_else(|| file.clone(), |s| s.to_string_lossy().into_owned());
+        let take = take_name(file);
         let cells: String = verdicts
             .iter()
             .map(|v| format!(" {} {} |", if v.pass { "pass" } else { "FAIL" }, v.measured))

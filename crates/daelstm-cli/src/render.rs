@@ -457,6 +457,20 @@ fn errors(args: &ErrorArgs) -> Result<()> {
     wrote(&args.out)
 }
 
+/// A pose strip of `rows` over `seconds`, 12 at least: a figure a second up to 24 s, about two
+/// dozen figures beyond.
+pub fn rollout_strip(title: &str, rows: &[Sequence], seconds: f64, path: &Path) -> Result<()> {
+    let seconds = seconds.max(StripOptions::default().seconds);
+    let fps = rows.first().map_or(30.0, |r| r.motion.fps);
+    let options = StripOptions {
+        seconds,
+        every_frames: Some((fps * (seconds / 24.0).max(1.0)).round() as usize),
+        ..StripOptions::default()
+    };
+    pose_strip(title, rows, &options, path)?;
+    Ok(())
+}
+
 /// What `daelstm predict --plots DIR` writes: `strip.png`, `motion.gif` and `viewer.html` of the
 /// ground truth (when given, first) and every prediction.
 pub fn prediction_plots(
@@ -475,18 +489,11 @@ pub fn prediction_plots(
     rows.extend(sequences(predictions));
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let strip = dir.join("strip.png");
-    // The whole rollout, in about two dozen figures at most (one a second up to 24 s).
     let seconds = predictions
         .iter()
         .map(|(_, m)| m.num_frames() as f64 / m.fps)
-        .fold(StripOptions::default().seconds, f64::max);
-    let fps = rows.first().map_or(30.0, |r| r.motion.fps);
-    let options = StripOptions {
-        seconds,
-        every_frames: Some((fps * (seconds / 24.0).max(1.0)).round() as usize),
-        ..StripOptions::default()
-    };
-    pose_strip(title, &rows, &options, &strip)?;
+        .fold(0.0, f64::max);
+    rollout_strip(title, &rows, seconds, &strip)?;
     let gif = dir.join("motion.gif");
     animation(&rows, &AnimationOptions::default(), &gif)?;
     let html = dir.join("viewer.html");

@@ -69,7 +69,8 @@ pub struct ScoreArgs {
     #[arg(long)]
     json: Option<PathBuf>,
     /// Also draw the tables as pictures (PNG) into this folder: error against horizon, energy
-    /// ratio and class probability per second, dependency graphs.
+    /// ratio and class probability per second, dependency graphs. With --long on BVH takes, a
+    /// pose strip of each rollout.
     #[arg(long)]
     plots: Option<PathBuf>,
     /// Which BVH files to score: `validation`, the files the models held out (their seed's
@@ -196,7 +197,11 @@ pub fn run(args: ScoreArgs) -> Result<()> {
             .as_deref()
             .unwrap_or(crate::locomotion::HORIZON);
         let all = args.split == Split::All;
-        return crate::locomotion::run(&spec, &args.model, all, horizon, args.json.as_ref());
+        let out = crate::locomotion::Outputs {
+            json: args.json.as_ref(),
+            plots: args.plots.as_ref(),
+        };
+        return crate::locomotion::run(&spec, &args.model, all, horizon, out);
     }
     // Each column: one model, or the models of one folder that each learnt their own actions
     // (`train --actions`), every action scored by its own.
