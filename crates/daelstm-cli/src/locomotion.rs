@@ -156,18 +156,21 @@ fn rollout(
             .progress_chars("=> "),
     );
     bar.set_prefix(format!("{name}, {} takes", predictor.batch()));
-    let channels = predictor.model().skeleton().num_channels();
-    let mut out = vec![ndarray::Array2::zeros((frames, channels)); predictor.batch()];
-    for t in 0..frames {
-        predictor.advance();
-        for (b, o) in out.iter_mut().enumerate() {
-            o.row_mut(t)
-                .iter_mut()
-                .zip(predictor.pose(b).frame)
-                .for_each(|(o, &v)| *o = v);
-        }
-        bar.inc(1);
+    // A second of frames at a time, so the bar moves while the rollout stays batched.
+    let step = (predictor.model().fps().round() as usize).max(1);
+    let mut parts: Vec<Vec<ndarray::Array2<f64>>> = Vec::new();
+    for start in (0..frames).step_by(step) {
+        let n = step.min(frames - start);
+        parts.push(predictor.rollout(n));
+        bar.inc(n as u64);
     }
+    let out = (0..predictor.batch())
+        .map(|b| {
+            let views: Vec<_> = parts.iter().map(|p| p[b].view()).collect();
+            ndarray::concatenate(ndarray::Axis(0), &views)
+        })
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .context("joining the rollout's seconds")?;
     bar.finish_and_clear();
     Ok(out)
 }
