@@ -50,12 +50,11 @@ fn steps_allocate_nothing_once_primed() {
     let encoded = RootMotion::Steps.encode(&walk.skeleton, walk.frames.view());
     let near = vector_joints(&walk.skeleton, &[encoded.view()]);
     assert!(near.len() >= 3, "{near:?}");
-    let vectors: Vec<_> = near.iter().map(|&(_, order, c)| (order, c)).collect();
     let normalizer = Normalizer::fit_joints(
         Scaling::MinMax,
         &[encoded.view()],
         &walk.skeleton.euler_columns(),
-        &vectors,
+        &near,
     )
     .unwrap();
     let dim = normalizer.feature_dim();

@@ -91,16 +91,17 @@ impl Normalizer {
         Self::fit_joints(scaling, clips, angles, &[])
     }
 
-    /// [`Self::fit_angles`] where the Euler angles of each joint of `vectors` (its order and
-    /// columns, as [`vector_joints`] gives them) are read as one rotation vector from its mean.
+    /// [`Self::fit_angles`] where the Euler angles of each joint of `vectors` (its index, order
+    /// and columns, as [`vector_joints`] gives them) are read as one rotation vector from its
+    /// mean.
     pub fn fit_joints(
         scaling: Scaling,
         clips: &[ArrayView2<'_, f64>],
         angles: &[usize],
-        vectors: &[(crate::skeleton::RotationOrder, [usize; 3])],
+        vectors: &[(usize, crate::skeleton::RotationOrder, [usize; 3])],
     ) -> Result<Self> {
         let dim = clips.first().map_or(0, |c| c.ncols());
-        if vectors.iter().flat_map(|(_, c)| c).any(|&c| c >= dim) {
+        if vectors.iter().flat_map(|(.., c)| c).any(|&c| c >= dim) {
             return Err(Error::invalid(
                 "normalisation",
                 format!("a joint's rotation columns lie beyond the frames' {dim}"),
@@ -108,7 +109,7 @@ impl Normalizer {
         }
         let vector_joints: Vec<VectorJoint> = vectors
             .iter()
-            .map(|&(order, columns)| VectorJoint::fit(order, columns, clips))
+            .map(|&(_, order, columns)| VectorJoint::fit(order, columns, clips))
             .collect();
         let in_vector = |d: usize| vector_joints.iter().any(|v| v.columns.contains(&d));
         let mut angle_centre = vec![None; if angles.is_empty() { 0 } else { dim }];
@@ -614,7 +615,6 @@ mod tests {
         };
         assert!(near.iter().any(|&(j, ..)| j == spine));
         assert!(!near.iter().any(|&(j, ..)| j == sk.body_root()));
-        let vectors: Vec<_> = near.iter().map(|&(_, order, c)| (order, c)).collect();
         // CMU's walk: only a thumb and a finger base come near lock, at 88 and 68 degrees.
         let cmu = crate::io::bvh::load_bvh(concat!(
             env!("CARGO_MANIFEST_DIR"),
@@ -626,7 +626,7 @@ mod tests {
             .map(|&(j, ..)| cmu.skeleton.joints()[j].name.as_str())
             .collect();
         assert_eq!(names, ["LeftFingerBase", "LThumb"]);
-        let n = Normalizer::fit_joints(Scaling::MeanStd, &[frames], &sk.euler_columns(), &vectors)
+        let n = Normalizer::fit_joints(Scaling::MeanStd, &[frames], &sk.euler_columns(), &near)
             .unwrap();
         let features = n.normalize(frames).unwrap();
         let mut one = vec![0.0f32; n.feature_dim()];

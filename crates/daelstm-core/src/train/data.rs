@@ -218,9 +218,8 @@ impl TrainData {
         };
         let views: Vec<_> = train_frames.iter().map(|f| f.view()).collect();
         let near_lock = crate::features::vector_joints(&skeleton, &views);
-        let vectors: Vec<_> = near_lock.iter().map(|&(_, order, c)| (order, c)).collect();
         let normalizer =
-            Normalizer::fit_joints(scaling, &views, &skeleton.euler_columns(), &vectors)?;
+            Normalizer::fit_joints(scaling, &views, &skeleton.euler_columns(), &near_lock)?;
         let features = |frames: &[Array2<f64>]| -> Result<Vec<Array2<f32>>> {
             frames
                 .iter()
