@@ -182,6 +182,20 @@ fn score_measures_12_seconds_with_a_trained_classifier() {
         p(truth),
         p(frozen)
     );
+    // Each second also names the likeliest other class, which shares the rest of the mass.
+    assert!(
+        text.contains("The likeliest class besides `walking`"),
+        "{text}"
+    );
+    for row in [frozen, truth] {
+        let rival = row["rival"].as_array().unwrap();
+        assert_eq!(rival.len(), 12);
+        for (r, seed) in rival.iter().zip(p(row)) {
+            assert_ne!(r[1], "walking");
+            let q = r[2].as_f64().unwrap();
+            assert!(q >= 0.0 && q + seed <= 1.0 + 1e-6, "{r} beside {seed}");
+        }
+    }
 
     // The long-term table: a frozen pose keeps every joint in range and stays upright, but has
     // no energy and no dependency graph.

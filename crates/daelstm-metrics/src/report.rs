@@ -489,6 +489,24 @@ impl ScoreReport {
                         &rows,
                     ));
                 }
+                let rows: Vec<(String, Vec<String>)> = scores
+                    .iter()
+                    .filter_map(|s| {
+                        let rival = s.rival.as_ref()?;
+                        let cells = rival.iter().map(|(_, c, p)| format!("{c} {p:.2}"));
+                        Some((s.method.clone(), cells.collect()))
+                    })
+                    .collect();
+                if !rows.is_empty() {
+                    out.push_str(&table(
+                        &format!(
+                            "The likeliest class besides `{}` after the seed, {about}",
+                            g.label
+                        ),
+                        &columns,
+                        &rows,
+                    ));
+                }
                 out.push_str(&checks_tables(scores, &about));
             }
         }

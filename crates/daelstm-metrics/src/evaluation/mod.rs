@@ -271,9 +271,12 @@ impl Evaluation<'_> {
         } else {
             None
         };
-        let classifier = match (self.wants(Metric::Classifier), self.classifier) {
-            (true, Some(c)) => Some(class_probability(c, &group.label, &whole, self.fps)?),
-            _ => None,
+        let (classifier, rival) = match (self.wants(Metric::Classifier), self.classifier) {
+            (true, Some(c)) => {
+                let (seed, rival) = class_probability(c, &group.label, &whole, self.fps)?;
+                (Some(seed), Some(rival))
+            }
+            _ => (None, None),
         };
         let npss = if self.wants(Metric::Npss) {
             let features = whole
@@ -331,6 +334,7 @@ impl Evaluation<'_> {
             f1,
             graphs,
             classifier,
+            rival,
             npss,
             energy,
             checks,
@@ -423,13 +427,15 @@ impl Evaluation<'_> {
 }
 
 /// The classifier's probability of `label` on the last window of frames (seed and prediction
-/// together) ending at each whole second of the horizon, averaged over the windows.
+/// together) ending at each whole second of the horizon, averaged over the windows; and the
+/// likeliest other class by those averages, with its probability.
+#[allow(clippy::type_complexity)]
 fn class_probability(
     classifier: &ActionClassifier,
     label: &str,
     pairs: &[(&TestCase, &Array2<f64>)],
     fps: f64,
-) -> Result<Vec<(f64, f64)>> {
+) -> Result<(Vec<(f64, f64)>, Vec<(f64, String, f64)>)> {
     let class = classifier.class_index(label)?;
     let second = fps.round() as usize;
     let frames = pairs[0].0.target.nrows();
@@ -448,14 +454,25 @@ fn class_probability(
         .flat_map(|all| ends.iter().map(move |&end| all.slice(s![..seed + end, ..])))
         .collect();
     let p = classifier.probabilities(&views)?;
-    Ok(ends
-        .iter()
-        .enumerate()
-        .map(|(k, &end)| {
-            let sum: f64 = (0..sequences.len())
-                .map(|w| p[w * ends.len() + k][class])
-                .sum();
-            (end as f64 / fps, sum / sequences.len() as f64)
-        })
-        .collect())
+    let classes = classifier.classes();
+    let (mut seed_class, mut rival) = (Vec::new(), Vec::new());
+    for (k, &end) in ends.iter().enumerate() {
+        let t = end as f64 / fps;
+        let mean: Vec<f64> = (0..classes.len())
+            .map(|c| {
+                (0..sequences.len())
+                    .map(|w| p[w * ends.len() + k][c])
+                    .sum::<f64>()
+                    / sequences.len() as f64
+            })
+            .collect();
+        seed_class.push((t, mean[class]));
+        if let Some(other) = (0..classes.len())
+            .filter(|&c| c != class)
+            .max_by(|&a, &b| mean[a].total_cmp(&mean[b]))
+        {
+            rival.push((t, classes[other].clone(), mean[other]));
+        }
+    }
+    Ok((seed_class, rival))
 }

@@ -99,6 +99,10 @@ pub struct GroupScore {
     pub graphs: Option<(Graph, Graph)>,
     /// Mean probability of the seed's class `(seconds after the seed, probability)`.
     pub classifier: Option<Vec<(f64, f64)>>,
+    /// The likeliest class besides the seed's by the mean probabilities at each second
+    /// `(seconds after the seed, class, probability)`: what a rollout that loses its class is
+    /// taken for, as in the paper's Fig. 6.
+    pub rival: Option<Vec<(f64, String, f64)>>,
     /// NPSS over the whole horizon (lower is better; 0 for identical spectra).
     pub npss: Option<f64>,
     /// Energy per second.
