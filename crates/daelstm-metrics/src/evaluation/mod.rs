@@ -21,7 +21,7 @@ mod scores;
 mod tests;
 
 pub use metric::{ALL_METRICS, Metric};
-pub use scores::{AtHorizons, CheckSecond, EnergySecond, GroupScore, JointScore};
+pub use scores::{AtHorizons, CheckSecond, ClassAt, EnergySecond, GroupScore, JointScore};
 
 /// One test window: where it is, its seed and the truth that follows.
 #[derive(Clone, Debug)]
@@ -273,8 +273,8 @@ impl Evaluation<'_> {
         };
         let (classifier, rival) = match (self.wants(Metric::Classifier), self.classifier) {
             (true, Some(c)) => {
-                let (seed, rival) = class_probability(c, &group.label, &whole, self.fps)?;
-                (Some(seed), Some(rival))
+                let p = class_probability(c, &group.label, &whole, self.fps)?;
+                (Some(p.seed), Some(p.rival))
             }
             _ => (None, None),
         };
@@ -426,16 +426,23 @@ impl Evaluation<'_> {
     }
 }
 
+/// What [`class_probability`] measures, second by second.
+struct ClassSeconds {
+    /// The seed's class's mean probability.
+    seed: Vec<(f64, f64)>,
+    /// The likeliest other class.
+    rival: Vec<ClassAt>,
+}
+
 /// The classifier's probability of `label` on the last window of frames (seed and prediction
 /// together) ending at each whole second of the horizon, averaged over the windows; and the
 /// likeliest other class by those averages, with its probability.
-#[allow(clippy::type_complexity)]
 fn class_probability(
     classifier: &ActionClassifier,
     label: &str,
     pairs: &[(&TestCase, &Array2<f64>)],
     fps: f64,
-) -> Result<(Vec<(f64, f64)>, Vec<(f64, String, f64)>)> {
+) -> Result<ClassSeconds> {
     let class = classifier.class_index(label)?;
     let second = fps.round() as usize;
     let frames = pairs[0].0.target.nrows();
@@ -455,7 +462,7 @@ fn class_probability(
         .collect();
     let p = classifier.probabilities(&views)?;
     let classes = classifier.classes();
-    let (mut seed_class, mut rival) = (Vec::new(), Vec::new());
+    let (mut seed, mut rival) = (Vec::new(), Vec::new());
     for (k, &end) in ends.iter().enumerate() {
         let t = end as f64 / fps;
         let mean: Vec<f64> = (0..classes.len())
@@ -466,7 +473,7 @@ fn class_probability(
                     / sequences.len() as f64
             })
             .collect();
-        seed_class.push((t, mean[class]));
+        seed.push((t, mean[class]));
         if let Some(other) = (0..classes.len())
             .filter(|&c| c != class)
             .max_by(|&a, &b| mean[a].total_cmp(&mean[b]))
@@ -474,5 +481,5 @@ fn class_probability(
             rival.push((t, classes[other].clone(), mean[other]));
         }
     }
-    Ok((seed_class, rival))
+    Ok(ClassSeconds { seed, rival })
 }

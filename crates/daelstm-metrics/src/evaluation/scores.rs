@@ -74,6 +74,9 @@ impl CheckSecond {
     }
 }
 
+/// A class and its probability, `seconds` after the seed: `(seconds, class, probability)`.
+pub type ClassAt = (f64, String, f64);
+
 /// Everything measured of one method on one group.
 #[derive(Clone, Debug, Serialize)]
 pub struct GroupScore {
@@ -102,7 +105,7 @@ pub struct GroupScore {
     /// The likeliest class besides the seed's by the mean probabilities at each second
     /// `(seconds after the seed, class, probability)`: what a rollout that loses its class is
     /// taken for, as in the paper's Fig. 6.
-    pub rival: Option<Vec<(f64, String, f64)>>,
+    pub rival: Option<Vec<ClassAt>>,
     /// NPSS over the whole horizon (lower is better; 0 for identical spectra).
     pub npss: Option<f64>,
     /// Energy per second.
