@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::plot::{GraphPanel, Series, bars, curves, dependency_graphs};
 
-use crate::evaluation::{AtHorizons, CheckSecond, GroupScore, JointScore};
+use crate::evaluation::{AtHorizons, CheckSecond, ClassAt, GroupScore, JointScore};
 use crate::targets::{self, Verdict};
 
 /// What a report says of one scored model.
@@ -489,15 +489,19 @@ impl ScoreReport {
                         &rows,
                     ));
                 }
-                let rows: Vec<(String, Vec<String>)> = scores
+                let rivals: Vec<(&str, &[ClassAt])> = scores
                     .iter()
-                    .filter_map(|s| {
-                        let rival = s.rival.as_ref()?;
-                        let cells = rival.iter().map(|(_, c, p)| format!("{c} {p:.2}"));
-                        Some((s.method.clone(), cells.collect()))
-                    })
+                    .filter_map(|s| Some((s.method.as_str(), s.rival.as_deref()?)))
                     .collect();
-                if !rows.is_empty() {
+                if let Some((_, first)) = rivals.first() {
+                    let columns: Vec<String> = first.iter().map(|(t, ..)| seconds(*t)).collect();
+                    let rows: Vec<(String, Vec<String>)> = rivals
+                        .iter()
+                        .map(|(m, r)| {
+                            let cells = r.iter().map(|(_, c, p)| format!("{c} {p:.2}"));
+                            (m.to_string(), cells.collect())
+                        })
+                        .collect();
                     out.push_str(&table(
                         &format!(
                             "The likeliest class besides `{}` after the seed, {about}",
